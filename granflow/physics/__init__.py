@@ -1,0 +1,13 @@
+"""Physics of granflow: material, closures, boundary conditions and the analytic bed.
+
+Each formula of the paper lives in exactly one function here, named with its
+equation number in the docstring; every solver calls these functions.
+"""
+
+from .material import (ANNULAR_PAPER, B_RICHMAN_LIKELY, B_RICHMAN_PRINTED, CITATION,
+                       PLANAR_PAPER, Material, ModelOptions, check_range)
+from . import closures, boundary, bed
+
+__all__ = ["Material", "ModelOptions", "PLANAR_PAPER", "ANNULAR_PAPER",
+           "B_RICHMAN_LIKELY", "B_RICHMAN_PRINTED", "CITATION", "check_range",
+           "closures", "boundary", "bed"]

@@ -1,0 +1,136 @@
+"""The analytic bed: temperature (17) and velocity (18)-(20), (27)-(29).
+
+The printed forms multiply exponentials of large arguments by exponential
+integrals of large arguments (small g, large h), which overflows. Here they are
+rewritten with the scaled functions
+
+    F(x) = e^x E1(x)        and        H(x) = 1 - x F(x),   x > 0,
+
+(recall -Ei(-x) = E1(x)), which are O(1/x) for large x and are evaluated
+without overflow or cancellation. The rewritten expressions are identical to
+the printed ones; the tests check them against quadrature of (14)/(26) with (17).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import exp1
+
+from .closures import J_coefficient
+from .material import Material
+
+__all__ = [
+    "scaled_exp1",
+    "scaled_exp1_complement",
+    "bed_temperature",
+    "bed_velocity_prefactor",
+    "planar_bed_shape",
+    "annular_bed_shape",
+    "planar_bed_velocity",
+    "annular_bed_velocity",
+    "planar_scaled_bed_profile",
+]
+
+_DIRECT_LIMIT = 2.0
+_CF_TERMS = 120
+
+
+def _cf_tail(x):
+    """c(x) = 1/(x + 3 - 4/(x + 5 - 9/(x + 7 - ...))), evaluated backwards.
+
+    With it, e^x E1(x) = 1/(x + 1 - c) (the even contraction of the
+    continued fraction of E1), accurate for x >= 2 with the terms used.
+    """
+    x = np.asarray(x, dtype=float)
+    t = np.zeros_like(x)
+    for k in range(_CF_TERMS, 0, -1):
+        t = k * k / (x + 2 * k + 1 - t)
+    return t
+
+
+def scaled_exp1(x):
+    """F(x) = e^x E1(x) for x > 0 (equal to e^x (-Ei(-x))), without overflow."""
+    x = np.asarray(x, dtype=float)
+    out = np.empty_like(x)
+    small = x < _DIRECT_LIMIT
+    xs = x[small]
+    out[small] = np.exp(xs) * exp1(xs)
+    xl = x[~small]
+    out[~small] = 1.0 / (xl + 1.0 - _cf_tail(xl))
+    return out if out.ndim else float(out)
+
+
+def scaled_exp1_complement(x):
+    """H(x) = 1 - x e^x E1(x) for x > 0, without cancellation for large x.
+
+    H(x) -> 1/x as x -> infinity; H(0) = 1.
+    """
+    x = np.asarray(x, dtype=float)
+    out = np.empty_like(x)
+    small = x < _DIRECT_LIMIT
+    xs = x[small]
+    out[small] = 1.0 - xs * np.exp(xs) * exp1(xs)
+    xl = x[~small]
+    c = _cf_tail(xl)
+    out[~small] = (1.0 - c) / (xl + 1.0 - c)
+    return out if out.ndim else float(out)
+
+
+def bed_temperature(y, T_E, y_E, lam):
+    """Bed temperature, Eq. (17): T = T_E exp(-(y_E - y)/lambda), y_E = h - delta."""
+    return T_E * np.exp(-(y_E - np.asarray(y, dtype=float)) / lam)
+
+
+def bed_velocity_prefactor(mat: Material) -> float:
+    """C = 5 pi^1/2 (1+e) / (4J), the inverse of the factor of (14)/(26)."""
+    return float(5.0 * np.sqrt(np.pi) * (1 + mat.e) / (4.0 * J_coefficient(mat.e)))
+
+
+def planar_bed_shape(y, delta, h, g, lam):
+    """Bracket of Eq. (18): u = C S T_E^1/2 * shape(y) in the planar bed.
+
+    Printed: u = C S T_E^1/2 / (0.6 g) exp(a_E) [E1(a(y)) - E1(a(0))] with
+    a(y) = (1 + 0.6 g (h - y)) / (1.2 g lambda). Rewritten with F:
+    shape = e^{-(h-delta-y)/(2 lambda)} A(y) - e^{-(h-delta)/(2 lambda)} A(0),
+    A(y) = 2 lambda a(y) F(a(y)) / p(y) = 2 lambda (1 - H(a(y))) / p(y), which
+    tends to 2 lambda / p as g -> 0 (g = 0 is handled as that exact limit).
+    """
+    y = np.asarray(y, dtype=float)
+
+    def A(yy):
+        p = 1.0 + 0.6 * g * (h - yy)
+        if g == 0.0:
+            return 2.0 * lam / p
+        return 2.0 * lam * (1.0 - scaled_exp1_complement(p / (1.2 * g * lam))) / p
+
+    yE = h - delta
+    return np.exp(-(yE - y) / (2 * lam)) * A(y) - np.exp(-yE / (2 * lam)) * A(np.zeros_like(y))
+
+
+def annular_bed_shape(y, delta, h, lam):
+    """Bracket of Eq. (28): u = C S T_E^1/2 * shape(y) in the annular bed.
+
+    With r = 2h - y and the printed Ei terms rewritten through H:
+    shape = h^2 [ e^{-(h-delta-y)/(2 lambda)} H(r/(2 lambda))/r
+                  - e^{-(h-delta)/(2 lambda)} H(h/lambda)/(2h) ].
+    """
+    y = np.asarray(y, dtype=float)
+    r = 2.0 * h - y
+    yE = h - delta
+    return h * h * (np.exp(-(yE - y) / (2 * lam)) * scaled_exp1_complement(r / (2 * lam)) / r
+                    - np.exp(-yE / (2 * lam)) * scaled_exp1_complement(h / lam) / (2 * h))
+
+
+def planar_bed_velocity(y, S, T_E, delta, h, g, lam, mat: Material):
+    """Bed velocity of the planar scene, Eq. (18); Eq. (19) at y = h - delta."""
+    return bed_velocity_prefactor(mat) * S * np.sqrt(T_E) * planar_bed_shape(y, delta, h, g, lam)
+
+
+def annular_bed_velocity(y, S, T_E, delta, h, lam, mat: Material):
+    """Bed velocity of the annular scene, Eq. (28); Eq. (29) at y = h - delta."""
+    return bed_velocity_prefactor(mat) * S * np.sqrt(T_E) * annular_bed_shape(y, delta, h, lam)
+
+
+def planar_scaled_bed_profile(y, delta, h, g, lam):
+    """Scaled bed velocity u/u_E of Eq. (20) (planar; independent of S and T_E)."""
+    return planar_bed_shape(y, delta, h, g, lam) / planar_bed_shape(h - delta, delta, h, g, lam)

@@ -1,0 +1,182 @@
+"""Material parameters and the model options of the extended kinetic theory.
+
+A :class:`Material` holds the grain properties of the paper (e, eps, nu_c, nu_E,
+psi) and Richman's wall constant B. :class:`ModelOptions` names the choices that
+the printed paper leaves open (see the reading notes of the paper); every option
+has the printed equations as its default, and any alternative is opt-in.
+
+The paper's two parameter sets are :data:`PLANAR_PAPER` (section 2.3) and
+:data:`ANNULAR_PAPER` (section 3.3).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+__all__ = [
+    "Material",
+    "ModelOptions",
+    "PLANAR_PAPER",
+    "ANNULAR_PAPER",
+    "B_RICHMAN_LIKELY",
+    "B_RICHMAN_PRINTED",
+    "CITATION",
+    "check_range",
+]
+
+CITATION = (
+    "'Dense, Inhomogeneous, Granular Shearing' (extended kinetic theory of "
+    "planar and annular shearing); parameter sets of its sections 2.3 and 3.3."
+)
+
+#: Richman's constant as printed after Eq. (11): 12*pi/sqrt(2) (about 26.7).
+B_RICHMAN_PRINTED = 12.0 * math.pi / math.sqrt(2.0)
+#: The likely intended value pi/(12*sqrt(2)) (about 0.185); granflow's default.
+B_RICHMAN_LIKELY = math.pi / (12.0 * math.sqrt(2.0))
+
+def _psi_singular() -> float:
+    """Root of (2/3) csc^2 psi (1 - cos psi) - cos psi on (0, pi/2).
+
+    With c = cos psi, csc^2 psi (1 - c) = 1/(1 + c), so the condition is
+    2/(3(1 + c)) = c, i.e. 3c^2 + 3c - 2 = 0, c = (-3 + sqrt(33))/6.
+    """
+    return math.acos((-3.0 + math.sqrt(33.0)) / 6.0)
+
+
+#: Bumpiness at which the denominator of Eq. (11) vanishes (about 1.0957 rad).
+PSI_SINGULAR = _psi_singular()
+#: Half-width of the excluded band of psi around the singularity of Eq. (11).
+PSI_SINGULAR_BAND = 0.02
+
+
+def check_range(name: str, value: float, low: float, high: float,
+                low_open: bool = True, high_open: bool = True) -> float:
+    """Return ``float(value)`` or raise a ValueError naming the parameter.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name as the user wrote it (used in the message).
+    value : float
+        The value to check; NaN and inf are rejected.
+    low, high : float
+        Allowed range.
+    low_open, high_open : bool
+        Whether each end is excluded.
+    """
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    ok = math.isfinite(v)
+    if ok:
+        ok = (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
+    if not ok:
+        lb = "(" if low_open else "["
+        rb = ")" if high_open else "]"
+        raise ValueError(
+            f"{name} = {value!r} is out of range: allowed {lb}{low:g}, {high:g}{rb}"
+        )
+    return v
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """Choices left open by the printed paper.
+
+    Parameters
+    ----------
+    correlation_length : {"printed", "floor"}
+        ``"printed"`` evaluates Eq. (7) as printed for every nu, so the bracket
+        falls below 1 for nu < 0.49; ``"floor"`` applies L >= 1 (one diameter).
+    interface_L : {"fast", "bed"}
+        Which correlation length L_{h-delta} enters the erodible-bed flux
+        (13)/(25). ``"fast"`` (default, the literal reading: "evaluated at
+        y = h - delta", like L_h at the wall) uses Eq. (7) with the fast-flow
+        shear rate at the interface; ``"bed"`` uses L of Eq. (16), the value
+        that sets the decay length lambda of Eq. (15) from which (13) is derived.
+    bed_flux : {"paper", "continuous"}
+        ``"paper"``: the bed draws the flux (13)/(25), i.e. its conductivity is
+        2 M p / (pi^1/2 T^1/2), (1 + e) times the fast-flow conductivity (5)
+        at nu_E. ``"continuous"``: the bed conductivity equals (5) at nu_E, so
+        the flux into the bed is (13)/(25) divided by (1 + e).
+    """
+
+    correlation_length: str = "printed"
+    interface_L: str = "fast"
+    bed_flux: str = "paper"
+
+    _ALLOWED = {
+        "correlation_length": ("printed", "floor"),
+        "interface_L": ("fast", "bed"),
+        "bed_flux": ("paper", "continuous"),
+    }
+
+    def __post_init__(self) -> None:
+        for name, allowed in self._ALLOWED.items():
+            value = getattr(self, name)
+            if value not in allowed:
+                raise ValueError(
+                    f"option {name} = {value!r} is not allowed: choose one of "
+                    + ", ".join(repr(a) for a in allowed)
+                )
+
+
+@dataclass(frozen=True)
+class Material:
+    """Grain and wall properties (dimensionless, as in the paper).
+
+    Parameters
+    ----------
+    e : float
+        Coefficient of normal restitution, in (0, 1). The dense-limit g0 of the
+        paper holds for e < 0.95; values up to 0.99 are accepted.
+    eps : float
+        Effective coefficient of restitution (friction included), in (0, 1).
+    nu_c : float
+        Critical volume fraction, in (0.49, 0.64).
+    nu_E : float
+        Volume fraction at the fast-flow/bed interface, in (0.49, nu_c).
+    psi : float
+        Bumpiness of the walls in radians, in (0, pi/2], away from the
+        singularity of Eq. (11) near 1.096 rad.
+    B : float
+        Richman's constant of Eq. (11), > 0 (default pi/(12 sqrt 2)).
+    name : str
+        A label.
+    """
+
+    e: float = 0.9
+    eps: float = 0.7
+    nu_c: float = 0.587
+    nu_E: float = 0.58
+    psi: float = math.pi / 6.0
+    B: float = B_RICHMAN_LIKELY
+    name: str = field(default="custom", compare=False)
+
+    def __post_init__(self) -> None:
+        check_range("e", self.e, 0.0, 1.0)
+        check_range("eps", self.eps, 0.0, 1.0)
+        check_range("nu_c", self.nu_c, 0.49, 0.64)
+        check_range("nu_E", self.nu_E, 0.49, self.nu_c)
+        check_range("psi", self.psi, 0.0, math.pi / 2.0, high_open=False)
+        if abs(self.psi - PSI_SINGULAR) < PSI_SINGULAR_BAND:
+            raise ValueError(
+                f"psi = {self.psi!r} is too close to {PSI_SINGULAR:.4f} rad, where the "
+                "wall slip (11) is singular: allowed (0, pi/2] outside "
+                f"({PSI_SINGULAR - PSI_SINGULAR_BAND:.3f}, {PSI_SINGULAR + PSI_SINGULAR_BAND:.3f})"
+            )
+        check_range("B", self.B, 0.0, 1e6)
+
+    def replace(self, **changes) -> "Material":
+        """Return a copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+
+#: Planar set of section 2.3 (e = 0.9, eps = 0.7, nu_c = 0.587, nu_E = 0.58, psi = pi/6).
+PLANAR_PAPER = Material(e=0.9, eps=0.7, nu_c=0.587, nu_E=0.58, psi=math.pi / 6.0,
+                       name="paper, planar set (sec. 2.3)")
+#: Annular set of section 3.3 (e = 0.7, eps = 0.5, nu_c = 0.587, nu_E = 0.58, psi = pi/6).
+ANNULAR_PAPER = Material(e=0.7, eps=0.5, nu_c=0.587, nu_E=0.58, psi=math.pi / 6.0,
+                        name="paper, annular set (sec. 3.3)")

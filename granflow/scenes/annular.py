@@ -1,0 +1,75 @@
+"""Annular shearing between coaxial bumpy cylinders, without gravity (section 3)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..physics.bed import annular_bed_shape
+from ..physics.material import ANNULAR_PAPER, Material, ModelOptions, check_range
+from .base import Scene, Units
+
+__all__ = ["Annular"]
+
+
+class Annular(Scene):
+    """Grains sheared by the inner cylinder (y = h) moving at V; outer cylinder at y = 0.
+
+    The inner radius equals h, so the distance from the axis is r = 2h - y.
+    Uniform pressure p = 1; shear stress s = S (h/r)^2 (Eq. 21); bed velocity
+    Eqs. (28)-(29). There is no gravity in this scene.
+
+    Parameters
+    ----------
+    h : float
+        Gap in grain diameters, in [1, 1e4] (paper: 50).
+    V : float
+        Tangential velocity of the inner cylinder, in (0, 1e3) (paper: 2.5).
+    material : Material
+        Default: :data:`granflow.ANNULAR_PAPER` (section 3.3).
+    options : ModelOptions
+        Default: the printed equations.
+    """
+
+    kind = "annular"
+    has_gravity = False
+
+    def __init__(self, h: float = 50.0, V: float = 2.5,
+                 material: Material = ANNULAR_PAPER, options: ModelOptions | None = None):
+        super().__init__(h, V, material, options)
+
+    def _args(self) -> dict:
+        return dict(h=self.h, V=self.V, material=self.material, options=self.options)
+
+    def pressure(self, y):
+        """p = 1: uniform pressure (section 3)."""
+        return np.ones_like(self._as_array(y))
+
+    def pressure_gradient(self, y):
+        """p' = 0."""
+        return np.zeros_like(self._as_array(y))
+
+    def stress_shape(self, y):
+        """s/S = (h / (2h - y))^2, Eq. (21)."""
+        return (self.h / self.radius(y)) ** 2
+
+    def radius(self, y):
+        """Distance from the axis, r = 2h - y."""
+        return 2.0 * self.h - self._as_array(y)
+
+    def bed_shape(self, y, delta):
+        """Bracket of Eq. (28)."""
+        return annular_bed_shape(y, delta, self.h, self.decay_length)
+
+    @classmethod
+    def from_si(cls, d: float, rho_p: float, P: float, V: float, h: float,
+                material: Material = ANNULAR_PAPER, options: ModelOptions | None = None) -> "Annular":
+        """Build the scene from SI values: d [m], rho_p [kg/m^3], P [Pa], V [m/s], h [m].
+
+        The dimensionless controls are h/d and V (rho_p/P)^1/2.
+        """
+        for name, value in (("d", d), ("rho_p", rho_p), ("P", P)):
+            check_range(name, value, 0.0, float("inf"), high_open=True)
+        u = Units(d=float(d), rho_p=float(rho_p), P=float(P))
+        scene = cls(h=h / d, V=V / u.velocity, material=material, options=options)
+        scene.units = u
+        return scene

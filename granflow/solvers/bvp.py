@@ -1,0 +1,335 @@
+"""The paper's method: the fast flow as a BVP with unknown delta and S, matched to the analytic bed.
+
+The fast layer y in [h - delta, h] is mapped onto x in [0, 1] (y = h - delta(1 - x))
+and solved with :func:`scipy.integrate.solve_bvp` for z = ln T, u, Q and the
+parameters (delta, S), with the five conditions of sections 2.1/3.1:
+
+    x = 0:  T = T_E (nu = nu_E),  Q = Q_E (13)/(25),  u = u_E (19)/(29);
+    x = 1:  u = V - u_B (11),     Q = -Q_B (12).
+
+``solve_bvp(scene, delta=d)`` prescribes delta instead and returns the wall
+velocity V that produces it (four conditions, unknown S), the mode used to
+trace branches through folds.
+
+The initial guess is built without user input: the ODEs are integrated upward
+from the interface (where three of the five conditions fix the state) for a
+trial delta, which gives a guess that satisfies the ODEs and the interface
+conditions exactly; a secant iteration in delta on the prescribed-delta
+problem then brings V close to its target before the full problem is solved.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+
+import numpy as np
+from scipy.integrate import solve_bvp as _scipy_solve_bvp, solve_ivp
+
+from ..physics.material import check_range
+from ..scenes.base import Scene
+from .bed_profiles import bed_profiles, no_fast_flow_state, onset_velocity
+from .fast_layer import FastLayer
+from .result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
+
+log = logging.getLogger(__name__)
+
+__all__ = ["solve_bvp", "BVPOptions"]
+
+_Z_BLOWUP = 8.0          # ln T beyond which an upward integration is abandoned
+_MAX_SECANT = 40         # bound on the secant iterations in delta
+_GUESS_NODES = 41
+
+
+class BVPOptions(dict):
+    """Options of the BVP solver (validated).
+
+    tol : residual tolerance of solve_bvp (default 1e-8), in (1e-13, 1e-2).
+    max_nodes : node budget of solve_bvp (default 20000), in [50, 1e6].
+    bed_points : number of output points in the bed (default 400), in [2, 1e6].
+    """
+
+    DEFAULTS = dict(tol=1e-8, max_nodes=20000, bed_points=400)
+
+    def __init__(self, **kw):
+        unknown = set(kw) - set(self.DEFAULTS)
+        if unknown:
+            raise ValueError(f"unknown BVP option(s) {sorted(unknown)}: allowed {sorted(self.DEFAULTS)}")
+        super().__init__(self.DEFAULTS, **kw)
+        check_range("tol", self["tol"], 1e-13, 1e-2)
+        self["max_nodes"] = int(check_range("max_nodes", self["max_nodes"], 50, 1e6, False, False))
+        self["bed_points"] = int(check_range("bed_points", self["bed_points"], 2, 1e6, False, False))
+
+
+class _Problem:
+    """The fast-layer BVP of one scene, in the mapped coordinate x."""
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        self.fl = FastLayer(scene)
+        self.h = scene.h
+
+    def y_of(self, x, delta):
+        return self.h - delta * (1.0 - x)
+
+    # prescribed V: parameters (delta, S)
+    def fun_V(self, x, Y, p):
+        delta, S = p
+        return delta * self.fl.rhs(self.y_of(x, delta), Y, S)
+
+    def bc_V(self, Ya, Yb, p):
+        delta, S = p
+        T_E, u_E, Q_E = self.fl.interface_values(delta, S)
+        u_B, Q_B = self.fl.wall_values(Yb[0], S)
+        return np.array([Ya[0] - math.log(T_E), Ya[1] - u_E, Ya[2] - Q_E,
+                         Yb[1] - (self.scene.V - u_B), Yb[2] + Q_B])
+
+    # prescribed delta: parameter S
+    def fun_d(self, delta):
+        return lambda x, Y, p: delta * self.fl.rhs(self.y_of(x, delta), Y, p[0])
+
+    def bc_d(self, delta):
+        def bc(Ya, Yb, p):
+            S = p[0]
+            T_E, u_E, Q_E = self.fl.interface_values(delta, S)
+            u_B, Q_B = self.fl.wall_values(Yb[0], S)
+            return np.array([Ya[0] - math.log(T_E), Ya[1] - u_E, Ya[2] - Q_E, Yb[2] + Q_B])
+        return bc
+
+    def wall_velocity(self, Yb, S):
+        u_B, _ = self.fl.wall_values(Yb[0], S)
+        return float(Yb[1] + u_B)
+
+    def shoot(self, delta, S, x):
+        """Integrate upward from the interface; None if T runs away."""
+        T_E, u_E, Q_E = self.fl.interface_values(delta, S)
+        z0 = math.log(T_E)
+
+        def f(xx, Y):
+            return self.fun_d(delta)(np.atleast_1d(xx), Y.reshape(3, -1), [S]).ravel()
+
+        def runaway(xx, Y):
+            return Y[0] - _Z_BLOWUP
+        runaway.terminal = True
+
+        def collapse(xx, Y):
+            return Y[0] - (z0 - 5.0)
+        collapse.terminal = True
+        sol = solve_ivp(f, (0.0, 1.0), [z0, u_E, Q_E], t_eval=x, rtol=1e-6, atol=1e-9,
+                        events=(runaway, collapse))
+        if sol.status != 0 or sol.y.shape[1] != x.size or not np.all(np.isfinite(sol.y)):
+            return None
+        return sol.y
+
+
+def _guess_S(scene: Scene) -> float:
+    from .bed_profiles import _no_fast_flow_stress
+    S = _no_fast_flow_stress(scene)
+    return S if math.isfinite(S) and S > 0 else 0.4
+
+
+def _initial_guess(prob: _Problem, delta0: float, S0: float):
+    """Mesh and profiles for a trial delta, shrinking delta until the upward integration survives."""
+    x = np.linspace(0.0, 1.0, _GUESS_NODES)
+    delta = delta0
+    for _ in range(30):
+        Y = prob.shoot(delta, S0, x)
+        if Y is not None:
+            return delta, x, Y
+        delta *= 0.7
+    return None
+
+
+def _solve_delta(prob: _Problem, delta, x, Y, S, opts):
+    return _scipy_solve_bvp(prob.fun_d(delta), prob.bc_d(delta), x, Y, p=[S],
+                            tol=opts["tol"], max_nodes=opts["max_nodes"])
+
+
+def _assemble(prob: _Problem, sol, delta, S, opts, method_info, t0, status, message):
+    """Profiles over [0, h] from a fast-layer solution and the analytic bed."""
+    sc = prob.scene
+    fl = prob.fl
+    T_E, u_E, Q_E = fl.interface_values(delta, S)
+    yb = np.linspace(0.0, sc.h - delta, opts["bed_points"], endpoint=False)
+    ub, nub, Tb, Qb = bed_profiles(sc, yb, delta, S, T_E, Q_E)
+    xf = sol.x
+    yf = prob.y_of(xf, delta)
+    z, uf, Qf = sol.y
+    st = fl.state(yf, z, S)
+    u_B, _ = fl.wall_values(z[-1], S)
+    y = np.concatenate((yb, yf))
+    res = SteadyState(
+        success=status == STATUS_SUCCESS, status=status, message=message, method="bvp",
+        scene=sc, delta=float(delta), S=float(S), u_slip=float(u_B),
+        y=y, u=np.concatenate((ub, uf)), nu=np.concatenate((nub, st["nu"])),
+        T=np.concatenate((Tb, st["T"])), Q=np.concatenate((Qb, Qf)),
+        seconds=time.perf_counter() - t0,
+        info=dict(method_info, nodes=int(xf.size), max_rms_residual=float(np.max(sol.rms_residuals))
+                  if getattr(sol, "rms_residuals", None) is not None else math.nan,
+                  V_computed=prob.wall_velocity(sol.y[:, -1], S)),
+    )
+    res.info["fast_layer"] = dict(x=sol.x.copy(), y=sol.y.copy(), p=np.asarray(sol.p).copy())
+    return res
+
+
+def _no_fast_flow_result(scene: Scene, opts, t0, message) -> SteadyState:
+    y = np.linspace(0.0, scene.h, opts["bed_points"] + 1)
+    st = no_fast_flow_state(scene, y)
+    return SteadyState(success=True, status=STATUS_SUCCESS, message=message, method="bvp",
+                       scene=scene, delta=0.0, S=st["S"], u_slip=st["u_slip"], y=y, u=st["u"],
+                       nu=st["nu"], T=st["T"], Q=st["Q"], seconds=time.perf_counter() - t0,
+                       info=dict(onset_velocity=onset_velocity(scene), fast_flow=False))
+
+
+def _failure(scene, t0, status, message, **info) -> SteadyState:
+    return SteadyState(success=False, status=status, message=message, method="bvp", scene=scene,
+                       seconds=time.perf_counter() - t0, info=info)
+
+
+def solve_bvp(scene: Scene, *, delta: float | None = None, guess: SteadyState | None = None,
+              **options) -> SteadyState:
+    """Steady state by the paper's method (BVP for the fast flow + analytic bed).
+
+    Parameters
+    ----------
+    scene : Scene
+        :class:`~granflow.Planar` or :class:`~granflow.Annular`.
+    delta : float, optional
+        Prescribe the thickness of the fast flow, in (0, h); the wall velocity
+        that produces it is then an outcome, returned as ``result.info["V"]``
+        and as ``result.scene.V``. Used to trace branches through folds.
+    guess : SteadyState, optional
+        A previous BVP solution (warm start), e.g. at a neighbouring V.
+    **options
+        See :class:`BVPOptions` (tol, max_nodes, bed_points).
+
+    Returns
+    -------
+    SteadyState
+        ``success`` False (with ``status`` and ``message``) when the BVP did
+        not converge; it never raises for non-convergence.
+    """
+    t0 = time.perf_counter()
+    opts = BVPOptions(**options)
+    if not isinstance(scene, Scene):
+        raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
+    prob = _Problem(scene)
+    V_on = onset_velocity(scene)
+    with np.errstate(all="ignore"):
+        if delta is not None:
+            check_range("delta", delta, 0.0, scene.h)
+            return _solve_prescribed_delta(prob, float(delta), guess, opts, t0)
+        if guess is None and math.isfinite(V_on) and scene.V <= V_on:
+            return _no_fast_flow_result(
+                scene, opts, t0, f"no fast flow: V = {scene.V:g} <= onset {V_on:.6g}")
+        return _solve_prescribed_V(prob, guess, opts, t0, V_on)
+
+
+def _warm(prob: _Problem, guess: SteadyState):
+    fl = guess.info.get("fast_layer") if guess is not None else None
+    if not fl or guess.method != "bvp" or not guess.success or guess.delta <= 0:
+        return None
+    return guess.delta, fl["x"], fl["y"], guess.S
+
+
+def _solve_prescribed_delta(prob, delta, guess, opts, t0):
+    sc = prob.scene
+    warm = _warm(prob, guess)
+    if warm is not None:
+        _, x, Y, S = warm
+    else:
+        S = _guess_S(sc)
+        g = _initial_guess(prob, delta, S)
+        if g is None or abs(g[0] - delta) > 1e-12:
+            x = np.linspace(0, 1, _GUESS_NODES)
+            Y = _ramp_guess(prob, delta, S, x)
+        else:
+            _, x, Y = g
+    sol = _solve_delta(prob, delta, x, Y, S, opts)
+    S = float(sol.p[0])
+    V = prob.wall_velocity(sol.y[:, -1], S)
+    status = STATUS_SUCCESS if sol.status == 0 else (STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED)
+    new_scene = sc.with_V(V) if (sol.status == 0 and math.isfinite(V) and V > 0) else sc
+    prob2 = _Problem(new_scene)
+    res = _assemble(prob2, sol, delta, S, opts, dict(mode="prescribed delta", V=V), t0, status,
+                    "converged (delta prescribed)" if sol.status == 0 else f"solve_bvp: {sol.message}")
+    return res
+
+
+def _ramp_guess(prob, delta, S, x):
+    """A last-resort guess: linear ramps between interface values and a hotter wall."""
+    T_E, u_E, Q_E = prob.fl.interface_values(delta, S)
+    z = math.log(T_E) + x * math.log(4.0)
+    u = u_E + x * max(prob.scene.V * 0.5, 1e-3)
+    Q = Q_E * (1 - x) - 0.05 * x
+    return np.vstack((z, u, Q))
+
+
+def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
+    sc = prob.scene
+    V = sc.V
+    warm = _warm(prob, guess)
+    history = []
+    if warm is not None:
+        delta, x, Y, S = warm
+    else:
+        # Secant iteration on delta with the prescribed-delta problem.
+        S0 = _guess_S(sc)
+        g = _initial_guess(prob, min(max(2.0 * V, 1.0), 0.5 * sc.h), S0)
+        if g is None:
+            return _failure(sc, t0, STATUS_FAILED, "could not build an initial guess: the "
+                            "upward integration from the interface ran away for every trial delta")
+        delta, x, Y = g
+        S = S0
+        pts = []
+        for it in range(_MAX_SECANT):
+            sol = _solve_delta(prob, delta, x, Y, S, opts)
+            if sol.status != 0:
+                if pts:
+                    # step back toward the last good delta
+                    delta = 0.5 * (delta + pts[-1][0])
+                    x, Y, S = pts[-1][2], pts[-1][3], pts[-1][4]
+                    continue
+                delta *= 0.7
+                gg = _initial_guess(prob, delta, S0)
+                if gg is None:
+                    break
+                delta, x, Y = gg
+                continue
+            S = float(sol.p[0])
+            Vd = prob.wall_velocity(sol.y[:, -1], S)
+            pts.append((delta, Vd, sol.x, sol.y, S))
+            history.append((delta, Vd))
+            if abs(Vd - V) <= 1e-3 * V:
+                x, Y = sol.x, sol.y
+                break
+            x, Y = sol.x, sol.y
+            if len(pts) == 1:
+                new = delta * (V / Vd) ** (1.0 if Vd > 0 else 0.5)
+            else:
+                (d1, V1), (d2, V2) = pts[-2][:2], pts[-1][:2]
+                slope = (V2 - V1) / (d2 - d1) if d2 != d1 else 0.0
+                new = d2 + (V - V2) / slope if slope > 0 else d2 * 1.3 if V2 < V else d2 * 0.7
+            new = min(max(new, 0.5 * delta), 2.0 * delta, 0.95 * sc.h)
+            delta = float(new)
+        else:
+            return _failure(sc, t0, STATUS_NOT_CONVERGED,
+                            f"secant iteration in delta did not reach V = {V:g} in {_MAX_SECANT} steps",
+                            history=history)
+        if not pts:
+            return _failure(sc, t0, STATUS_FAILED, "the prescribed-delta BVP failed for every trial delta",
+                            history=history)
+    sol = _scipy_solve_bvp(prob.fun_V, prob.bc_V, x, Y, p=[delta, S], tol=opts["tol"],
+                           max_nodes=opts["max_nodes"])
+    if sol.status != 0:
+        status = STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED
+        return _failure(sc, t0, status, f"solve_bvp: {sol.message}", history=history)
+    delta, S = (float(v) for v in sol.p)
+    if not (0.0 < delta < sc.h and S > 0):
+        return _failure(sc, t0, STATUS_FAILED,
+                        f"BVP converged to an unphysical state (delta = {delta:g}, S = {S:g})",
+                        history=history)
+    return _assemble(prob, sol, delta, S, opts, dict(mode="prescribed V", history=history,
+                                                     onset_velocity=V_on, fast_flow=True),
+                     t0, STATUS_SUCCESS, "converged")

@@ -1,0 +1,131 @@
+"""The result object shared by every solver (modelled on SciPy's OptimizeResult)."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..scenes.base import Scene
+
+__all__ = ["SteadyState", "STATUS_SUCCESS", "STATUS_NOT_CONVERGED", "STATUS_FAILED"]
+
+#: The solver converged.
+STATUS_SUCCESS = 0
+#: The iteration budget (steps, nodes, time) ran out before convergence.
+STATUS_NOT_CONVERGED = 1
+#: The solver stopped for another reason (singular system, non-finite values...).
+STATUS_FAILED = 2
+
+
+@dataclass
+class SteadyState:
+    """A steady state of a scene, with its profiles over the whole gap [0, h].
+
+    Attributes
+    ----------
+    success : bool
+        True when the solver converged; profiles are then finite.
+    status : int
+        0 converged, 1 budget exhausted, 2 other failure.
+    message : str
+        What happened, in words.
+    method : str
+        ``"bvp"`` or ``"transient"``.
+    scene : Scene
+        The scene solved.
+    delta : float
+        Thickness of the fast flow (0 when nu >= nu_E everywhere).
+    S : float
+        Shear stress at the moving wall.
+    u_slip : float
+        Wall slip u_B of Eq. (11), V - u(h).
+    y, u, nu, T, Q : ndarray
+        Profiles over [0, h], bed included, y increasing.
+    seconds : float
+        Wall time of the solve itself.
+    info : dict
+        Solver-specific diagnostics (iterations, residuals, mesh size...).
+    """
+
+    success: bool
+    status: int
+    message: str
+    method: str
+    scene: Scene
+    delta: float = math.nan
+    S: float = math.nan
+    u_slip: float = math.nan
+    y: np.ndarray = field(default_factory=lambda: np.empty(0))
+    u: np.ndarray = field(default_factory=lambda: np.empty(0))
+    nu: np.ndarray = field(default_factory=lambda: np.empty(0))
+    T: np.ndarray = field(default_factory=lambda: np.empty(0))
+    Q: np.ndarray = field(default_factory=lambda: np.empty(0))
+    seconds: float = 0.0
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.success:
+            arrays = (self.y, self.u, self.nu, self.T, self.Q)
+            scalars = (self.delta, self.S, self.u_slip)
+            if not (all(np.all(np.isfinite(a)) for a in arrays)
+                    and all(math.isfinite(s) for s in scalars)):
+                # Never pass non-finite values off as an answer.
+                self.success = False
+                self.status = STATUS_FAILED
+                self.message = "non-finite values in the solution: " + self.message
+
+    # -- wall values ---------------------------------------------------------------
+    @property
+    def u_wall(self) -> float:
+        """Velocity of the grains at the moving wall, u(h) = V - u_B."""
+        return float(self.u[-1]) if self.u.size else math.nan
+
+    @property
+    def nu_wall(self) -> float:
+        """Volume fraction at the moving wall."""
+        return float(self.nu[-1]) if self.nu.size else math.nan
+
+    @property
+    def T_wall(self) -> float:
+        """Granular temperature at the moving wall."""
+        return float(self.T[-1]) if self.T.size else math.nan
+
+    @property
+    def V(self) -> float:
+        return self.scene.V
+
+    def summary(self) -> dict[str, Any]:
+        """The scalar outcome as a JSON-ready dict (the CLI's ``--json`` keys)."""
+        d = self.scene.describe()
+        d.update(
+            success=bool(self.success), status=int(self.status), message=self.message,
+            method=self.method, delta=_num(self.delta), S=_num(self.S),
+            u_slip=_num(self.u_slip), u_wall=_num(self.u_wall), nu_wall=_num(self.nu_wall),
+            T_wall=_num(self.T_wall), seconds=float(self.seconds),
+            g=getattr(self.scene, "g", 0.0),
+        )
+        return d
+
+    def to_csv(self, path) -> None:
+        """Write the profiles y, u, nu, T, Q, one row per point, with a header."""
+        with open(path, "w", newline="") as fh:
+            fh.write("# granflow steady state: " + ", ".join(
+                f"{k}={v}" for k, v in self.summary().items() if k != "message") + "\n")
+            w = csv.writer(fh)
+            w.writerow(["y", "u", "nu", "T", "Q"])
+            for row in zip(self.y, self.u, self.nu, self.T, self.Q):
+                w.writerow([repr(float(v)) for v in row])
+
+    def __repr__(self) -> str:
+        return (f"SteadyState(success={self.success}, method={self.method!r}, "
+                f"delta={self.delta:.6g}, S={self.S:.6g}, message={self.message!r})")
+
+
+def _num(x):
+    """A float for JSON, or None when it is not finite."""
+    x = float(x)
+    return x if math.isfinite(x) else None
