@@ -31,15 +31,16 @@ __all__ = [
     "planar_scaled_bed_profile",
 ]
 
-_DIRECT_LIMIT = 2.0
-_CF_TERMS = 120
+_DIRECT_LIMIT = 10.0
+_CF_TERMS = 20
 
 
 def _cf_tail(x):
     """c(x) = 1/(x + 3 - 4/(x + 5 - 9/(x + 7 - ...))), evaluated backwards.
 
     With it, e^x E1(x) = 1/(x + 1 - c) (the even contraction of the
-    continued fraction of E1), accurate for x >= 2 with the terms used.
+    continued fraction of E1); with 20 terms it is exact to round-off for
+    x >= 10 (below that the direct form e^x E1(x) is used).
     """
     x = np.asarray(x, dtype=float)
     t = np.zeros_like(x)

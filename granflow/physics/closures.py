@@ -105,7 +105,8 @@ def nu_from_pressure(p, T, mat: Material):
     a = np.asarray(p, dtype=float) / (4.0 * (1 + mat.e) * np.asarray(T, dtype=float))
     nu = 2.0 * a * mat.nu_c / (a + np.sqrt(a * a + 4.0 * a * mat.nu_c))
     dnu = nu * nu / a
-    return nu, dnu
+    # For a >> 1 the root can round one ulp above nu_c; dnu is unaffected.
+    return np.minimum(nu, mat.nu_c), dnu
 
 
 def temperature_at(nu, p, mat: Material, dnu=None):

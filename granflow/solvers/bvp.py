@@ -266,6 +266,25 @@ def _ramp_guess(prob, delta, S, x):
     return np.vstack((z, u, Q))
 
 
+def _diagnose(prob: _Problem, opts, V_on) -> str:
+    """Why no fast-flow state was found: compare V with the range of V(delta) on a coarse sample."""
+    sc = prob.scene
+    Vs = []
+    for frac in (0.05, 0.25, 0.5, 0.75, 0.95):
+        r = _solve_prescribed_delta(prob, frac * sc.h, None, opts, time.perf_counter())
+        if r.success:
+            Vs.append(r.info["V"])
+    if not Vs:
+        return "; the prescribed-delta problem failed on every sample of delta in (0, h)"
+    lo, hi = min(Vs), max(Vs)
+    if sc.V > hi and (not math.isfinite(V_on) or sc.V > V_on):
+        return (f"; V exceeds the onset velocity {V_on:.4g} of the bed-only state and the sampled "
+                f"fast-flow branch with a bed covers only V in [{lo:.4g}, {hi:.4g}] for delta in "
+                f"(0, h): the fast flow would fill the gap, which this model (a bed below the fast "
+                f"flow) does not describe")
+    return f"; sampled fast-flow branch covers V in [{lo:.4g}, {hi:.4g}] for delta in (0, h)"
+
+
 def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
     sc = prob.scene
     V = sc.V
@@ -306,7 +325,7 @@ def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
                 break
             x, Y = sol.x, sol.y
             if len(pts) == 1:
-                new = delta * (V / Vd) ** (1.0 if Vd > 0 else 0.5)
+                new = delta * V / Vd if Vd > 0 else 1.5 * delta
             else:
                 (d1, V1), (d2, V2) = pts[-2][:2], pts[-1][:2]
                 slope = (V2 - V1) / (d2 - d1) if d2 != d1 else 0.0
@@ -315,8 +334,8 @@ def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
             delta = float(new)
         else:
             return _failure(sc, t0, STATUS_NOT_CONVERGED,
-                            f"secant iteration in delta did not reach V = {V:g} in {_MAX_SECANT} steps",
-                            history=history)
+                            f"secant iteration in delta did not reach V = {V:g} in {_MAX_SECANT} "
+                            "steps" + _diagnose(prob, opts, V_on), history=history)
         if not pts:
             return _failure(sc, t0, STATUS_FAILED, "the prescribed-delta BVP failed for every trial delta",
                             history=history)

@@ -98,6 +98,16 @@ class SteadyState:
     def V(self) -> float:
         return self.scene.V
 
+    @property
+    def nu_gap(self) -> np.ndarray:
+        """nu_c - nu at every point, from p/T without cancellation.
+
+        Deep in the bed ``nu`` equals ``nu_c`` in floating point; this stays
+        accurate (and positive) there.
+        """
+        from ..physics.closures import nu_from_pressure
+        return nu_from_pressure(self.scene.pressure(self.y), self.T, self.scene.material)[1]
+
     def summary(self) -> dict[str, Any]:
         """The scalar outcome as a JSON-ready dict (the CLI's ``--json`` keys)."""
         d = self.scene.describe()

@@ -1,0 +1,143 @@
+"""Numerical stress test: what fraction of a random parameter box each method solves.
+
+Draws points from the box of issue 6 (g in [1e-6, 2] log-uniform, h in [2, 500]
+log-uniform, V in [1e-4, 30] log-uniform, e in [0.5, 0.99], eps in [0.3, 0.95],
+psi in [pi/12, pi/3]), half planar and half annular, solves each with every
+method asked for, checks the invariants of a successful state, and writes one
+JSON line per finished point to ``validation/results/stress_points.jsonl`` as it
+goes (a rerun skips the points already there), then a summary to
+``validation/results/stress_test.json``.
+
+    python validation/stress_test.py [--n 200] [--methods bvp,transient] [--seed 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import granflow
+from granflow.solvers.diagnostics import check_invariants
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+
+
+def draw(n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    pts = []
+    for i in range(n):
+        p = dict(
+            index=i, scene="planar" if i % 2 == 0 else "annular",
+            g=float(10 ** rng.uniform(-6, math.log10(2.0))),
+            h=float(10 ** rng.uniform(math.log10(2.0), math.log10(500.0))),
+            V=float(10 ** rng.uniform(-4, math.log10(30.0))),
+            e=float(rng.uniform(0.5, 0.99)), eps=float(rng.uniform(0.3, 0.95)),
+            psi=float(rng.uniform(math.pi / 12, math.pi / 3)),
+        )
+        pts.append(p)
+    return pts
+
+
+def make_scene(p):
+    mat = granflow.Material(e=p["e"], eps=p["eps"], psi=p["psi"])
+    if p["scene"] == "planar":
+        return granflow.Planar(h=p["h"], V=p["V"], g=p["g"], material=mat)
+    return granflow.Annular(h=p["h"], V=p["V"], material=mat)
+
+
+def run_point(p, method):
+    t0 = time.perf_counter()
+    try:
+        sc = make_scene(p)
+    except ValueError as exc:
+        return dict(p, method=method, outcome="rejected", message=str(exc), seconds=0.0)
+    res = granflow.solve(sc, method=method)
+    out = dict(p, method=method, seconds=time.perf_counter() - t0, message=res.message,
+               delta=res.delta if res.success else None, S=res.S if res.success else None)
+    if res.success:
+        bad = check_invariants(res)
+        out["outcome"] = "converged" if not bad else "invalid"
+        out["violations"] = bad
+    else:
+        out["outcome"] = "failed"
+    return out
+
+
+def summarise(rows):
+    summ = {}
+    for method in sorted({r["method"] for r in rows}):
+        rs = [r for r in rows if r["method"] == method and r["outcome"] != "rejected"]
+        by = {}
+        for key, f in (("all", lambda r: True),
+                       ("planar", lambda r: r["scene"] == "planar"),
+                       ("annular", lambda r: r["scene"] == "annular"),
+                       ("V<0.5", lambda r: r["V"] < 0.5), ("V>=0.5", lambda r: r["V"] >= 0.5),
+                       ("h<10", lambda r: r["h"] < 10), ("h>=10", lambda r: r["h"] >= 10),
+                       ("g<1e-3", lambda r: r["scene"] == "planar" and r["g"] < 1e-3)):
+            sel = [r for r in rs if f(r)]
+            if sel:
+                by[key] = dict(n=len(sel),
+                               converged=sum(r["outcome"] == "converged" for r in sel) / len(sel),
+                               failed=sum(r["outcome"] == "failed" for r in sel) / len(sel),
+                               invalid=sum(r["outcome"] == "invalid" for r in sel) / len(sel),
+                               max_seconds=max(r["seconds"] for r in sel))
+        summ[method] = by
+    return summ
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--methods", default="bvp")
+    ap.add_argument("--fresh", action="store_true", help="ignore points already computed")
+    args = ap.parse_args(argv)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    pts_file = RESULTS / "stress_points.jsonl"
+    done = {}
+    if pts_file.exists() and not args.fresh:
+        for line in pts_file.read_text().splitlines():
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # a truncated last line is recomputed
+            done[(r["index"], r["method"], args.seed)] = r
+    rows = []
+    methods = args.methods.split(",")
+    pts = draw(args.n, args.seed)
+    with open(pts_file, "w" if args.fresh else "a") as fh:
+        for k, p in enumerate(pts):
+            for method in methods:
+                key = (p["index"], method, args.seed)
+                if key in done:
+                    rows.append(done[key])
+                    continue
+                r = run_point(p, method)
+                rows.append(r)
+                fh.write(json.dumps(r) + "\n")
+                fh.flush()
+                os.fsync(fh.fileno())
+            print(f"\r{k + 1}/{len(pts)} points", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    summary = dict(n=args.n, seed=args.seed, methods=methods, summary=summarise(rows),
+                   failures=[{k: r[k] for k in ("index", "scene", "method", "g", "h", "V", "e", "eps",
+                                                "psi", "outcome", "message")}
+                             | {"violations": r.get("violations", [])}
+                             for r in rows if r["outcome"] in ("failed", "invalid")][:50])
+    (RESULTS / "stress_test.json").write_text(json.dumps(summary, indent=1))
+    for method, by in summary["summary"].items():
+        for key, v in by.items():
+            print(f"{method:10s} {key:8s} n={v['n']:4d} converged={v['converged']:.2f} "
+                  f"failed={v['failed']:.2f} invalid={v['invalid']:.2f} max_s={v['max_seconds']:.2f}")
+
+
+if __name__ == "__main__":
+    main()
