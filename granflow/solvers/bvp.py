@@ -187,8 +187,8 @@ def _failure(scene, t0, status, message, **info) -> SteadyState:
                        seconds=time.perf_counter() - t0, info=info)
 
 
-def solve_bvp(scene: Scene, *, delta: float | None = None, guess: SteadyState | None = None,
-              **options) -> SteadyState:
+def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = None,
+              guess: SteadyState | None = None, **options) -> SteadyState:
     """Steady state by the paper's method (BVP for the fast flow + analytic bed).
 
     Parameters
@@ -199,6 +199,10 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, guess: SteadyState | 
         Prescribe the thickness of the fast flow, in (0, h); the wall velocity
         that produces it is then an outcome, returned as ``result.info["V"]``
         and as ``result.scene.V``. Used to trace branches through folds.
+    S : float, optional
+        Prescribe the wall shear stress instead of V (a wall driven by a given
+        force), in (0, 10); delta and V are outcomes (``result.scene.V``).
+        Without ``guess`` the search starts from the state at ``scene.V``.
     guess : SteadyState, optional
         A previous BVP solution (warm start), e.g. at a neighbouring V.
     **options
@@ -217,9 +221,14 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, guess: SteadyState | 
     prob = _Problem(scene)
     V_on = onset_velocity(scene)
     with np.errstate(all="ignore"):
+        if delta is not None and S is not None:
+            raise ValueError("prescribe at most one of delta and S")
         if delta is not None:
             check_range("delta", delta, 0.0, scene.h)
             return _solve_prescribed_delta(prob, float(delta), guess, opts, t0)
+        if S is not None:
+            check_range("S", S, 0.0, 10.0)
+            return _solve_prescribed_S(prob, float(S), guess, opts, t0)
         if guess is None and math.isfinite(V_on) and scene.V <= V_on:
             return _no_fast_flow_result(
                 scene, opts, t0, f"no fast flow: V = {scene.V:g} <= onset {V_on:.6g}")
@@ -352,3 +361,53 @@ def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
     return _assemble(prob, sol, delta, S, opts, dict(mode="prescribed V", history=history,
                                                      onset_velocity=V_on, fast_flow=True),
                      t0, STATUS_SUCCESS, "converged")
+
+
+def _solve_prescribed_S(prob: _Problem, S_target: float, guess, opts, t0) -> SteadyState:
+    """Stress-driven wall: secant in delta on S(delta), then the BVP with unknown delta."""
+    sc = prob.scene
+    start = guess if _warm(prob, guess) is not None else _solve_prescribed_V(
+        prob, None, opts, t0, onset_velocity(sc))
+    if not start.success or start.delta <= 0:
+        return _failure(sc, t0, STATUS_FAILED, "no fast-flow state to start the stress-driven "
+                        "search from: " + start.message)
+    delta, x, Y, S = _warm(prob, start)
+    pts = []
+    for _ in range(_MAX_SECANT):
+        if abs(S - S_target) <= 1e-10 * S_target:
+            break
+        if len(pts) >= 2 and pts[-1][1] != pts[-2][1]:
+            (d1, S1), (d2, S2) = pts[-2], pts[-1]
+            new = d2 + (S_target - S2) * (d2 - d1) / (S2 - S1)
+        else:
+            new = delta * (1.05 if S < S_target else 0.95)
+        new = float(min(max(new, 0.5 * delta), 2.0 * delta, 0.95 * sc.h))
+        sol = _solve_delta(prob, new, x, Y, S, opts)
+        if sol.status != 0:
+            return _failure(sc, t0, STATUS_FAILED, f"prescribed-delta BVP failed at delta = {new:g} "
+                            f"while searching for S = {S_target:g}: {sol.message}")
+        delta, x, Y, S = new, sol.x, sol.y, float(sol.p[0])
+        pts.append((delta, S))
+        if abs(S - S_target) <= 1e-3 * S_target:
+            break
+    else:
+        return _failure(sc, t0, STATUS_NOT_CONVERGED, f"secant iteration in delta did not reach "
+                        f"S = {S_target:g} in {_MAX_SECANT} steps (last S = {S:g})")
+
+    def fun(xx, YY, p):
+        return p[0] * prob.fl.rhs(prob.y_of(xx, p[0]), YY, S_target)
+
+    def bc(Ya, Yb, p):
+        T_E, u_E, Q_E = prob.fl.interface_values(p[0], S_target)
+        _, Q_B = prob.fl.wall_values(Yb[0], S_target)
+        return np.array([Ya[0] - math.log(T_E), Ya[1] - u_E, Ya[2] - Q_E, Yb[2] + Q_B])
+
+    sol = _scipy_solve_bvp(fun, bc, x, Y, p=[delta], tol=opts["tol"], max_nodes=opts["max_nodes"])
+    if sol.status != 0 or not 0.0 < float(sol.p[0]) < sc.h:
+        return _failure(sc, t0, STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED,
+                        f"stress-driven BVP: {sol.message}")
+    delta = float(sol.p[0])
+    V = prob.wall_velocity(sol.y[:, -1], S_target)
+    prob2 = _Problem(sc.with_V(V))
+    return _assemble(prob2, sol, delta, S_target, opts, dict(mode="prescribed S", V=V), t0,
+                     STATUS_SUCCESS, "converged (S prescribed)")
