@@ -129,21 +129,70 @@ def _guess_S(scene: Scene) -> float:
     return S if math.isfinite(S) and S > 0 else 0.4
 
 
+def _wall_energy_residual(prob: _Problem, Y, S) -> float:
+    """Q(h) + Q_B: the wall energy condition (12) left unsatisfied by a shot profile."""
+    _, Q_B = prob.fl.wall_values(Y[0, -1], S)
+    return float(Y[2, -1] + Q_B)
+
+
 def _initial_guess(prob: _Problem, delta0: float, S0: float):
-    """Mesh and profiles for a trial delta, shrinking delta until the upward integration survives."""
+    """Mesh, profiles and S for a trial delta, by shooting from the interface.
+
+    For each trial delta (shrunk until integrations survive) S is scanned on a
+    geometric grid; where the wall energy residual changes sign the root is
+    bracketed and refined, so the guess satisfies the ODEs, the three interface
+    conditions and (nearly) the wall energy condition. Returns
+    (delta, x, Y, S) or None.
+    """
     x = np.linspace(0.0, 1.0, _GUESS_NODES)
     delta = delta0
+    grid = S0 * np.geomspace(0.25, 2.5, 12)
     for _ in range(30):
-        Y = prob.shoot(delta, S0, x)
-        if Y is not None:
-            return delta, x, Y
+        shots = []
+        for S in grid:
+            Y = prob.shoot(delta, S, x)
+            shots.append((S, Y, _wall_energy_residual(prob, Y, S) if Y is not None else math.nan))
+        ok = [(S, Y, R) for S, Y, R in shots if Y is not None and math.isfinite(R)]
+        if ok:
+            for (Sa, Ya, Ra), (Sb, Yb, Rb) in zip(shots[:-1], shots[1:]):
+                if Ya is not None and Yb is not None and math.isfinite(Ra) and math.isfinite(Rb) \
+                        and np.sign(Ra) != np.sign(Rb):
+                    for _ in range(30):             # bisection, bounded
+                        Sm = 0.5 * (Sa + Sb)
+                        Ym = prob.shoot(delta, Sm, x)
+                        Rm = _wall_energy_residual(prob, Ym, Sm) if Ym is not None else math.nan
+                        if not math.isfinite(Rm):
+                            break
+                        if np.sign(Rm) == np.sign(Ra):
+                            Sa, Ya, Ra = Sm, Ym, Rm
+                        else:
+                            Sb, Yb, Rb = Sm, Ym, Rm
+                        if abs(Sb - Sa) < 1e-4 * Sa:
+                            break
+                    S, Y, _ = min(((Sa, Ya, Ra), (Sb, Yb, Rb)), key=lambda t: abs(t[2]))
+                    return delta, x, Y, S
+            S, Y, _ = min(ok, key=lambda t: abs(t[2]))
+            return delta, x, Y, S
         delta *= 0.7
     return None
 
 
-def _solve_delta(prob: _Problem, delta, x, Y, S, opts):
-    return _scipy_solve_bvp(prob.fun_d(delta), prob.bc_d(delta), x, Y, p=[S],
-                            tol=opts["tol"], max_nodes=opts["max_nodes"])
+#: Tolerance of the intermediate prescribed-delta solves of a search (the final
+#: solve uses the user's tol); they only have to locate delta.
+_SEARCH_TOL = 1e-5
+
+
+#: Node budget of those intermediate solves: a failing trial ends early.
+_SEARCH_NODES = 3000
+
+
+def _solve_delta(prob: _Problem, delta, x, Y, S, opts, tol=None):
+    """Prescribed-delta solve; with ``tol`` given, an intermediate search step."""
+    if tol is None:
+        return _scipy_solve_bvp(prob.fun_d(delta), prob.bc_d(delta), x, Y, p=[S],
+                                tol=opts["tol"], max_nodes=opts["max_nodes"])
+    return _scipy_solve_bvp(prob.fun_d(delta), prob.bc_d(delta), x, Y, p=[S], tol=tol,
+                            max_nodes=min(opts["max_nodes"], _SEARCH_NODES))
 
 
 def _assemble(prob: _Problem, sol, delta, S, opts, method_info, t0, status, message):
@@ -242,112 +291,131 @@ def _warm(prob: _Problem, guess: SteadyState):
     return guess.delta, fl["x"], fl["y"], guess.S
 
 
+def _continue_in_delta(prob, delta_from, x, Y, S, delta_to, opts):
+    """Prescribed-delta solutions stepped from delta_from to delta_to (bounded)."""
+    d = delta_from
+    loose = max(opts["tol"], _SEARCH_TOL)
+    sol = _solve_delta(prob, d, x, Y, S, opts, tol=loose)
+    if sol.status != 0:
+        return sol, d
+    step = 1.3
+    for _ in range(200):
+        if abs(d - delta_to) <= 1e-12 * delta_to:
+            break
+        nd = min(d * step, delta_to) if delta_to > d else max(d / step, delta_to)
+        trial = _solve_delta(prob, nd, sol.x, sol.y, float(sol.p[0]), opts, tol=loose)
+        if trial.status == 0:
+            sol, d = trial, nd
+            step = min(step * 1.2, 1.5)
+        else:
+            step = 1.0 + 0.5 * (step - 1.0)
+            if step < 1.001:
+                break
+    if sol.status == 0 and loose > opts["tol"]:
+        sol = _solve_delta(prob, d, sol.x, sol.y, float(sol.p[0]), opts)
+    return sol, d
+
+
 def _solve_prescribed_delta(prob, delta, guess, opts, t0):
     sc = prob.scene
     warm = _warm(prob, guess)
     if warm is not None:
-        _, x, Y, S = warm
+        d0, x, Y, S = warm
     else:
-        S = _guess_S(sc)
-        g = _initial_guess(prob, delta, S)
-        if g is None or abs(g[0] - delta) > 1e-12:
-            x = np.linspace(0, 1, _GUESS_NODES)
-            Y = _ramp_guess(prob, delta, S, x)
-        else:
-            _, x, Y = g
-    sol = _solve_delta(prob, delta, x, Y, S, opts)
+        g = _initial_guess(prob, delta, _guess_S(sc))
+        if g is None:
+            return _failure(sc, t0, STATUS_FAILED, "could not build an initial guess for "
+                            f"delta = {delta:g}: the upward integration ran away")
+        d0, x, Y, S = g
+    sol, d = _continue_in_delta(prob, d0, x, Y, S, delta, opts)
+    if sol.status == 0 and abs(d - delta) > 1e-12 * delta:
+        return _failure(sc, t0, STATUS_FAILED, f"continuation in delta stalled at delta = {d:g} "
+                        f"before reaching {delta:g}")
     S = float(sol.p[0])
     V = prob.wall_velocity(sol.y[:, -1], S)
     status = STATUS_SUCCESS if sol.status == 0 else (STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED)
-    new_scene = sc.with_V(V) if (sol.status == 0 and math.isfinite(V) and V > 0) else sc
+    if status == STATUS_SUCCESS and not (math.isfinite(V) and V > 0):
+        return _failure(sc, t0, STATUS_FAILED, f"delta = {delta:g} gives a non-positive wall velocity")
+    new_scene = sc.with_V(V) if status == STATUS_SUCCESS else sc
     prob2 = _Problem(new_scene)
-    res = _assemble(prob2, sol, delta, S, opts, dict(mode="prescribed delta", V=V), t0, status,
-                    "converged (delta prescribed)" if sol.status == 0 else f"solve_bvp: {sol.message}")
-    return res
+    return _assemble(prob2, sol, delta, S, opts, dict(mode="prescribed delta", V=V), t0, status,
+                     "converged (delta prescribed)" if sol.status == 0 else f"solve_bvp: {sol.message}")
 
 
-def _ramp_guess(prob, delta, S, x):
-    """A last-resort guess: linear ramps between interface values and a hotter wall."""
-    T_E, u_E, Q_E = prob.fl.interface_values(delta, S)
-    z = math.log(T_E) + x * math.log(4.0)
-    u = u_E + x * max(prob.scene.V * 0.5, 1e-3)
-    Q = Q_E * (1 - x) - 0.05 * x
-    return np.vstack((z, u, Q))
+def _secant_in_delta(prob: _Problem, opts, start, history):
+    """Secant iteration on delta with the prescribed-delta problem until V(delta) ~ V.
 
-
-def _diagnose(prob: _Problem, opts, V_on) -> str:
-    """Why no fast-flow state was found: compare V with the range of V(delta) on a coarse sample."""
+    ``start`` is (delta, x, Y, S) of a warm start, or None for the cold guess.
+    Returns (delta, x, Y, S) close to the target, or a failure message.
+    """
     sc = prob.scene
-    Vs = []
-    for frac in (0.05, 0.25, 0.5, 0.75, 0.95):
-        r = _solve_prescribed_delta(prob, frac * sc.h, None, opts, time.perf_counter())
-        if r.success:
-            Vs.append(r.info["V"])
-    if not Vs:
-        return "; the prescribed-delta problem failed on every sample of delta in (0, h)"
-    lo, hi = min(Vs), max(Vs)
-    if sc.V > hi and (not math.isfinite(V_on) or sc.V > V_on):
-        return (f"; V exceeds the onset velocity {V_on:.4g} of the bed-only state and the sampled "
-                f"fast-flow branch with a bed covers only V in [{lo:.4g}, {hi:.4g}] for delta in "
-                f"(0, h): the fast flow would fill the gap, which this model (a bed below the fast "
-                f"flow) does not describe")
-    return f"; sampled fast-flow branch covers V in [{lo:.4g}, {hi:.4g}] for delta in (0, h)"
+    V = sc.V
+    S0 = _guess_S(sc)
+    if start is None:
+        g = _initial_guess(prob, min(max(2.0 * V, 1.0), 0.5 * sc.h), S0)
+        if g is None:
+            return "could not build an initial guess: the upward integration from the " \
+                   "interface ran away for every trial delta"
+        delta, x, Y, S = g
+    else:
+        delta, x, Y, S = start
+    pts = []
+    search_tol = max(opts["tol"], _SEARCH_TOL)
+    for _ in range(_MAX_SECANT):
+        sol = _solve_delta(prob, delta, x, Y, S, opts, tol=search_tol)
+        if sol.status != 0:
+            if pts:
+                # step back toward the last good delta
+                delta = 0.5 * (delta + pts[-1][0])
+                x, Y, S = pts[-1][2], pts[-1][3], pts[-1][4]
+                continue
+            delta *= 0.7
+            gg = _initial_guess(prob, delta, S0)
+            if gg is None:
+                break
+            delta, x, Y, S = gg
+            continue
+        S = float(sol.p[0])
+        Vd = prob.wall_velocity(sol.y[:, -1], S)
+        pts.append((delta, Vd, sol.x, sol.y, S))
+        history.append((delta, Vd))
+        x, Y = sol.x, sol.y
+        if abs(Vd - V) <= 1e-3 * V:
+            return delta, x, Y, S
+        if len(pts) == 1:
+            new = delta * V / Vd if Vd > 0 else 1.5 * delta
+        else:
+            (d1, V1), (d2, V2) = pts[-2][:2], pts[-1][:2]
+            slope = (V2 - V1) / (d2 - d1) if d2 != d1 else 0.0
+            new = d2 + (V - V2) / slope if slope > 0 else d2 * 1.3 if V2 < V else d2 * 0.7
+        delta = float(min(max(new, 0.5 * delta), 2.0 * delta, 0.95 * sc.h))
+    if not pts:
+        return "the prescribed-delta BVP failed for every trial delta"
+    return f"secant iteration in delta did not reach V = {V:g} in {_MAX_SECANT} steps"
 
 
 def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
     sc = prob.scene
-    V = sc.V
+    history: list = []
+    info = dict(mode="prescribed V", history=history, onset_velocity=V_on, fast_flow=True)
     warm = _warm(prob, guess)
-    history = []
     if warm is not None:
+        # Direct solve from the neighbouring solution; on failure, search in delta from it.
         delta, x, Y, S = warm
-    else:
-        # Secant iteration on delta with the prescribed-delta problem.
-        S0 = _guess_S(sc)
-        g = _initial_guess(prob, min(max(2.0 * V, 1.0), 0.5 * sc.h), S0)
-        if g is None:
-            return _failure(sc, t0, STATUS_FAILED, "could not build an initial guess: the "
-                            "upward integration from the interface ran away for every trial delta")
-        delta, x, Y = g
-        S = S0
-        pts = []
-        for it in range(_MAX_SECANT):
-            sol = _solve_delta(prob, delta, x, Y, S, opts)
-            if sol.status != 0:
-                if pts:
-                    # step back toward the last good delta
-                    delta = 0.5 * (delta + pts[-1][0])
-                    x, Y, S = pts[-1][2], pts[-1][3], pts[-1][4]
-                    continue
-                delta *= 0.7
-                gg = _initial_guess(prob, delta, S0)
-                if gg is None:
-                    break
-                delta, x, Y = gg
-                continue
-            S = float(sol.p[0])
-            Vd = prob.wall_velocity(sol.y[:, -1], S)
-            pts.append((delta, Vd, sol.x, sol.y, S))
-            history.append((delta, Vd))
-            if abs(Vd - V) <= 1e-3 * V:
-                x, Y = sol.x, sol.y
-                break
-            x, Y = sol.x, sol.y
-            if len(pts) == 1:
-                new = delta * V / Vd if Vd > 0 else 1.5 * delta
-            else:
-                (d1, V1), (d2, V2) = pts[-2][:2], pts[-1][:2]
-                slope = (V2 - V1) / (d2 - d1) if d2 != d1 else 0.0
-                new = d2 + (V - V2) / slope if slope > 0 else d2 * 1.3 if V2 < V else d2 * 0.7
-            new = min(max(new, 0.5 * delta), 2.0 * delta, 0.95 * sc.h)
-            delta = float(new)
-        else:
-            return _failure(sc, t0, STATUS_NOT_CONVERGED,
-                            f"secant iteration in delta did not reach V = {V:g} in {_MAX_SECANT} "
-                            "steps" + _diagnose(prob, opts, V_on), history=history)
-        if not pts:
-            return _failure(sc, t0, STATUS_FAILED, "the prescribed-delta BVP failed for every trial delta",
-                            history=history)
+        sol = _scipy_solve_bvp(prob.fun_V, prob.bc_V, x, Y, p=[delta, S], tol=opts["tol"],
+                               max_nodes=opts["max_nodes"])
+        if sol.status == 0 and 0.0 < sol.p[0] < sc.h and sol.p[1] > 0:
+            delta, S = (float(v) for v in sol.p)
+            return _assemble(prob, sol, delta, S, opts, dict(info, warm=True), t0,
+                             STATUS_SUCCESS, "converged")
+        log.debug("warm start failed (%s); searching in delta from the guess", sol.message)
+    found = _secant_in_delta(prob, opts, warm, history)
+    if isinstance(found, str) and warm is not None:
+        found = _secant_in_delta(prob, opts, None, history)   # cold, as a last resort
+    if isinstance(found, str):
+        status = STATUS_NOT_CONVERGED if found.startswith("secant") else STATUS_FAILED
+        return _failure(sc, t0, status, found + _diagnose(prob, opts, V_on), history=history)
+    delta, x, Y, S = found
     sol = _scipy_solve_bvp(prob.fun_V, prob.bc_V, x, Y, p=[delta, S], tol=opts["tol"],
                            max_nodes=opts["max_nodes"])
     if sol.status != 0:
@@ -358,9 +426,7 @@ def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
         return _failure(sc, t0, STATUS_FAILED,
                         f"BVP converged to an unphysical state (delta = {delta:g}, S = {S:g})",
                         history=history)
-    return _assemble(prob, sol, delta, S, opts, dict(mode="prescribed V", history=history,
-                                                     onset_velocity=V_on, fast_flow=True),
-                     t0, STATUS_SUCCESS, "converged")
+    return _assemble(prob, sol, delta, S, opts, info, t0, STATUS_SUCCESS, "converged")
 
 
 def _solve_prescribed_S(prob: _Problem, S_target: float, guess, opts, t0) -> SteadyState:
@@ -382,7 +448,7 @@ def _solve_prescribed_S(prob: _Problem, S_target: float, guess, opts, t0) -> Ste
         else:
             new = delta * (1.05 if S < S_target else 0.95)
         new = float(min(max(new, 0.5 * delta), 2.0 * delta, 0.95 * sc.h))
-        sol = _solve_delta(prob, new, x, Y, S, opts)
+        sol = _solve_delta(prob, new, x, Y, S, opts, tol=max(opts["tol"], _SEARCH_TOL))
         if sol.status != 0:
             return _failure(sc, t0, STATUS_FAILED, f"prescribed-delta BVP failed at delta = {new:g} "
                             f"while searching for S = {S_target:g}: {sol.message}")
