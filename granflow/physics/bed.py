@@ -42,6 +42,11 @@ def _cf_tail(x):
     continued fraction of E1); with 20 terms it is exact to round-off for
     x >= 10 (below that the direct form e^x E1(x) is used).
     """
+    if np.ndim(x) == 0:            # plain floats: several times faster than 0-d arrays
+        xf, t = float(x), 0.0
+        for k in range(_CF_TERMS, 0, -1):
+            t = k * k / (xf + 2 * k + 1 - t)
+        return np.float64(t)
     x = np.asarray(x, dtype=float)
     t = np.zeros_like(x)
     for k in range(_CF_TERMS, 0, -1):

@@ -93,7 +93,7 @@ def nu_from_pressure(p, T, mat: Material):
     """Volume fraction from Eq. (2) given pressure and temperature.
 
     With a = p/(4(1+e)T), Eq. (2) reads nu^2 = a (nu_c - nu), whose positive
-    root is computed as nu = 2 a nu_c / (a + sqrt(a^2 + 4 a nu_c)); then
+    root is computed as nu = 2 nu_c / (1 + sqrt(1 + 4 nu_c / a)); then
     nu_c - nu = nu^2 / a. Both forms are free of cancellation, so nu_c - nu
     keeps full relative accuracy when it is 1e-15 or smaller.
 
@@ -103,7 +103,9 @@ def nu_from_pressure(p, T, mat: Material):
         The volume fraction and nu_c - nu.
     """
     a = np.asarray(p, dtype=float) / (4.0 * (1 + mat.e) * np.asarray(T, dtype=float))
-    nu = 2.0 * a * mat.nu_c / (a + np.sqrt(a * a + 4.0 * a * mat.nu_c))
+    with np.errstate(divide="ignore"):
+        # 2 nu_c / (1 + sqrt(1 + 4 nu_c / a)): no a*a, so no overflow for T -> 0.
+        nu = 2.0 * mat.nu_c / (1.0 + np.sqrt(1.0 + 4.0 * mat.nu_c / a))
     dnu = nu * nu / a
     # For a >> 1 the root can round one ulp above nu_c; dnu is unaffected.
     return np.minimum(nu, mat.nu_c), dnu

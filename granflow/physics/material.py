@@ -156,18 +156,29 @@ class Material:
     name: str = field(default="custom", compare=False)
 
     def __post_init__(self) -> None:
-        check_range("e", self.e, 0.0, 1.0)
-        check_range("eps", self.eps, 0.0, 1.0)
-        check_range("nu_c", self.nu_c, 0.49, 0.64)
-        check_range("nu_E", self.nu_E, 0.49, self.nu_c)
-        check_range("psi", self.psi, 0.0, math.pi / 2.0, high_open=False)
+        checked = dict(
+            e=check_range("e", self.e, 0.0, 1.0),
+            eps=check_range("eps", self.eps, 0.0, 1.0),
+            nu_c=check_range("nu_c", self.nu_c, 0.49, 0.64),
+        )
+        checked["nu_E"] = check_range("nu_E", self.nu_E, 0.49, checked["nu_c"])
+        checked["psi"] = check_range("psi", self.psi, 0.0, math.pi / 2.0, high_open=False)
+        checked["B"] = check_range("B", self.B, 0.0, 1e6)
+        for name, value in checked.items():   # store floats, whatever was passed
+            object.__setattr__(self, name, value)
         if abs(self.psi - PSI_SINGULAR) < PSI_SINGULAR_BAND:
             raise ValueError(
                 f"psi = {self.psi!r} is too close to {PSI_SINGULAR:.4f} rad, where the "
                 "wall slip (11) is singular: allowed (0, pi/2] outside "
                 f"({PSI_SINGULAR - PSI_SINGULAR_BAND:.3f}, {PSI_SINGULAR + PSI_SINGULAR_BAND:.3f})"
             )
-        check_range("B", self.B, 0.0, 1e6)
+        from .boundary import slip_coefficient
+        c = slip_coefficient(self)
+        if not c > 0:
+            raise ValueError(
+                f"psi = {self.psi!r} gives a non-positive wall-slip coefficient of Eq. (11) "
+                f"({c:.3g}) for e = {self.e:g}, B = {self.B:g}: allowed psi in (0, pi/2] where "
+                "it is positive (for the paper's sets, outside about 1.11 to 1.27 rad)")
 
     def replace(self, **changes) -> "Material":
         """Return a copy with some fields changed (validated again)."""

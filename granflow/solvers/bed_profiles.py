@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.optimize import brentq
 
 from ..physics import boundary, closures
 from ..physics.bed import bed_temperature, bed_velocity_prefactor
@@ -17,7 +18,8 @@ def bed_profiles(scene: Scene, y, delta, S, T_E, Q_E):
     """u, nu, T, Q in the bed y <= h - delta, from Eqs. (17)-(19) or (27)-(29).
 
     The flux in the bed is that of the linear equation (15) with a uniform
-    conductivity, Q = Q_E T / T_E, which is Q_E at the interface.
+    conductivity, Q = Q_E T / T_E, which is Q_E at the interface (the bed of
+    the finite-volume solver has the same uniform conductivity).
     """
     m = scene.material
     y = np.asarray(y, dtype=float)
@@ -28,21 +30,30 @@ def bed_profiles(scene: Scene, y, delta, S, T_E, Q_E):
     return u, nu, T, Q
 
 
-def _no_fast_flow_stress(scene: Scene) -> float:
-    """S with the bed at the moving wall (delta = 0).
+def _wall_L(scene: Scene, S: float, T_h: float) -> float:
+    """Correlation length at the moving wall when the bed reaches it.
 
-    Slip (11), wall flux (12) with the bed L of (16), and the bed flux (25)/(13)
-    at p = 1 give c_slip S^2 T^1/2 - c_w T^1/2 / L = c_E T^1/2: T cancels and
-    S = [(c_E + c_w / L) / c_slip]^1/2, independent of V.
+    ``options.interface_L == "fast"``: Eq. (7) with the bed shear rate of
+    (14), u' = C S T^1/2 at p = 1, and the wall volume fraction; ``"bed"``:
+    Eq. (16). Either way the state is the delta -> 0 limit of the fast-flow
+    conditions, which use the same L in (12) and (13).
     """
+    if scene.options.interface_L == "bed":
+        return scene.bed_L
     m = scene.material
-    L = scene.bed_L
-    c_E = -float(boundary.bed_energy_flux(1.0, 1.0, L, m, scene.options))
-    c_w = boundary.wall_dissipation_coefficient(m)
-    c_s = boundary.slip_coefficient(m)
-    if c_s <= 0:
-        return math.nan
-    return math.sqrt((c_E + c_w / L) / c_s)
+    nu_h, _ = closures.nu_from_pressure(1.0, T_h, m)
+    du = bed_velocity_prefactor(m) * S * math.sqrt(T_h)
+    return float(closures.correlation_length(nu_h, T_h, du, m, scene.options))
+
+
+def _wall_residual(scene: Scene, S: float, T_h: float) -> float:
+    """Q_E + Q_B at the moving wall, divided by T_h^1/2: zero when (12) meets (13)/(25)."""
+    m = scene.material
+    L = _wall_L(scene, S, T_h)
+    u_B = float(boundary.wall_slip(S, T_h, m))
+    Q_E = float(boundary.bed_energy_flux(1.0, T_h, L, m, scene.options))   # Q(h) from the bed
+    Q_B = float(boundary.wall_energy_flux(S, u_B, T_h, L, m))             # Q(h) = -Q_B
+    return (Q_E + Q_B) / math.sqrt(T_h)
 
 
 def _wall_velocity_factor(scene: Scene, S: float) -> float:
@@ -52,30 +63,50 @@ def _wall_velocity_factor(scene: Scene, S: float) -> float:
                 + boundary.slip_coefficient(m))
 
 
+def _root_in_S(f) -> float:
+    """Root of f(S) on (1e-4, 20), bracketed on a geometric grid; NaN if none."""
+    grid = np.geomspace(1e-4, 20.0, 60)
+    vals = [f(S) for S in grid]
+    for a, b, fa, fb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:]):
+        if math.isfinite(fa) and math.isfinite(fb) and fa * fb <= 0:
+            return brentq(f, a, b, xtol=1e-14, rtol=1e-13, maxiter=200)
+    return math.nan
+
+
 def onset_velocity(scene: Scene) -> float:
     """Largest V for which the bed reaches the moving wall (nu(h) = nu_E).
 
-    Below it no fast flow exists on the branch that starts from rest; above
-    it the state without fast flow would need nu(h) < nu_E.
+    At this V the state without fast flow has T(h) equal to the switch
+    temperature; above it that state would need nu(h) < nu_E.
     """
-    S = _no_fast_flow_stress(scene)
+    T_sw = float(scene.switch_temperature(scene.h))
+    S = _root_in_S(lambda S: _wall_residual(scene, S, T_sw))
     if not math.isfinite(S):
         return math.nan
-    T_sw = float(scene.switch_temperature(scene.h))
     return _wall_velocity_factor(scene, S) * math.sqrt(T_sw)
 
 
 def no_fast_flow_state(scene: Scene, y):
-    """Profiles and scalars of the state with delta = 0.
+    """Profiles and scalars of the state with delta = 0 at the scene's V.
+
+    The slip (11) with the bed velocity (19)/(29) at delta = 0 gives
+    T_h^1/2 = V / (S (C bed_shape(h) + c_slip)); the wall energy flux (12)
+    must then equal the flux drawn by the bed (13)/(25), which fixes S
+    (with the bed L of (16) T_h cancels and S does not depend on V).
 
     Returns
     -------
     dict with S, T_h, u_slip, valid (nu(h) >= nu_E) and profiles u, nu, T, Q on y.
     """
     m = scene.material
-    S = _no_fast_flow_stress(scene)
-    T_h = (scene.V / _wall_velocity_factor(scene, S)) ** 2
-    Q_h = float(boundary.bed_energy_flux(1.0, T_h, scene.bed_L, m, scene.options))
+
+    def T_of(S):
+        return (scene.V / _wall_velocity_factor(scene, S)) ** 2
+
+    S = _root_in_S(lambda S: _wall_residual(scene, S, T_of(S)))
+    T_h = T_of(S)
+    L = _wall_L(scene, S, T_h)
+    Q_h = float(boundary.bed_energy_flux(1.0, T_h, L, m, scene.options))
     u, nu, T, Q = bed_profiles(scene, y, 0.0, S, T_h, Q_h)
     valid = T_h <= float(scene.switch_temperature(scene.h))
     return dict(S=S, T_h=T_h, u_slip=float(boundary.wall_slip(S, T_h, m)), valid=valid,

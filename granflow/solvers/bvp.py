@@ -45,12 +45,13 @@ _GUESS_NODES = 41
 class BVPOptions(dict):
     """Options of the BVP solver (validated).
 
-    tol : residual tolerance of solve_bvp (default 1e-8), in (1e-13, 1e-2).
+    tol : residual tolerance of solve_bvp (default 1e-6: delta and S then agree
+        with tol = 1e-10 to ~2e-9), in (1e-13, 1e-2).
     max_nodes : node budget of solve_bvp (default 20000), in [50, 1e6].
     bed_points : number of output points in the bed (default 400), in [2, 1e6].
     """
 
-    DEFAULTS = dict(tol=1e-8, max_nodes=20000, bed_points=400)
+    DEFAULTS = dict(tol=1e-6, max_nodes=20000, bed_points=400)
 
     def __init__(self, **kw):
         unknown = set(kw) - set(self.DEFAULTS)
@@ -124,8 +125,8 @@ class _Problem:
 
 
 def _guess_S(scene: Scene) -> float:
-    from .bed_profiles import _no_fast_flow_stress
-    S = _no_fast_flow_stress(scene)
+    """Centre of the scan for S: the stress of the state without fast flow."""
+    S = no_fast_flow_state(scene, np.array([scene.h]))["S"]
     return S if math.isfinite(S) and S > 0 else 0.4
 
 
@@ -284,11 +285,21 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
         return _solve_prescribed_V(prob, guess, opts, t0, V_on)
 
 
+#: A warm start hands on at most this many nodes: solve_bvp only ever adds
+#: nodes, so without resampling the mesh grows along a sweep.
+_WARM_NODES = 201
+
+
 def _warm(prob: _Problem, guess: SteadyState):
     fl = guess.info.get("fast_layer") if guess is not None else None
     if not fl or guess.method != "bvp" or not guess.success or guess.delta <= 0:
         return None
-    return guess.delta, fl["x"], fl["y"], guess.S
+    x, Y = fl["x"], fl["y"]
+    if x.size > _WARM_NODES:
+        xn = np.linspace(0.0, 1.0, _WARM_NODES)
+        Y = np.vstack([np.interp(xn, x, row) for row in Y])
+        x = xn
+    return guess.delta, x, Y, guess.S
 
 
 def _continue_in_delta(prob, delta_from, x, Y, S, delta_to, opts):
@@ -392,6 +403,25 @@ def _secant_in_delta(prob: _Problem, opts, start, history):
     if not pts:
         return "the prescribed-delta BVP failed for every trial delta"
     return f"secant iteration in delta did not reach V = {V:g} in {_MAX_SECANT} steps"
+
+
+def _diagnose(prob: _Problem, opts, V_on) -> str:
+    """Why no fast-flow state was found: compare V with the range of V(delta) on a coarse sample."""
+    sc = prob.scene
+    Vs = []
+    for frac in (0.05, 0.25, 0.5, 0.75, 0.95):
+        r = _solve_prescribed_delta(prob, frac * sc.h, None, opts, time.perf_counter())
+        if r.success:
+            Vs.append(r.info["V"])
+    if not Vs:
+        return "; the prescribed-delta problem failed on every sample of delta in (0, h)"
+    lo, hi = min(Vs), max(Vs)
+    if sc.V > hi and (not math.isfinite(V_on) or sc.V > V_on):
+        return (f"; V exceeds the onset velocity {V_on:.4g} of the bed-only state and the sampled "
+                f"fast-flow branch with a bed covers only V in [{lo:.4g}, {hi:.4g}] for delta in "
+                f"(0, h): the fast flow would fill the gap, which this model (a bed below the fast "
+                f"flow) does not describe")
+    return f"; sampled fast-flow branch covers V in [{lo:.4g}, {hi:.4g}] for delta in (0, h)"
 
 
 def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:

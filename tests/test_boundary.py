@@ -1,0 +1,151 @@
+"""Boundary conditions (11), (12), (13)/(25) against values worked by hand."""
+
+import math
+
+import numpy as np
+import pytest
+
+from granflow.physics import boundary as bc
+from granflow.physics.material import (ANNULAR_PAPER, B_RICHMAN_LIKELY, B_RICHMAN_PRINTED,
+                                       PLANAR_PAPER, Material, ModelOptions)
+
+pytestmark = pytest.mark.usefixtures("fp_raise")   # NumPy floating-point errors raise
+
+SQPI = math.sqrt(math.pi)
+PL = PLANAR_PAPER
+AN = ANNULAR_PAPER
+J09 = 0.95 + math.pi * 3.61 * 1.7 / 91.96      # J(0.9) = 1.1596559
+J07 = 0.85 + math.pi * 2.89 * 1.1 / 83.64      # J(0.7) = 0.9694061
+M09 = 0.95 + 9 * math.pi * 3.61 * 0.8 / 122.4  # M(0.9) = 1.6171264
+M07 = 0.85 + 9 * math.pi * 2.89 * 0.4 / 111.2  # M(0.7) = 1.1439310
+
+# psi = pi/6: sin^2 = 1/4, csc^2 = 4, cos = 3^1/2/2 = 0.8660254, 1 - cos = 0.1339746
+COS = math.sqrt(3) / 2
+# denominator of (11): (2/3) * 4 * 0.1339746 - 0.8660254 = 0.3572656 - 0.8660254 = -0.5087598
+DEN = (2 / 3) * 4 * (1 - COS) - COS
+
+
+def slip_by_hand(e, J, B):
+    # Eq. (11): (pi/2)^1/2 { [1 - 5(1+e)(1+B) sin^2 psi/(2^5/2 J)] / DEN + 5(1+e)/(2^3/2 J) }
+    num = 1 - 5 * (1 + e) * (1 + B) * 0.25 / (2 ** 2.5 * J)
+    return math.sqrt(math.pi / 2) * (num / DEN + 5 * (1 + e) / (2 ** 1.5 * J))
+
+
+def test_slip_denominator_by_hand():
+    assert DEN == pytest.approx(-0.5087598, rel=1e-7)
+
+
+@pytest.mark.parametrize("mat,e,J,B,value", [
+    # B likely, planar: num = 1 - 9.5*1.1851201*0.25/(5.6568542*1.1596559) = 0.5709362
+    #   -> 1.2533141 * (0.5709362/(-0.5087598) + 9.5/(2.8284271*1.1596559)) = 2.2235396
+    (PL, 0.9, J09, B_RICHMAN_LIKELY, 2.2235396),
+    (AN, 0.7, J07, B_RICHMAN_LIKELY, 2.5531887),
+    # B printed (26.657): num = 1 - 9.5*27.657298*0.25/6.5600 = -9.0131157 -> 25.833556
+    (PL, 0.9, J09, B_RICHMAN_PRINTED, 25.833556),
+    (AN, 0.7, J07, B_RICHMAN_PRINTED, 27.823758),
+])
+def test_slip_coefficient_eq11_both_B(mat, e, J, B, value):
+    m = mat.replace(B=B)
+    assert slip_by_hand(e, J, B) == pytest.approx(value, rel=1e-7)
+    assert bc.slip_coefficient(m) == pytest.approx(slip_by_hand(e, J, B), rel=1e-13)
+    # u_B = c S T_h^1/2: S = 0.44, T_h = 0.04
+    assert bc.wall_slip(0.44, 0.04, m) == pytest.approx(value * 0.44 * 0.2, rel=1e-7)
+
+
+def test_printed_B_slips_an_order_of_magnitude_more():
+    # the point of reading note 2: with the printed B the slip is ~12x larger
+    ratio = bc.slip_coefficient(PL.replace(B=B_RICHMAN_PRINTED)) / bc.slip_coefficient(PL)
+    assert ratio == pytest.approx(25.833556 / 2.2235396, rel=1e-6)
+
+
+def test_slip_is_singular_near_1_0957_rad():
+    # the denominator of (11) changes sign at PSI_SINGULAR: the coefficient grows like
+    # 1/(psi - PSI_SINGULAR) on either side of the excluded band, and changes sign
+    from granflow.physics.material import PSI_SINGULAR
+    near = bc.slip_coefficient(Material(psi=PSI_SINGULAR - 0.021))
+    far = bc.slip_coefficient(Material(psi=PSI_SINGULAR - 0.3))
+    from types import SimpleNamespace
+    above_mat = SimpleNamespace(e=PL.e, psi=PSI_SINGULAR + 0.021, B=PL.B)
+    above = bc.slip_coefficient(above_mat)
+    assert near > 5 * far > 0
+    assert above < 0
+    # a bumpiness with a negative slip coefficient is rejected by Material
+    with pytest.raises(ValueError, match="^psi "):
+        Material(psi=PSI_SINGULAR + 0.021)
+
+
+def test_slip_vectorised():
+    T = np.array([1e-4, 1e-2, 1.0])
+    assert bc.wall_slip(0.5, T, PL) == pytest.approx(2.2235396 * 0.5 * np.sqrt(T), rel=1e-7)
+
+
+@pytest.mark.parametrize("mat,eps,cw", [
+    # c_w = 2^3/2 (1 - cos psi) csc^2 psi (1 - eps)/pi^1/2 = 2.8284271*0.1339746*4*0.3/1.7724539 = 0.2565510
+    (PL, 0.7, 0.2565510),
+    (AN, 0.5, 0.4275850),
+])
+def test_wall_energy_flux_eq12_by_hand(mat, eps, cw):
+    expected_cw = 2 ** 1.5 * (1 - COS) * 4 * (1 - eps) / SQPI
+    assert expected_cw == pytest.approx(cw, rel=1e-6)
+    assert bc.wall_dissipation_coefficient(mat) == pytest.approx(expected_cw, rel=1e-13)
+    # Q_B = S u_B - c_w T_h^1/2 / L_h; S = 0.44, u_B = 0.2, T_h = 0.04, L_h = 2.5
+    expected = 0.44 * 0.2 - expected_cw * 0.2 / 2.5
+    assert bc.wall_energy_flux(0.44, 0.2, 0.04, 2.5, mat) == pytest.approx(expected, rel=1e-13)
+
+
+@pytest.mark.parametrize("mat,M,eps", [(PL, M09, 0.7), (AN, M07, 0.5)])
+def test_bed_flux_coefficient_by_hand(mat, M, eps):
+    # 2 [3 M (1-eps) / (pi L)]^1/2 with L = 1.9516981 (Eq. 16, planar):
+    # planar: 2 * sqrt(3*1.6171264*0.3/(pi*1.9516981)) = 2 * sqrt(1.4554138/6.1314404) = 0.9744106
+    L = 1.9516981
+    assert bc.bed_flux_coefficient(L, mat) == pytest.approx(2 * math.sqrt(3 * M * (1 - eps) / (math.pi * L)),
+                                                            rel=1e-13)
+    if mat is PL:
+        assert bc.bed_flux_coefficient(L, mat) == pytest.approx(0.9744106, rel=1e-6)
+
+
+def test_bed_energy_flux_eq13_planar_by_hand():
+    # Eq. (13): Q_E = -2 (1 + 0.6 g delta) [3M(1-eps)/(pi L)]^1/2 T^1/2
+    # g = 0.05, delta = 7.4 -> p_E = 1 + 0.222 = 1.222; L = 1.9516981; T_E = 2.74e-3
+    p_E = 1 + 0.6 * 0.05 * 7.4
+    assert p_E == pytest.approx(1.222, rel=1e-15)
+    expected = -2 * 1.222 * math.sqrt(3 * M09 * 0.3 / (math.pi * 1.9516981)) * math.sqrt(2.74e-3)
+    assert expected == pytest.approx(-1.222 * 0.9744106 * 0.05234501, rel=1e-6)
+    assert bc.bed_energy_flux(p_E, 2.74e-3, 1.9516981, PL) == pytest.approx(expected, rel=1e-13)
+    assert bc.bed_energy_flux(p_E, 2.74e-3, 1.9516981, PL, ModelOptions()) == pytest.approx(expected, rel=1e-13)
+
+
+def test_bed_energy_flux_eq25_annular_by_hand():
+    # Eq. (25): the same without the pressure factor (p_E = 1)
+    expected = -2 * math.sqrt(3 * M07 * 0.5 / (math.pi * 2.5861635)) * math.sqrt(0.003)
+    assert expected == pytest.approx(-0.9191208 * 0.05477226, rel=1e-6)
+    assert bc.bed_energy_flux(1.0, 0.003, 2.5861635, AN) == pytest.approx(expected, rel=1e-13)
+
+
+def test_bed_energy_flux_continuous_option():
+    # "continuous": the bed conductivity is that of Eq. (5) at nu_E, i.e. (13) divided by (1+e)
+    opt = ModelOptions(bed_flux="continuous")
+    for mat in (PL, AN):
+        paper = bc.bed_energy_flux(1.3, 0.002, 2.0, mat)
+        cont = bc.bed_energy_flux(1.3, 0.002, 2.0, mat, opt)
+        assert cont == pytest.approx(paper / (1 + mat.e), rel=1e-14)
+        assert cont < 0 and paper < 0
+
+
+def test_bed_flux_is_minus_bed_conductivity_times_gradient():
+    # (13) is -k T' with T' = T/lambda from (17) and k = bed_conductivity, lambda with L of (16)
+    from granflow.physics import closures as cl
+    for mat in (PL, AN):
+        lam = cl.bed_decay_length(mat)
+        L = cl.bed_correlation_length(mat)
+        for opt in (ModelOptions(), ModelOptions(bed_flux="continuous")):
+            k = cl.bed_conductivity(1.2, 3e-3, mat, opt)
+            assert -k * 3e-3 / lam == pytest.approx(bc.bed_energy_flux(1.2, 3e-3, L, mat, opt), rel=1e-13)
+
+
+def test_boundary_functions_are_fp_clean():
+    with np.errstate(all="raise"):
+        T = np.logspace(-30, 1, 9)
+        bc.wall_slip(0.5, T, PL)
+        bc.wall_energy_flux(0.5, 0.1, T, 1.5, PL)
+        bc.bed_energy_flux(1.0, T, 1.9, PL)
