@@ -109,13 +109,19 @@ class SteadyState:
         return nu_from_pressure(self.scene.pressure(self.y), self.T, self.scene.material)[1]
 
     def summary(self) -> dict[str, Any]:
-        """The scalar outcome as a JSON-ready dict (the CLI's ``--json`` keys)."""
+        """The scalar outcome as a JSON-ready dict (the CLI's ``--json`` keys).
+
+        When the solver did not converge the state values are None: the last
+        iterate of a failed run is not an answer (it stays in the attributes).
+        """
         d = self.scene.describe()
+        ok = bool(self.success)
         d.update(
-            success=bool(self.success), status=int(self.status), message=self.message,
-            method=self.method, delta=_num(self.delta), S=_num(self.S),
-            u_slip=_num(self.u_slip), u_wall=_num(self.u_wall), nu_wall=_num(self.nu_wall),
-            T_wall=_num(self.T_wall), seconds=float(self.seconds),
+            success=ok, status=int(self.status), message=self.message,
+            method=self.method, delta=_num(self.delta) if ok else None,
+            S=_num(self.S) if ok else None, u_slip=_num(self.u_slip) if ok else None,
+            u_wall=_num(self.u_wall) if ok else None, nu_wall=_num(self.nu_wall) if ok else None,
+            T_wall=_num(self.T_wall) if ok else None, seconds=float(self.seconds),
             g=getattr(self.scene, "g", 0.0),
         )
         return d

@@ -1,0 +1,259 @@
+"""Argument handling shared by the granflow commands.
+
+Every command builds its scene with :func:`add_scene_arguments` and
+:func:`scene_from_args`, so the flags, their defaults (the paper's) and their
+error messages are the same everywhere. Errors that the command line detects
+itself raise :class:`UsageError`; :func:`granflow.cli.main` turns it, like any
+``ValueError`` from the library, into one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import sys
+from typing import Any, Iterable
+
+from ..physics.material import ModelOptions
+from ..scenes import Annular, Planar, Scene
+
+__all__ = [
+    "EXIT_OK", "EXIT_NOT_CONVERGED", "EXIT_USAGE", "EXIT_INTERNAL",
+    "ArgumentParser", "UsageError", "number", "positive_int",
+    "add_scene_arguments", "scene_from_args", "add_output_arguments", "check_output_path",
+    "one_line", "jsonable", "scalar_items", "print_json",
+    "SCENES", "MATERIAL_FLAGS", "OPTION_FLAGS",
+]
+
+#: The solver converged (or the command did what was asked).
+EXIT_OK = 0
+#: The solver did not converge; the output says why.
+EXIT_NOT_CONVERGED = 1
+#: Bad input: a parameter out of range, an unknown option, a method not available.
+EXIT_USAGE = 2
+#: An unexpected error inside granflow (a bug: please report it).
+EXIT_INTERNAL = 3
+
+#: Scene name on the command line -> scene class.
+SCENES: dict[str, type[Scene]] = {"planar": Planar, "annular": Annular}
+
+#: Material flags: (flag, attribute of Material, help).
+MATERIAL_FLAGS = (
+    ("--e", "e", "coefficient of normal restitution, in (0, 1)"),
+    ("--eps", "eps", "effective coefficient of restitution (friction included), in (0, 1)"),
+    ("--nu-c", "nu_c", "critical volume fraction, in (0.49, 0.64)"),
+    ("--nu-E", "nu_E", "volume fraction at the fast-flow/bed interface, in (0.49, nu_c)"),
+    ("--psi", "psi", "bumpiness of the walls in radians, in (0, pi/2]; accepts e.g. pi/6"),
+    ("--B", "B", "Richman's constant of Eq. (11); default pi/(12 sqrt 2), printed 12 pi/sqrt 2"),
+)
+
+#: Model-option flags: (flag, field of ModelOptions).
+OPTION_FLAGS = (
+    ("--correlation-length", "correlation_length",
+     "Eq. (7) as printed, or with the floor L >= 1"),
+    ("--interface-L", "interface_L",
+     "L in the bed flux (13)/(25): Eq. (7) with the fast-flow shear rate, or L of Eq. (16)"),
+    ("--bed-flux", "bed_flux",
+     "flux into the bed: (13)/(25) as printed, or continuous with the conductivity (5) at nu_E"),
+)
+
+
+class UsageError(ValueError):
+    """Bad input detected by the command line itself (exit code 2)."""
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line on stderr (exit code 2).
+
+    Option abbreviations are off: ``--h`` is the gap, never a prefix of
+    ``--help``.
+    """
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {one_line(message)} "
+                              f"(see '{self.prog} --help')\n")
+
+
+def one_line(text: Any) -> str:
+    """``str(text)`` with its line breaks and runs of blanks folded into single spaces."""
+    return " ".join(str(text).split())
+
+
+_PI_FORM = re.compile(r"^\s*([0-9]*\.?[0-9]*(?:[eE][-+]?[0-9]+)?)\s*\*?\s*pi\s*(?:/\s*([0-9]*\.?[0-9]+))?\s*$")
+
+
+def number(text: str) -> float:
+    """Parse a float, also in the forms ``pi``, ``pi/6``, ``2pi/3``, ``0.5*pi``.
+
+    Range checks are left to the library, so that the message is the
+    library's, naming the parameter, its value and the allowed range.
+    """
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    m = _PI_FORM.match(text)
+    if m:
+        factor = float(m.group(1)) if m.group(1) not in ("", ".") else 1.0
+        divisor = float(m.group(2)) if m.group(2) else 1.0
+        if divisor != 0:
+            return factor * math.pi / divisor
+    raise argparse.ArgumentTypeError(f"not a number: {text!r}")
+
+
+def positive_int(text: str) -> int:
+    """Parse an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def add_scene_arguments(parser: argparse.ArgumentParser, *, with_V: bool = True) -> None:
+    """Add the scene positional and the geometry, material and model-option flags.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+    with_V : bool
+        Add ``--V`` (a command that sweeps V may add its own range flags instead).
+
+    Every flag defaults to None, meaning "the paper's value for this scene";
+    :func:`scene_from_args` fills them in.
+    """
+    parser.add_argument("scene", choices=tuple(SCENES),
+                        help="planar: shearing under gravity (paper sec. 2); "
+                             "annular: coaxial cylinders, no gravity (sec. 3)")
+    geo = parser.add_argument_group("geometry and driving (default: the paper's values)")
+    geo.add_argument("--h", type=number, metavar="H",
+                     help="gap in grain diameters (planar 70, annular 50)")
+    if with_V:
+        geo.add_argument("--V", type=number, metavar="V",
+                         help="velocity of the moving wall in units of (P/rho_p)^1/2 "
+                              "(planar 2, annular 2.5)")
+    geo.add_argument("--g", type=number, metavar="G",
+                     help="gravity in units of P/(rho_p d), planar only (0.05)")
+    mat = parser.add_argument_group(
+        "material (default: the paper's set of the scene, planar sec. 2.3, annular sec. 3.3)")
+    for flag, dest, text in MATERIAL_FLAGS:
+        mat.add_argument(flag, dest=dest, type=number, metavar=dest.upper(), help=text)
+    opt = parser.add_argument_group("model options (default: the printed equations)")
+    for flag, dest, text in OPTION_FLAGS:
+        allowed = ModelOptions._ALLOWED[dest]
+        opt.add_argument(flag, dest=dest, choices=allowed, default=None,
+                         help=f"{text} (default {allowed[0]})")
+
+
+def scene_from_args(args: argparse.Namespace, **overrides) -> Scene:
+    """The scene described by the parsed flags, with the paper's defaults elsewhere.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed by a parser prepared with :func:`add_scene_arguments`.
+    **overrides
+        Constructor arguments that take precedence (e.g. ``V=`` in a sweep).
+
+    Raises
+    ------
+    UsageError
+        ``--g`` given for the annular scene.
+    ValueError
+        From the library, for a parameter out of range (it names the parameter).
+    """
+    cls = SCENES[args.scene]
+    if not cls.has_gravity and getattr(args, "g", None) is not None:
+        raise UsageError(f"--g = {args.g:g} is not allowed for the {args.scene} scene, "
+                         "which has no gravity: remove --g")
+    defaults = cls()  # the paper's scene; its material is the paper's set
+    material_changes = {dest: getattr(args, dest) for _, dest, _ in MATERIAL_FLAGS
+                        if getattr(args, dest, None) is not None}
+    material = defaults.material
+    if material_changes:
+        label = ", ".join(f"{k}={v:g}" for k, v in material_changes.items())
+        material = material.replace(name=f"{material.name} with {label}", **material_changes)
+    option_changes = {dest: getattr(args, dest) for _, dest, _ in OPTION_FLAGS
+                      if getattr(args, dest, None) is not None}
+    kwargs: dict[str, Any] = dict(material=material, options=ModelOptions(**option_changes))
+    for name in ("h", "V", "g"):
+        value = getattr(args, name, None)
+        if value is not None:
+            kwargs[name] = value
+    kwargs.update(overrides)
+    return cls(**kwargs)
+
+
+def add_output_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--json`` and ``--verbose``, shared by every command."""
+    out = parser.add_argument_group("output")
+    out.add_argument("--json", action="store_true",
+                     help="print exactly one JSON object on stdout instead of a table")
+    out.add_argument("-v", "--verbose", action="count", default=0,
+                     help="log progress on stderr (-vv for debug messages)")
+
+
+def check_output_path(flag: str, path: str | None) -> None:
+    """Raise UsageError when ``path`` cannot be written (checked before any solve)."""
+    if path is None:
+        return
+    parent = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise UsageError(f"{flag} = {path!r} is a directory: give a file name")
+    if not os.path.isdir(parent):
+        raise UsageError(f"{flag} = {path!r}: the directory {parent!r} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise UsageError(f"{flag} = {path!r}: the directory {parent!r} is not writable")
+
+
+def jsonable(value: Any) -> Any:
+    """Plain JSON values: NumPy scalars to Python, non-finite floats to None.
+
+    Dicts, lists and tuples are converted recursively; anything that is not a
+    JSON scalar (an array, an object) becomes None, so pass scalars.
+    """
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, (bool, str)) or value is None:
+        return value
+    if hasattr(value, "item") and getattr(value, "ndim", 0) == 0:
+        value = value.item()
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int):
+        return value
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    return None
+
+
+def scalar_items(mapping: dict, skip: Iterable[str] = ()) -> dict:
+    """The entries of ``mapping`` that are JSON scalars (numbers, strings, booleans)."""
+    out = {}
+    for k, v in mapping.items():
+        if k in skip:
+            continue
+        if hasattr(v, "item") and getattr(v, "ndim", 1) == 0:
+            v = v.item()
+        if isinstance(v, (bool, int, float, str)):
+            out[str(k)] = jsonable(v)
+    return out
+
+
+def print_json(obj: dict, stream=None) -> None:
+    """Print one JSON object (strict JSON: no NaN) on one line."""
+    stream = sys.stdout if stream is None else stream
+    stream.write(json.dumps(jsonable(obj), allow_nan=False) + "\n")
+    stream.flush()

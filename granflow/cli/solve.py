@@ -1,0 +1,184 @@
+"""``granflow solve``: the steady state of one scene.
+
+Examples
+--------
+::
+
+    granflow solve planar                          # the paper's planar case, BVP
+    granflow solve annular --V 1 --json            # one JSON object on stdout
+    granflow solve planar --g 0.5 --profile p.csv  # profiles y, u, nu, T, Q to a CSV file
+    granflow solve annular --method transient      # the finite-volume solver
+
+Exit codes: 0 converged, 1 the solver did not converge (the output says why),
+2 bad input (one line on stderr naming the parameter).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from .. import __version__, solvers
+from ..solvers.result import SteadyState
+from .common import (EXIT_NOT_CONVERGED, EXIT_OK, UsageError, add_output_arguments,
+                     add_scene_arguments, check_output_path, number, positive_int, print_json,
+                     scalar_items, scene_from_args)
+
+__all__ = ["add_parser", "run"]
+
+log = logging.getLogger(__name__)
+
+#: Advanced solver flags: (flag, solver option, type, methods it applies to, help).
+SOLVER_FLAGS = (
+    ("--tol", "tol", number, ("bvp", "transient"),
+     "convergence tolerance: residual of solve_bvp (default 1e-8) or largest relative "
+     "residual of the cell balances (transient, default 1e-9)"),
+    ("--max-nodes", "max_nodes", positive_int, ("bvp",),
+     "bvp: node budget of solve_bvp (default 20000)"),
+    ("--bed-points", "bed_points", positive_int, ("bvp",),
+     "bvp: number of output points in the bed (default 400)"),
+    ("--max-steps", "max_steps", positive_int, ("transient",),
+     "transient: budget of time steps (default 400)"),
+    ("--n-cells", "n_cells", positive_int, ("transient",),
+     "transient: number of cells of the fine zone (default: spacing 0.1)"),
+    ("--mode", "mode", str, ("transient",),
+     "transient: pseudo (pseudo-transient continuation, default) or physical (true "
+     "start-up dynamics first)"),
+)
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``solve`` command."""
+    p = subparsers.add_parser(
+        "solve", help="steady state of the planar or annular scene",
+        description="Steady state (profiles u, nu, T, Q; delta; S) of one scene. Every "
+                    "parameter defaults to the paper's value for the scene.",
+        epilog="Exit codes: 0 converged, 1 not converged (the output says why), "
+               "2 bad input.")
+    add_scene_arguments(p)
+    p.add_argument("--method", choices=solvers.METHODS, default="bvp",
+                   help="bvp: the paper's method (fast flow as a boundary-value problem "
+                        "matched to the analytic bed); transient: finite volumes relaxing "
+                        "to steady state (default bvp)")
+    add_output_arguments(p)
+    p.add_argument("--profile", metavar="FILE.csv",
+                   help="write the profiles y, u, nu, T, Q over [0, h] to this CSV file "
+                        "(only when the solver converged)")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="show the progress of a transient run on stderr (default: when "
+                        "stderr is a terminal)")
+    adv = p.add_argument_group("advanced solver options (each names the methods it applies to)")
+    for flag, dest, typ, _, text in SOLVER_FLAGS:
+        kw = dict(choices=("pseudo", "physical")) if dest == "mode" else {}
+        adv.add_argument(flag, dest=dest, type=typ, default=None, help=text, **kw)
+    return p
+
+
+def _solver_options(args: argparse.Namespace) -> dict:
+    given = [(flag, dest, methods) for flag, dest, _, methods, _ in SOLVER_FLAGS
+             if getattr(args, dest, None) is not None]
+    wrong = [f"{flag} applies to --method {' or '.join(methods)} only"
+             for flag, _, methods in given if args.method not in methods]
+    if wrong:
+        raise UsageError("; ".join(wrong) + f", not to --method {args.method}")
+    return {dest: getattr(args, dest) for _, dest, _ in given}
+
+
+class _Progress:
+    """One self-overwriting status line on stderr for a transient run."""
+
+    def __init__(self, stream):
+        self.stream = stream
+        self.shown = False
+
+    def __call__(self, report) -> None:
+        try:
+            parts = [f"step {int(report['step'])}"]
+            for key, fmt in (("residual", ".2e"), ("delta", ".4g"), ("S", ".5g")):
+                value = report.get(key)
+                if value is not None:
+                    parts.append(f"{key} {float(value):{fmt}}")
+        except (KeyError, TypeError, ValueError):
+            return  # a report without the expected fields: show nothing rather than fail
+        self.stream.write("\rgranflow solve: " + "  ".join(parts) + "   ")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def run(args: argparse.Namespace) -> int:
+    """Solve, print the outcome and return the exit code."""
+    scene = scene_from_args(args)
+    check_output_path("--profile", args.profile)
+    options = _solver_options(args)
+    progress = None
+    show = args.progress if args.progress is not None else sys.stderr.isatty()
+    if args.method == "transient" and show:
+        progress = options["callback"] = _Progress(sys.stderr)
+    log.info("solving %r with method %s", scene, args.method)
+    try:
+        result = solvers.solve(scene, method=args.method, **options)
+    except ImportError as exc:
+        raise UsageError(f"--method {args.method} is not available in this installation "
+                         f"({type(exc).__name__}: {exc})") from None
+    finally:
+        if progress is not None:
+            progress.close()
+
+    written = None
+    if args.profile is not None:
+        if result.success:
+            result.to_csv(args.profile)
+            written = args.profile
+        else:
+            print(f"granflow solve: profile not written to {args.profile!r}: the solver did "
+                  "not converge", file=sys.stderr)
+
+    if args.json:
+        out = result.summary()
+        out["version"] = __version__
+        out["profile"] = written
+        out["info"] = scalar_items(result.info)
+        print_json(out)
+    else:
+        print(format_table(result, written))
+    return EXIT_OK if result.success else EXIT_NOT_CONVERGED
+
+
+def format_table(result: SteadyState, profile: str | None = None) -> str:
+    """A short human-readable account of a result."""
+    s = result.summary()
+    sc = result.scene
+    m = sc.material
+    state = "converged" if result.success else f"NOT CONVERGED (status {result.status})"
+    outcome = (result.message if result.message.lower().startswith(state.lower())
+               else f"{state}: {result.message}")
+    geometry = f"h = {sc.h:g}, V = {sc.V:g}" + (f", g = {sc.g:g}" if sc.has_gravity else "")
+    rows = [
+        ("scene", f"{sc.kind}: {geometry}"),
+        ("material", f"e = {m.e:g}, eps = {m.eps:g}, nu_c = {m.nu_c:g}, nu_E = {m.nu_E:g}, "
+                     f"psi = {m.psi:.6g}, B = {m.B:.6g}"),
+        ("options", f"correlation_length = {s['correlation_length']}, "
+                    f"interface_L = {s['interface_L']}, bed_flux = {s['bed_flux']}"),
+        ("method", result.method),
+        ("outcome", outcome),
+    ]
+    if result.success:
+        rows += [
+            ("delta", f"{result.delta:.6g}   (thickness of the fast flow)"),
+            ("S", f"{result.S:.6g}   (shear stress at the moving wall)"),
+            ("u_slip", f"{result.u_slip:.6g}   (wall slip, V - u_wall)"),
+            ("u_wall", f"{result.u_wall:.6g}"),
+            ("nu_wall", f"{result.nu_wall:.6g}"),
+            ("T_wall", f"{result.T_wall:.6g}"),
+        ]
+    rows.append(("seconds", f"{result.seconds:.3g}"))
+    if profile is not None:
+        rows.append(("profile", f"{profile} ({result.y.size} points: y, u, nu, T, Q)"))
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
