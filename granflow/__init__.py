@@ -15,6 +15,19 @@ from .solvers.bed_profiles import onset_velocity
 
 __version__ = "0.1.0"
 
+_LAZY = {"solve_transient": ("granflow.solvers.transient", "solve_transient"),
+         "TransientModel": ("granflow.solvers.transient", "TransientModel")}
+
+
+def __getattr__(name):
+    # The transient solver imports FiPy (about 1 s): load it on first use only.
+    if name in _LAZY:
+        import importlib
+        mod, attr = _LAZY[name]
+        return getattr(importlib.import_module(mod), attr)
+    raise AttributeError(f"module 'granflow' has no attribute {name!r}")
+
 __all__ = ["Material", "ModelOptions", "PLANAR_PAPER", "ANNULAR_PAPER", "B_RICHMAN_LIKELY",
            "B_RICHMAN_PRINTED", "CITATION", "Scene", "Units", "Planar", "Annular", "solve",
-           "solve_bvp", "SteadyState", "METHODS", "onset_velocity", "__version__"]
+           "solve_bvp", "SteadyState", "METHODS", "onset_velocity", "solve_transient",
+           "TransientModel", "__version__"]

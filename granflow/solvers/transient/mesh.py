@@ -1,0 +1,118 @@
+"""The finite-volume mesh on [0, h]: a FiPy ``Grid1D`` with a non-uniform ``dx``.
+
+The mesh is uniform (spacing ``dx_fine``) over a *fine zone* that reaches from
+the moving wall y = h down to y = h - fine_depth, which must contain the
+interface where nu crosses nu_E, and coarsens geometrically (ratio
+``growth``, spacing capped at ``dx_max``) down to the fixed wall y = 0.
+Deep in the bed ln T is linear in y, and the discrete bed operator is exact
+for that profile (see :mod:`.model`), so coarse bed cells cost no accuracy.
+
+FiPy is imported with ``FIPY_SOLVERS=scipy`` unless the user set another
+solver suite, which keeps it quiet and free of optional dependencies.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+os.environ.setdefault("FIPY_SOLVERS", "scipy")
+
+from fipy import Grid1D  # noqa: E402  (after the solver choice)
+
+from ...physics.material import check_range  # noqa: E402
+
+__all__ = ["TransientMesh", "build_mesh", "DEFAULT_DX_FINE", "DEFAULT_GROWTH"]
+
+#: Default spacing of the fine zone, in grain diameters.
+DEFAULT_DX_FINE = 0.1
+#: Default ratio of neighbouring cell sizes in the coarse bed.
+DEFAULT_GROWTH = 1.12
+#: Largest bed cell, in decay lengths lambda.
+DEFAULT_DX_MAX_LAMBDA = 1.0
+
+
+class TransientMesh:
+    """A FiPy ``Grid1D`` and the NumPy geometry the discrete operators use.
+
+    Attributes
+    ----------
+    fipy_mesh : fipy.Grid1D
+        The FiPy mesh (cells from y = 0 upward).
+    yc, yf, dx : ndarray
+        Cell centres (n), face positions (n + 1), cell sizes (n).
+    fine_depth, dx_fine : float
+        Depth and spacing of the uniform zone at the moving wall.
+    """
+
+    def __init__(self, dx, fine_depth: float, dx_fine: float):
+        dx = np.asarray(dx, dtype=float)
+        self.fipy_mesh = Grid1D(dx=dx)
+        self.dx = np.asarray(self.fipy_mesh.cellVolumes, dtype=float).copy()
+        self.yc = np.asarray(self.fipy_mesh.cellCenters.value[0], dtype=float).copy()
+        self.yf = np.asarray(self.fipy_mesh.faceCenters.value[0], dtype=float).copy()
+        self.h = float(self.yf[-1])
+        self.fine_depth = float(fine_depth)
+        self.dx_fine = float(dx_fine)
+
+    @property
+    def n_cells(self) -> int:
+        return int(self.dx.size)
+
+    def in_fine_zone(self, y, margin: float = 0.0) -> bool:
+        """Whether height y lies in the uniform zone, at least ``margin`` inside it."""
+        return bool(y >= self.h - self.fine_depth + margin or self.fine_depth >= self.h * (1 - 1e-9))
+
+    def __repr__(self) -> str:
+        return (f"TransientMesh(n_cells={self.n_cells}, h={self.h:g}, fine_depth={self.fine_depth:g}, "
+                f"dx_fine={self.dx_fine:g}, dx_min={self.dx.min():.3g}, dx_max={self.dx.max():.3g})")
+
+
+def build_mesh(h: float, fine_depth: float, dx_fine: float = DEFAULT_DX_FINE,
+               growth: float = DEFAULT_GROWTH, dx_max: float = 2.0) -> TransientMesh:
+    """Uniform cells of size ``dx_fine`` over [h - fine_depth, h], geometric below.
+
+    Parameters
+    ----------
+    h : float
+        Gap.
+    fine_depth : float
+        Depth of the uniform zone below the moving wall, in (0, h] (clipped to h).
+    dx_fine : float
+        Spacing of the uniform zone, in (0, 1].
+    growth : float
+        Ratio of neighbouring cells in the coarse zone, in [1, 2].
+    dx_max : float
+        Largest cell of the coarse zone, >= dx_fine.
+    """
+    check_range("h", h, 0.0, math.inf)
+    check_range("dx_fine", dx_fine, 0.0, 1.0, high_open=False)
+    check_range("growth", growth, 1.0, 2.0, low_open=False, high_open=False)
+    check_range("fine_depth", fine_depth, 0.0, math.inf)
+    dx_max = max(float(dx_max), dx_fine)
+    fine_depth = min(float(fine_depth), h)
+    n_fine = max(int(math.ceil(fine_depth / dx_fine - 1e-9)), 2)
+    if n_fine * dx_fine >= h:
+        n = max(int(round(h / dx_fine)), 4)
+        return TransientMesh(np.full(n, h / n), h, h / n)
+    fine_depth = n_fine * dx_fine
+    rest = h - fine_depth
+    coarse = []
+    d = dx_fine
+    total = 0.0
+    for _ in range(100000):                 # bounded: the cells grow geometrically
+        d = min(d * growth, dx_max)
+        if total + d >= rest:
+            break
+        coarse.append(d)
+        total += d
+    # distribute the remainder: the last (deepest) cell absorbs it, split if too big
+    rem = rest - total
+    if coarse and rem < 0.5 * coarse[-1]:
+        coarse[-1] += rem
+    else:
+        coarse.append(rem)
+    dx = np.concatenate((np.array(coarse[::-1]), np.full(n_fine, dx_fine)))
+    return TransientMesh(dx, fine_depth, dx_fine)

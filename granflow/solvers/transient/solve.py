@@ -1,0 +1,229 @@
+"""solve_transient: relax a scene to its steady state on the finite-volume mesh."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+
+import numpy as np
+
+from ...physics.material import check_range
+from ...scenes.base import Scene
+from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
+from .mesh import DEFAULT_GROWTH
+from .model import BOTTOM_CONDITIONS, MODES, TransientModel, default_fine_depth, default_mesh
+from .stepping import integrate, pseudo_transient
+
+log = logging.getLogger(__name__)
+
+__all__ = ["solve_transient"]
+
+_MAX_REMESH = 2
+
+
+def solve_transient(scene: Scene, *, mode: str = "pseudo", initial=None, perturbation=None,
+                    n_cells: int | None = None, tol: float = 1e-9, max_steps: int | None = None,
+                    callback=None, **opts) -> SteadyState:
+    """Steady state of a scene by time stepping the finite-volume equations.
+
+    Parameters
+    ----------
+    scene : Scene
+        Planar or annular scene.
+    mode : {"pseudo", "physical"}
+        ``"pseudo"``: pseudo-transient continuation with local time steps
+        (fastest). ``"physical"``: time-accurate implicit steps with the
+        physical mass rho nu, (3/2) rho nu (the true start-up, time in units
+        d (rho_p/P)^1/2) until the relative residual falls below
+        ``physical_until`` (default 1e-4), then Newton-like continuation
+        steps with the same mass. Both converge to the same discrete steady state.
+    initial : SteadyState or ndarray, optional
+        Warm start: a previous solution (BVP or transient), interpolated onto
+        the mesh, or a state vector of the model. Default: grains at rest with
+        a bed temperature profile.
+    perturbation : callable or ndarray, optional
+        Added to the initial state: an array of the state's length
+        ``[u cells..., ln T cells...]``, or ``f(y) -> (du, dlnT)`` evaluated at
+        the cell centres.
+    n_cells : int, optional
+        Number of cells of the fine zone (default: spacing 0.1).
+    tol : float
+        Convergence on the largest relative residual of the cell balances,
+        in (1e-14, 1e-2).
+    max_steps : int, optional
+        Budget of time steps, in [1, 1e6] (default 400 pseudo, 3000 physical).
+    callback : callable, optional
+        Called after each step with a dict (step, dt, residual, delta, S).
+    **opts
+        ``bottom`` ("bed" or "adiabatic"); mesh: ``fine_depth``, ``dx_fine``
+        (default 0.1), ``growth`` (default 1.12), ``dx_max`` (largest bed
+        cell, default lambda); ``dt0`` (first pseudo step, default 10 from
+        rest, 1e3 warm); ``remesh`` (bool, default True: if the interface
+        leaves the fine zone the mesh is rebuilt around it and the solve
+        continues); physical mode also ``rtol`` (local error per step,
+        default 1e-2), ``physical_until`` and ``t_end`` (default 1e6).
+
+    Notes
+    -----
+    A warm start from a transient result of the same gap reuses its mesh
+    (``info["fine_depth"]``, ``info["dx_fine"]``) and its state vector, so the
+    model of a result is ``TransientModel(scene, default_mesh(scene,
+    fine_depth=info["fine_depth"], dx_fine=info["dx_fine"]))`` and
+    ``info["state"]`` is its steady state.
+
+    Returns
+    -------
+    SteadyState
+        method "transient"; ``info`` holds steps, residual, n_cells,
+        converged, remeshes, history and the final state vector ``state``.
+    """
+    t0 = time.perf_counter()
+    if not isinstance(scene, Scene):
+        raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
+    if mode not in MODES:
+        raise ValueError(f"mode = {mode!r} is not allowed: choose one of {MODES}")
+    check_range("tol", tol, 1e-14, 1e-2)
+    if max_steps is None:
+        max_steps = 400 if mode == "pseudo" else 3000
+    max_steps = int(check_range("max_steps", max_steps, 1, 1e6, low_open=False, high_open=False))
+    bottom = opts.pop("bottom", "bed")
+    if bottom not in BOTTOM_CONDITIONS:
+        raise ValueError(f"bottom = {bottom!r} is not allowed: choose one of {BOTTOM_CONDITIONS}")
+    fine_depth = opts.pop("fine_depth", None)
+    dx_fine = opts.pop("dx_fine", None)
+    growth = opts.pop("growth", None)
+    dx_max = opts.pop("dx_max", None)
+    dt0 = opts.pop("dt0", None)
+    remesh = bool(opts.pop("remesh", True))
+    rtol = check_range("rtol", opts.pop("rtol", 1e-2), 0.0, 1.0)
+    physical_until = check_range("physical_until", opts.pop("physical_until", 1e-4), 0.0, 1.0)
+    t_end = check_range("t_end", opts.pop("t_end", 1e6), 0.0, math.inf)
+    if opts:
+        raise ValueError(f"unknown transient option(s) {sorted(opts)}: allowed bottom, fine_depth, "
+                         "dx_fine, growth, dx_max, dt0, remesh, rtol, physical_until, t_end")
+    same_mesh = (isinstance(initial, SteadyState) and initial.method == "transient"
+                 and "fine_depth" in initial.info and initial.scene.h == scene.h
+                 and n_cells is None and growth is None and dx_max is None)
+    if same_mesh:
+        # warm start from a transient solution: keep its mesh (and its state vector)
+        fine_depth = initial.info["fine_depth"] if fine_depth is None else fine_depth
+        dx_fine = initial.info["dx_fine"] if dx_fine is None else dx_fine
+    if fine_depth is None:
+        fine_depth = default_fine_depth(scene)
+        if isinstance(initial, SteadyState) and initial.success and math.isfinite(initial.delta):
+            fine_depth = min(scene.h, max(initial.delta * 1.3 + 3.0, 4.0))
+    mesh_kw = dict(n_cells=n_cells, fine_depth=fine_depth, dx_fine=dx_fine)
+    if growth is not None:
+        mesh_kw["growth"] = growth
+    if dx_max is not None:
+        mesh_kw["dx_max"] = check_range("dx_max", dx_max, 0.0, scene.h, high_open=False)
+    mesh = default_mesh(scene, **mesh_kw)
+    model = TransientModel(scene, mesh, mode=mode, bottom=bottom)
+    x0 = _initial_state(model, initial)
+    x0 = _perturb(model, x0, perturbation)
+    total_steps = 0
+    calls = 0
+    remeshes = 0
+    history = []
+    physical = None
+    with np.errstate(all="ignore"):
+        if mode == "physical":
+            times, states, physical = integrate(
+                model, t_end, x0, dt0=1e-3 if dt0 is None else dt0, rtol=rtol,
+                max_steps=max_steps, steady_tol=max(physical_until, tol),
+                callback=callback)
+            total_steps += physical["steps"]
+            x0 = states[-1]
+            physical["times"] = times
+            if physical["status"] == "failed":
+                log.info("physical stepping failed (%s); continuing with continuation steps",
+                         physical["message"])
+        for attempt in range(_MAX_REMESH + 1):
+            out = pseudo_transient(model, x0, tol=tol, max_steps=max(max_steps - total_steps, 0),
+                                   dt0=_first_step(dt0, mode, initial is not None or attempt > 0),
+                                   callback=callback)
+            total_steps += out["steps"]
+            history.extend(out["history"])
+            if not out["converged"] or not remesh or attempt == _MAX_REMESH:
+                break
+            prof = model.profiles(out["x"], out["ev"])
+            yE = prof["y_E"]
+            margin = 2.0 + 0.1 * prof["delta"]
+            if prof["delta"] <= 0 or mesh.in_fine_zone(yE, margin) or total_steps >= max_steps:
+                break
+            depth = min(scene.h, prof["delta"] * 1.3 + 3.0)
+            log.info("interface at delta = %.4g outside the fine zone (%.4g): remeshing",
+                     prof["delta"], mesh.fine_depth)
+            mesh_kw["fine_depth"] = depth
+            mesh = default_mesh(scene, **mesh_kw)
+            new = TransientModel(scene, mesh, mode=mode, bottom=bottom)
+            x0 = new.state_from_profiles(prof["y"], prof["u"], prof["T"])
+            calls += model.counters["residual_calls"]
+            model = new
+            remeshes += 1
+    x = out["x"]
+    converged = bool(out["converged"])
+    prof = model.profiles(x, out["ev"])
+    if converged:
+        status = STATUS_SUCCESS
+        message = (f"converged: relative residual {out['residual']:.2e} < tol {tol:g} after "
+                   f"{total_steps} steps" + (f" ({remeshes} remesh)" if remeshes else ""))
+    elif total_steps >= max_steps:
+        status, message = STATUS_NOT_CONVERGED, out["message"]
+    else:
+        status, message = STATUS_FAILED, out["message"]
+    info = dict(steps=total_steps, residual=out["residual"], n_cells=model.n, converged=converged,
+                remeshes=remeshes, mode=mode, bottom=bottom, fine_depth=mesh.fine_depth,
+                dx_fine=mesh.dx_fine, growth=mesh_kw.get("growth", DEFAULT_GROWTH),
+                dx_max=mesh_kw.get("dx_max", scene.decay_length), history=history, rejected=out.get("rejected", 0),
+                state=x.copy(), y_E=prof["y_E"], residual_calls=calls + model.counters["residual_calls"])
+    if physical is not None:
+        info["physical_time"] = float(physical["t"])
+        info["physical_steps"] = int(physical["steps"])
+        info["physical_status"] = physical["status"]
+    return SteadyState(success=converged, status=status, message=message, method="transient",
+                       scene=scene, delta=float(prof["delta"]), S=float(prof["S"]),
+                       u_slip=float(prof["u_slip"]), y=prof["y"], u=prof["u"], nu=prof["nu"],
+                       T=prof["T"], Q=prof["Q"], seconds=time.perf_counter() - t0, info=info)
+
+
+def _first_step(dt0, mode, warm):
+    """First pseudo step: 10 from rest, 1e3 from a warm start or in the physical polish."""
+    if dt0 is not None and mode == "pseudo":
+        return float(dt0)
+    return 1e3 if (warm or mode == "physical") else 10.0
+
+
+def _initial_state(model: TransientModel, initial):
+    if initial is None:
+        return model.rest_state()
+    if isinstance(initial, SteadyState):
+        st = initial.info.get("state") if initial.method == "transient" else None
+        if st is not None and np.shape(st) == (model.size,) and initial.info.get("n_cells") == model.n:
+            return np.array(st, dtype=float)
+        if initial.y.size < 2 or not np.all(np.isfinite(initial.T)) or np.any(initial.T <= 0):
+            raise ValueError("initial must be a SteadyState with finite, positive profiles "
+                             f"(got success={initial.success}, message={initial.message!r})")
+        return model.state_from_profiles(initial.y, initial.u, initial.T)
+    x = np.asarray(initial, dtype=float)
+    if x.shape != (model.size,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"initial must be a SteadyState or a finite state vector of length "
+                         f"{model.size}, got shape {x.shape}")
+    return x.copy()
+
+
+def _perturb(model: TransientModel, x, perturbation):
+    if perturbation is None:
+        return x
+    if callable(perturbation):
+        du, dphi = perturbation(model.yc.copy())
+        d = np.concatenate((np.broadcast_to(np.asarray(du, float), (model.n,)),
+                            np.broadcast_to(np.asarray(dphi, float), (model.n,))))
+    else:
+        d = np.asarray(perturbation, dtype=float)
+        if d.shape != x.shape:
+            raise ValueError(f"perturbation must have length {x.size}, got shape {d.shape}")
+    if not np.all(np.isfinite(d)):
+        raise ValueError("perturbation must be finite")
+    return x + d

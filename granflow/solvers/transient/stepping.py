@@ -1,0 +1,379 @@
+"""Implicit time stepping: Jacobian, pseudo-transient continuation, physical time.
+
+Every step solves ``M (x_new - x_old)/dt = R(x_new)`` linearised about the
+current state (one Newton iteration per step in pseudo time; Newton iterations
+to convergence in physical time), with the Jacobian of the discrete residual
+assembled by finite differences. The residual of a cell depends only on its
+own and its two neighbours' unknowns, apart from the bed conductivity, which
+depends on the few cells around each interface: the local part is coloured
+(six residual evaluations give the whole band) and the interface columns are
+differenced one by one. The linear systems are solved by sparse LU.
+
+Pseudo-transient continuation: dt_{k+1} = dt_k ||F_{k-1}|| / ||F_k|| (switched
+evolution relaxation, capped), a step whose residual grows too much or turns
+non-finite is retried with dt / 4, and the loop stops on the relative steady
+residual of the discrete equations (not on the change between steps). As dt
+grows the steps become Newton steps and converge quadratically.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from ...physics.material import check_range
+
+log = logging.getLogger(__name__)
+
+__all__ = ["jacobian", "pseudo_transient", "integrate", "StepReport"]
+
+_FD_REL = 1e-7
+_MAX_DPHI = 1.5           # largest change of ln T in one step (damping)
+
+
+class StepReport(dict):
+    """Information handed to a progress callback (step, t, dt, residual, delta, S)."""
+
+
+def _fd_steps(model, x):
+    n = model.n
+    u, phi = x[:n], x[n:]
+    hu = _FD_REL * (np.abs(u) + 1e-6 * max(model.V, 1e-6))
+    hphi = np.full(n, _FD_REL) * np.maximum(1.0, np.abs(phi) * 0.1)
+    return np.concatenate((hu, hphi))
+
+
+def jacobian(model, x, R0=None, ev0=None):
+    """Sparse Jacobian dR/dx of ``model.residual`` at x (finite differences, coloured)."""
+    n = model.n
+    N = 2 * n
+    x = np.asarray(x, dtype=float)
+    if ev0 is None:
+        ev0 = model.evaluate(x)
+    if R0 is None:
+        R0 = np.concatenate((ev0["R_u"], ev0["R_E"]))
+    hstep = _fd_steps(model, x)
+    special = model.kappa_columns(ev0)
+    is_special = np.zeros(n, dtype=bool)
+    is_special[special] = True
+    rows, cols, vals = [], [], []
+    cells = np.arange(n)
+    for var in (0, 1):
+        for g in range(3):
+            sel = cells[(cells % 3 == g) & ~is_special]
+            if sel.size == 0:
+                continue
+            j = sel + var * n
+            xp = x.copy()
+            xp[j] += hstep[j]
+            dR = (model.residual(xp) - R0)
+            for di in (-1, 0, 1):
+                ci = sel + di
+                ok = (ci >= 0) & (ci < n)
+                for rvar in (0, 1):
+                    r = ci[ok] + rvar * n
+                    rows.append(r)
+                    cols.append(j[ok])
+                    vals.append(dR[r] / hstep[j[ok]])
+    for c in special:
+        for var in (0, 1):
+            j = c + var * n
+            xp = x.copy()
+            xp[j] += hstep[j]
+            dR = (model.residual(xp) - R0) / hstep[j]
+            nz = np.nonzero(dR)[0]
+            rows.append(nz)
+            cols.append(np.full(nz.size, j))
+            vals.append(dR[nz])
+    J = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(N, N))
+    return J
+
+
+class _StepMatrix:
+    """LU factors of (M/dt - J), equilibrated by rows and columns, for repeated solves."""
+
+    def __init__(self, J, mass, dt):
+        N = J.shape[0]
+        A = (sp.diags(mass / dt if np.isfinite(dt) else np.zeros(N)) - J).tocsr()
+        A.sum_duplicates()
+        absd = np.abs(A.data)
+        rmax = np.zeros(N)
+        nz = np.diff(A.indptr) > 0
+        rmax[nz] = np.maximum.reduceat(absd, A.indptr[:-1][nz])
+        self.rs = 1.0 / np.maximum(rmax, 1e-300)
+        A = sp.diags(self.rs) @ A
+        A = A.tocsc()
+        absd = np.abs(A.data)
+        cmax = np.zeros(N)
+        nz = np.diff(A.indptr) > 0
+        cmax[nz] = np.maximum.reduceat(absd, A.indptr[:-1][nz])
+        self.cs = 1.0 / np.maximum(cmax, 1e-300)
+        A = A @ sp.diags(self.cs)
+        self.lu = splu(A.tocsc(), permc_spec="COLAMD", diag_pivot_thresh=0.1)
+
+    def solve(self, R):
+        return self.cs * self.lu.solve(self.rs * R)
+
+
+def _solve_step(model, x, R, mass, dt, J):
+    """Solve (M/dt - J) dx = R with row and column equilibration."""
+    return _StepMatrix(J, mass, dt).solve(R)
+
+
+def _limit(model, dx):
+    """Scale a step so that ln T changes by at most _MAX_DPHI."""
+    dphi = np.max(np.abs(dx[model.n:])) if dx.size else 0.0
+    return dx * min(1.0, _MAX_DPHI / dphi) if dphi > 0 else dx
+
+
+def _norm(rel):
+    return float(np.sqrt(np.mean(rel * rel)))
+
+
+def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e12,
+                     ser_cap=4.0, callback=None, max_retries=12, jac_age=5):
+    """Pseudo-transient continuation to the steady state of ``model`` from x0.
+
+    Returns
+    -------
+    dict with x, converged, steps, residual (max relative), history, message.
+    """
+    x = np.asarray(x0, dtype=float).copy()
+    if dt0 is None:
+        dt0 = 10.0 if model.mode == "pseudo" else 1.0
+    dt = dt0
+    ev = model.evaluate(x, full=True)
+    R = np.concatenate((ev["R_u"], ev["R_E"]))
+    rel = R / model.residual_scale(x, ev)
+    if not np.all(np.isfinite(rel)):
+        return dict(x=x, converged=False, steps=0, residual=math.inf, history=[], rejected=0,
+                    ev=ev, message="the initial state gives a non-finite residual")
+    fnorm = _norm(rel)
+    rmax = float(np.max(np.abs(rel)))
+    history = [(0, dt, rmax)]
+    steps = 0
+    rejected = 0
+    message = ""
+    J, age, improving = None, 0, True
+    for steps in range(1, max_steps + 1):
+        if rmax < tol:
+            steps -= 1
+            break
+        if J is None or age >= jac_age or not improving:
+            J = jacobian(model, x, R, ev)
+            age = 0
+        age += 1
+        mass = model.time_mass(x, ev)
+        accepted = False
+        for _ in range(max_retries):
+            try:
+                dx = _solve_step(model, x, R, mass, dt, J)
+            except (RuntimeError, ValueError) as exc:    # singular matrix
+                log.debug("linear solve failed (%s); dt %g -> %g", exc, dt, dt / 4)
+                dt /= 4.0
+                rejected += 1
+                continue
+            if not np.all(np.isfinite(dx)):
+                dt /= 4.0
+                rejected += 1
+                continue
+            dx = _limit(model, dx)
+            xn = x + dx
+            with np.errstate(all="ignore"):
+                evn = model.evaluate(xn, full=True)
+                Rn = np.concatenate((evn["R_u"], evn["R_E"]))
+                reln = Rn / model.residual_scale(xn, evn)
+            if not np.all(np.isfinite(reln)):
+                dt /= 4.0
+                rejected += 1
+                continue
+            fn = _norm(reln)
+            if fn > 50.0 * fnorm and fnorm > tol and age > 1:
+                # a lagged Jacobian may be to blame: refresh it before shrinking dt
+                J = jacobian(model, x, R, ev)
+                age = 1
+                continue
+            fn = _norm(reln)
+            if fn > 50.0 * fnorm and fnorm > tol:
+                dt /= 4.0
+                rejected += 1
+                continue
+            accepted = True
+            break
+        if not accepted:
+            message = f"step {steps}: no acceptable step after {max_retries} retries (dt = {dt:.3g})"
+            break
+        improving = fn < 0.9 * fnorm and rmax > 1e3 * tol
+        ratio = fnorm / fn if fn > 0 else ser_cap
+        dt = min(dt * min(max(ratio, 0.25), ser_cap), dt_max)
+        x, ev, R, rel, fnorm = xn, evn, Rn, reln, fn
+        rmax = float(np.max(np.abs(rel)))
+        history.append((steps, dt, rmax))
+        if callback is not None:
+            yE = _top(ev, model.h)
+            callback(StepReport(step=steps, t=math.nan, dt=dt, residual=rmax,
+                                delta=model.h - yE, S=float(ev["S"])))
+        log.debug("pseudo step %d: dt %.3g, residual %.3g", steps, dt, rmax)
+    converged = rmax < tol
+    if converged:
+        message = f"converged: relative residual {rmax:.2e} < tol {tol:g} after {steps} steps"
+    elif not message:
+        message = f"not converged: relative residual {rmax:.2e} after {steps} steps (max_steps)"
+    return dict(x=x, converged=converged, steps=steps, residual=rmax, history=history,
+                message=message, rejected=rejected, ev=ev)
+
+
+def _top(ev, h):
+    ups = [c["yE"] for c in ev["crossings"] if c["up"]]
+    return max(ups) if ups else h
+
+
+def _newton_implicit_euler(model, x_old, M, dt, x_guess, tol_newton, max_iter, J=None):
+    """Solve M (x - x_old)/dt = R(x) by (chord) Newton iterations.
+
+    The Jacobian ``J`` is reused when given (and refreshed once if the
+    iteration stalls). Returns (x, converged, iterations, J).
+    """
+    x = x_guess.copy()
+    n = model.n
+    refreshed = J is None
+    if J is None:
+        J = jacobian(model, x)
+    mat = _StepMatrix(J, M, dt)
+    last = math.inf
+    for it in range(1, max_iter + 1):
+        R = model.residual(x)
+        G = R - M * (x - x_old) / dt
+        dx = mat.solve(G)
+        if not np.all(np.isfinite(dx)):
+            return x, False, it, J
+        dx = _limit(model, dx)
+        x = x + dx
+        scale_u = np.maximum(np.abs(x[:n]), 1e-6 * max(model.V, 1e-6))
+        err = max(float(np.max(np.abs(dx[:n]) / scale_u)), float(np.max(np.abs(dx[n:]))))
+        if err < tol_newton:
+            return x, True, it, J
+        if err > 0.5 * last:                  # slow contraction: fresh Jacobian
+            if refreshed:
+                return x, False, it, J
+            J = jacobian(model, x)
+            mat = _StepMatrix(J, M, dt)
+            refreshed = True
+        last = err
+    return x, False, max_iter, J
+
+
+def _scale(model, x):
+    n = model.n
+    return np.concatenate((np.maximum(np.abs(x[:n]), 1e-3 * max(model.V, 1e-6)), np.ones(n)))
+
+
+def integrate(model, t_end, state0, *, dt0=1e-3, rtol=1e-3, max_steps=2000, dt_max=None,
+              t_eval=None, callback=None, steady_tol=None, newton_tol=1e-8, max_newton=8,
+              max_retries=20):
+    """Physical-time evolution with implicit Euler, adaptive steps and a bounded loop.
+
+    Each step solves nu du/dt = R_u, (3/2) nu T dphi/dt = R_E (the physical
+    mass, evaluated at the start of the step) by Newton iterations. The local
+    error is estimated from the distance between the implicit solution and the
+    linear extrapolation of the last two states; a step whose error exceeds
+    ``rtol`` (u relative to max(|u|, 1e-3 V), ln T absolute) or whose Newton
+    iteration fails is retried with a smaller step.
+
+    Parameters
+    ----------
+    t_end : float
+        Final time, in units d (rho_p/P)^1/2.
+    state0 : ndarray
+        Initial state [u..., ln T...].
+    dt0 : float
+        First step.
+    rtol : float
+        Local error tolerance per step.
+    max_steps : int
+        Budget of accepted steps.
+    t_eval : array, optional
+        Times at which to return states (linear interpolation between steps);
+        default: every accepted step.
+    callback : callable, optional
+        Called after each step with a dict (step, t, dt, residual).
+    steady_tol : float, optional
+        Stop when the largest relative steady residual falls below it.
+
+    Returns
+    -------
+    times : ndarray
+    states : ndarray, shape (len(times), 2 n)
+    info : dict
+        steps, status ("t_end", "steady", "budget" or "failed"), message, t, residual.
+    """
+    check_range("t_end", t_end, 0.0, math.inf)
+    check_range("dt0", dt0, 0.0, math.inf)
+    check_range("rtol", rtol, 0.0, 1.0)
+    max_steps = int(check_range("max_steps", max_steps, 1, 1e7, low_open=False, high_open=False))
+    x = np.asarray(state0, dtype=float).copy()
+    if x.shape != (model.size,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"state0 must be a finite state vector of length {model.size}, got shape {x.shape}")
+    t, dt = 0.0, float(dt0)
+    dt_max = float(t_end) if dt_max is None else float(dt_max)
+    times, states = [0.0], [x.copy()]
+    x_prev = t_prev = None
+    status, message = "budget", f"max_steps = {max_steps} reached"
+    rel = math.nan
+    steps = 0
+    need_res = callback is not None or steady_tol is not None
+    J = None
+    while steps < max_steps:
+        if t >= t_end * (1.0 - 1e-12):
+            status, message = "t_end", f"t_end = {t_end:g} reached"
+            break
+        dt = min(dt, t_end - t, dt_max)
+        M = model.mass(x)
+        ok = False
+        err = 0.0
+        for _ in range(max_retries):
+            guess = x if x_prev is None else x + (x - x_prev) * (dt / (t - t_prev))
+            xn, conv, its, J = _newton_implicit_euler(model, x, M, dt, guess, newton_tol, max_newton, J)
+            if not conv:
+                dt *= 0.5
+                J = None
+                continue
+            err = 0.0 if x_prev is None else 0.5 * float(np.max(np.abs(xn - guess) / _scale(model, xn)))
+            if err > rtol:
+                dt *= max(0.2, 0.9 * math.sqrt(rtol / err))
+                continue
+            ok = True
+            break
+        if not ok:
+            status, message = "failed", f"step {steps + 1} failed at t = {t:.6g} (dt = {dt:.3g})"
+            break
+        steps += 1
+        x_prev, t_prev = x, t
+        x, t = xn, t + dt
+        times.append(t)
+        states.append(x.copy())
+        dt *= 2.0 if err == 0.0 else min(2.0, max(0.5, 0.9 * math.sqrt(rtol / err)))
+        if need_res:
+            rel = float(np.max(np.abs(model.relative_residual(x))))
+            if callback is not None:
+                callback(StepReport(step=steps, t=t, dt=dt, residual=rel))
+            if steady_tol is not None and rel < steady_tol:
+                status, message = "steady", f"steady residual {rel:.2e} < {steady_tol:g} at t = {t:.6g}"
+                break
+    times = np.array(times)
+    states = np.array(states)
+    if t_eval is not None:
+        te = np.asarray(t_eval, dtype=float)
+        te = te[(te >= 0) & (te <= times[-1])]
+        idx = np.clip(np.searchsorted(times, te, side="right") - 1, 0, max(times.size - 2, 0))
+        if times.size > 1:
+            w = ((te - times[idx]) / (times[idx + 1] - times[idx]))[:, None]
+            states = states[idx] * (1 - w) + states[idx + 1] * w
+        else:
+            states = np.repeat(states, te.size, axis=0)
+        times = te
+    return times, states, dict(steps=steps, status=status, message=message, t=t, residual=rel)

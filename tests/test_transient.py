@@ -1,0 +1,263 @@
+"""The finite-volume transient solver against the BVP reference and its own invariants."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import granflow
+from granflow.physics import boundary, closures
+from granflow.scenes import Annular, Planar
+from granflow.solvers.transient import TransientModel, default_mesh, solve_transient
+
+
+def _delta_tol(delta):
+    return max(1e-3 * delta, 0.01)
+
+
+def _velocity_errors(res, ref):
+    """Fast flow: max |u - u_ref| / V; bed: max relative error down to u_ref/V = 1e-6."""
+    V = res.scene.V
+    u_ref = np.interp(res.y, ref.y, ref.u)
+    fast = res.y >= res.scene.h - ref.delta
+    e_fast = float(np.max(np.abs(res.u[fast] - u_ref[fast])) / V) if fast.any() else 0.0
+    bed = ~fast & (u_ref > 1e-6 * V)
+    e_bed = float(np.max(np.abs(res.u[bed] / u_ref[bed] - 1.0))) if bed.any() else 0.0
+    return e_fast, e_bed
+
+
+CASES = {
+    "planar V=2": Planar(h=70.0, V=2.0, g=0.05),
+    "annular h=50 V=2.5": Annular(h=50.0, V=2.5),
+    "planar V=0.2 (no fast flow)": Planar(h=70.0, V=0.2, g=0.05),
+}
+
+
+@pytest.fixture(scope="module")
+def solutions():
+    out = {}
+    for name, sc in CASES.items():
+        out[name] = (solve_transient(sc), granflow.solve(sc, method="bvp"))
+    return out
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_steady_state_agrees_with_bvp(solutions, name):
+    res, ref = solutions[name]
+    assert res.success, res.message
+    assert ref.success, ref.message
+    assert res.method == "transient"
+    assert abs(res.delta - ref.delta) <= _delta_tol(ref.delta)
+    assert abs(res.S / ref.S - 1.0) <= 1e-3
+    e_fast, e_bed = _velocity_errors(res, ref)
+    assert e_fast <= 1e-3
+    assert e_bed <= 1e-2
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_results_are_finite_and_physical(solutions, name):
+    res, _ = solutions[name]
+    for a in (res.y, res.u, res.nu, res.T, res.Q):
+        assert np.all(np.isfinite(a))
+    assert np.all(res.T > 0)
+    assert np.all(res.nu <= res.scene.material.nu_c)
+    assert np.all(np.diff(res.y) > 0) and res.y[0] == 0.0 and res.y[-1] == res.scene.h
+    assert res.info["converged"] and res.info["residual"] < 1e-9
+    s = res.summary()
+    assert s["method"] == "transient" and s["delta"] == pytest.approx(res.delta)
+
+
+def test_no_fast_flow_state_has_zero_delta(solutions):
+    res, ref = solutions["planar V=0.2 (no fast flow)"]
+    assert res.delta == 0.0
+    assert np.all(res.nu >= res.scene.material.nu_E * (1 - 1e-12))
+    # T at the wall of the state without fast flow
+    assert res.T_wall == pytest.approx(ref.T_wall, rel=1e-3)
+
+
+def test_interface_flux_is_the_papers(solutions):
+    """NOTES point 3: the converged flux into the bed is Eq. (13), computed here independently."""
+    res, _ = solutions["planar V=2"]
+    sc = res.scene
+    m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"]))
+    f = m.interface_flux(res.info["state"])
+    yE = f["y_E"]
+    assert yE == pytest.approx(sc.h - res.delta)
+    mat = sc.material
+    T_E = float(sc.switch_temperature(yE))
+    p_E = float(sc.pressure(yE))
+    du_E = res.S / float(closures.viscosity(p_E, T_E, mat))        # planar: s = S
+    L_E = float(closures.correlation_length(mat.nu_E, T_E, du_E, mat, sc.options))
+    Q13 = float(boundary.bed_energy_flux(p_E, T_E, L_E, mat, sc.options))
+    assert f["Q_paper"] == pytest.approx(Q13, rel=1e-3)
+    # the flux the discrete solution actually carries, seen from both sides of the switch
+    assert f["Q_fast"] == pytest.approx(Q13, rel=2e-3)
+    assert f["Q_bed"] == pytest.approx(Q13, rel=2e-3)
+    # and it differs from the fast-flow conductivity (5) at nu_E times T' = T/lambda
+    k5 = float(closures.conductivity(closures.nu2g0_from_pressure(p_E, T_E, mat), T_E, mat))
+    assert abs(-k5 * T_E / sc.decay_length / Q13 - 1.0) > 0.05
+
+
+def test_discrete_bed_is_exactly_exponential(solutions):
+    """In the bed T_{i+1}/T_i = exp(dy/lambda) on any (coarse) cells."""
+    res, _ = solutions["annular h=50 V=2.5"]
+    sc = res.scene
+    y, T, nu = res.y[1:-1], res.T[1:-1], res.nu[1:-1]
+    bed = nu > sc.material.nu_E
+    bed[np.nonzero(bed)[0][-3:]] = False          # stay clear of the switch cell
+    yb, Tb = y[bed], T[bed]
+    slope = np.diff(np.log(Tb)) / np.diff(yb)
+    assert np.diff(yb).max() > 0.5                 # coarse cells are involved
+    np.testing.assert_allclose(slope, 1.0 / sc.decay_length, rtol=1e-6)
+
+
+def test_physical_and_pseudo_modes_reach_the_same_state():
+    sc = Planar(h=12.0, V=1.0, g=0.05)
+    a = solve_transient(sc, mode="pseudo", dx_fine=0.2)
+    b = solve_transient(sc, mode="physical", dx_fine=0.2)
+    assert a.success and b.success, (a.message, b.message)
+    assert b.info["physical_time"] > 0 and b.info["physical_steps"] > 10
+    assert b.delta == pytest.approx(a.delta, abs=1e-6)
+    assert b.S == pytest.approx(a.S, rel=1e-7)
+    np.testing.assert_allclose(b.u, a.u, rtol=1e-5, atol=1e-8)
+    np.testing.assert_allclose(np.log(b.T), np.log(a.T), atol=1e-5)
+
+
+def test_warm_start_needs_fewer_steps(solutions):
+    sc = CASES["planar V=2"].with_V(2.2)
+    cold = solve_transient(sc)
+    warm = solve_transient(sc, initial=solutions["planar V=2"][0])
+    warm_bvp = solve_transient(sc, initial=solutions["planar V=2"][1])
+    assert cold.success and warm.success and warm_bvp.success
+    assert warm.info["steps"] < cold.info["steps"]
+    assert warm_bvp.info["steps"] < cold.info["steps"]
+    assert warm.delta == pytest.approx(cold.delta, abs=1e-5)
+    assert warm_bvp.S == pytest.approx(cold.S, rel=1e-4)      # another mesh
+
+
+def test_budget_exhausted_returns_failure_without_raising():
+    res = solve_transient(Planar(), max_steps=2)
+    assert res.success is False
+    assert res.status == 1
+    assert "not converged" in res.message and res.info["steps"] <= 2
+
+
+def test_perturbed_steady_state_relaxes_back(solutions):
+    res, _ = solutions["planar V=2"]
+    y_top = res.scene.h
+
+    def bump(y):
+        return 0.02 * np.exp(-((y - y_top + 3.0) / 1.5) ** 2), 0.1 * np.exp(-((y - y_top + 3.0) / 1.5) ** 2)
+
+    back = solve_transient(res.scene, initial=res, perturbation=bump)
+    assert back.success
+    assert back.delta == pytest.approx(res.delta, abs=1e-6)
+    assert back.S == pytest.approx(res.S, rel=1e-7)
+
+
+def test_model_api_residual_mass_and_run():
+    sc = Annular(h=15.0, V=1.0)
+    m = TransientModel(sc, 60, mode="physical")
+    assert m.mesh.fipy_mesh.numberOfCells == m.n
+    assert float(np.sum(m.mesh.fipy_mesh.cellVolumes)) == pytest.approx(sc.h)
+    res = solve_transient(sc, initial=None, n_cells=60)
+    x = m.state_from_profiles(res.y, res.u, res.T)
+    R = m.residual(x)
+    M = m.mass(x)
+    assert R.shape == M.shape == (2 * m.n,)
+    assert np.all(M > 0)
+    # mass of phi = ln T is (3/2) nu T
+    u, phi = m.split(x)
+    nu, _ = closures.nu_from_pressure(sc.pressure(m.yc), np.exp(phi), sc.material)
+    np.testing.assert_allclose(M[m.n:], 1.5 * nu * np.exp(phi), rtol=1e-12)
+    # a physical run from rest heats the wall region and moves the grains, bounded
+    x0 = m.rest_state()
+    t, xs, info = m.run(0.05, x0, dt0=1e-5, rtol=1e-2, max_steps=400)
+    assert info["status"] == "t_end" and t[-1] == pytest.approx(0.05)
+    assert xs.shape == (t.size, 2 * m.n)
+    assert np.all(np.isfinite(xs))
+    assert xs[-1, m.n - 1] > 0.0                 # top cell set in motion
+    assert xs[-1, 2 * m.n - 1] > x0[2 * m.n - 1]  # and heated by the wall
+    t2, xs2, info2 = m.run(1e3, x0, max_steps=3)
+    assert info2["status"] == "budget" and info2["steps"] == 3
+
+
+def test_adiabatic_bottom_option_converges():
+    sc = Planar(h=15.0, V=1.0, g=0.05)
+    a = solve_transient(sc, bottom="adiabatic", dx_fine=0.2)
+    b = solve_transient(sc, bottom="bed", dx_fine=0.2)
+    assert a.success and b.success
+    assert a.info["bottom"] == "adiabatic"
+    # with zero flux at y = 0 the bottom temperature profile is flat there
+    assert abs(np.log(a.T[2] / a.T[1])) < abs(np.log(b.T[2] / b.T[1]))
+
+
+def test_dispatch_through_solve():
+    res = granflow.solve(Planar(h=10.0, V=0.1), method="transient")
+    assert res.method == "transient" and res.success and res.delta == 0.0
+
+
+@pytest.mark.parametrize("kw", [dict(mode="fast"), dict(bottom="wall"), dict(tol=0.0),
+                                dict(max_steps=0), dict(frobnicate=1)])
+def test_bad_input_raises_value_error(kw):
+    with pytest.raises(ValueError):
+        solve_transient(Planar(), **kw)
+
+
+def test_delta_varies_continuously_with_V():
+    """The sub-cell switch: delta(V) on a fixed mesh has no cell-size jumps."""
+    sc = Planar(h=20.0, V=1.0, g=0.05)
+    mesh = default_mesh(sc, fine_depth=10.0, dx_fine=0.25)
+    deltas = []
+    prev = None
+    Vs = np.linspace(1.0, 1.08, 9)
+    for V in Vs:
+        m = TransientModel(sc.with_V(V), mesh)
+        from granflow.solvers.transient.stepping import pseudo_transient
+        out = pseudo_transient(m, m.rest_state() if prev is None else prev, tol=1e-10)
+        assert out["converged"]
+        prev = out["x"]
+        deltas.append(m.profiles(prev)["delta"])
+    d = np.diff(deltas)
+    assert np.all(d > 0)
+    # smooth: no jumps of the order of the cell size as the crossing passes faces;
+    # deviation from a quadratic fit far below the cell size 0.25
+    fit = np.polyval(np.polyfit(Vs, deltas, 2), Vs)
+    assert np.max(np.abs(deltas - fit)) < 0.01 * 0.25
+
+
+def test_fipy_term_assembly_matches_the_model():
+    """FiPy's DiffusionTerm assembly on the same Grid1D gives the model's residuals."""
+    from granflow.solvers.transient.fipy_terms import fipy_residuals
+    sc = Planar(h=15.0, V=1.5, g=0.1)
+    res = solve_transient(sc, dx_fine=0.2)
+    m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.2))
+    x = res.info["state"].copy()
+    rng = np.random.default_rng(3)
+    x[: m.n] *= 1.0 + 0.05 * rng.standard_normal(m.n)
+    x[m.n:] += 0.05 * rng.standard_normal(m.n)
+    ev = m.evaluate(x)
+    ru, rE = fipy_residuals(m, x)
+    mu, mE = ev["R_u"] * m.r_c2 * m.dx, ev["R_E"] * m.dx
+    assert np.max(np.abs(ru - mu)) <= 1e-10 * np.max(np.abs(mu))
+    assert np.max(np.abs(rE - mE)) <= 1e-10 * np.max(np.abs(mE))
+
+
+def test_coloured_jacobian_equals_column_by_column():
+    from granflow.solvers.transient.stepping import _fd_steps, jacobian
+    sc = Annular(h=8.0, V=1.2)
+    res = solve_transient(sc, dx_fine=0.25)
+    m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.25))
+    x = res.info["state"]
+    assert m.evaluate(x)["crossings"]                  # the non-local bed conductivity is involved
+    J = jacobian(m, x).toarray()
+    R0 = m.residual(x)
+    h = _fd_steps(m, x)
+    Jd = np.empty_like(J)
+    for j in range(x.size):
+        xp = x.copy()
+        xp[j] += h[j]
+        Jd[:, j] = (m.residual(xp) - R0) / h[j]
+    assert np.max(np.abs(J - Jd)) <= 1e-12 * np.max(np.abs(Jd))

@@ -1,0 +1,369 @@
+"""Accuracy, grid convergence, work-precision and speed of the transient solver against the BVP.
+
+Run:  python validation/bench_transient.py [--quick]
+
+Everything is measured in this one run and written to
+validation/results/transient_benchmark.json; a table is printed.
+
+1. Accuracy sweep (issue 3): both paper sets over V in [0.7, 5], g in
+   [0.05, 0.5], h from 30 to 200, and the delta = 0 states (planar V = 0.2, the
+   Fig. 7 cases V = 0.0015, g = 0.24, h = 4, 7, 10): default resolution, from rest.
+   Criteria: delta within max(1e-3 delta, 0.01), S within 1e-3 relative, u within
+   1e-3 V in the fast flow and 1e-2 relative in the bed down to u/V = 1e-6.
+2. Grid convergence: five or more resolutions (fine spacing, bed growth and
+   largest bed cell refined together), errors against a tight BVP, fitted orders.
+3. Work-precision: error in S against run time for the transient solver at those
+   resolutions and for the BVP at several tolerances, and the transient/BVP time
+   ratio at equal accuracy.
+4. Speed at the default resolution: from rest, warm-started from the solution at
+   a neighbouring V (V - 0.1), and what the skips save (fast closures only in
+   fast cells; coloured Jacobian against a column-by-column one; Jacobian
+   reuse between steps; warm start), and the FiPy-term residual for comparison.
+5. Physical mode from rest against pseudo mode.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.dirname(HERE))
+
+import granflow  # noqa: E402
+from granflow.scenes import Annular, Planar  # noqa: E402
+from granflow.solvers.bed_profiles import bed_profiles, no_fast_flow_state  # noqa: E402
+from granflow.solvers.bvp import solve_bvp  # noqa: E402
+from granflow.solvers.fast_layer import FastLayer  # noqa: E402
+from granflow.solvers.transient import TransientModel, default_mesh, solve_transient  # noqa: E402
+from granflow.solvers.transient import stepping  # noqa: E402
+from granflow.solvers.transient.fipy_terms import fipy_residuals  # noqa: E402
+
+RESULTS = os.path.join(HERE, "results", "transient_benchmark.json")
+
+
+def reference_profiles(ref, y):
+    """u and ln T of a BVP solution at heights y, without interpolating the bed.
+
+    The bed is evaluated from its analytic profile (17)-(19)/(27)-(29) with the
+    BVP's delta and S, the fast layer by cubic interpolation of the BVP nodes.
+    """
+    sc = ref.scene
+    y = np.asarray(y, dtype=float)
+    if ref.delta <= 0 or "fast_layer" not in ref.info:
+        st = no_fast_flow_state(sc, y)
+        return st["u"], np.log(st["T"])
+    fl = ref.info["fast_layer"]
+    yE = sc.h - ref.delta
+    T_E, _, Q_E = FastLayer(sc).interface_values(ref.delta, ref.S)
+    u = np.empty_like(y)
+    lnT = np.empty_like(y)
+    bed = y < yE
+    ub, _, Tb, _ = bed_profiles(sc, y[bed], ref.delta, ref.S, T_E, Q_E)
+    u[bed], lnT[bed] = ub, np.log(Tb)
+    yf = sc.h - ref.delta * (1.0 - fl["x"])
+    u[~bed] = CubicSpline(yf, fl["y"][1])(y[~bed])
+    lnT[~bed] = CubicSpline(yf, fl["y"][0])(y[~bed])
+    return u, lnT
+
+
+def errors(res, ref):
+    sc = res.scene
+    V = sc.V
+    u_ref, lnT_ref = reference_profiles(ref, res.y)
+    fast = res.y >= sc.h - ref.delta
+    e_fast = float(np.max(np.abs(res.u[fast] - u_ref[fast])) / V) if fast.any() else 0.0
+    bed = ~fast & (u_ref > 1e-6 * V)
+    e_bed = float(np.max(np.abs(res.u[bed] / u_ref[bed] - 1.0))) if bed.any() else 0.0
+    e_T = float(np.max(np.abs(np.log(res.T[fast]) - lnT_ref[fast]))) if fast.any() else 0.0
+    return dict(delta=abs(res.delta - ref.delta), S=abs(res.S / ref.S - 1.0), u_fast=e_fast,
+                u_bed=e_bed, lnT_fast=e_T)
+
+
+def timed(fn, repeat=1):
+    best, out = math.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return out, best
+
+
+def sweep_cases(quick):
+    cases = []
+    Vs = (0.7, 2.0, 5.0) if quick else (0.7, 1.0, 2.0, 3.0, 5.0)
+    for V in Vs:
+        cases.append(("planar", Planar(h=70, V=V, g=0.05)))
+    for g in ((0.5,) if quick else (0.1, 0.2, 0.5)):
+        for V in ((2.0,) if quick else (0.7, 2.0, 5.0)):
+            cases.append(("planar", Planar(h=70, V=V, g=g)))
+    for h in ((30, 200) if quick else (30, 50, 100, 200)):
+        cases.append(("planar", Planar(h=h, V=2.0, g=0.05)))
+    for V in ((0.7, 2.5, 5.0) if quick else (0.7, 1.0, 2.5, 3.5, 5.0)):
+        cases.append(("annular", Annular(h=50, V=V)))
+    for h in ((30, 200) if quick else (30, 100, 200)):
+        cases.append(("annular", Annular(h=h, V=2.5)))
+    if not quick:
+        cases.append(("annular", Annular(h=200, V=5.0)))
+        cases.append(("planar", Planar(h=200, V=5.0, g=0.05)))
+    cases.append(("delta=0", Planar(h=70, V=0.2, g=0.05)))
+    for h in (4, 7, 10):
+        cases.append(("delta=0 (Fig. 7)", Planar(h=h, V=0.0015, g=0.24)))
+    return cases
+
+
+def run_sweep(quick):
+    rows = []
+    for label, sc in sweep_cases(quick):
+        ref, t_bvp = timed(lambda: solve_bvp(sc))
+        res, t_fv = timed(lambda: solve_transient(sc))
+        e = errors(res, ref) if res.success and ref.success else {}
+        tol_d = max(1e-3 * ref.delta, 0.01)
+        ok = bool(res.success and e and e["delta"] <= tol_d and e["S"] <= 1e-3
+                  and e["u_fast"] <= 1e-3 and e["u_bed"] <= 1e-2)
+        rows.append(dict(set=label, scene=sc.kind, h=sc.h, V=sc.V, g=getattr(sc, "g", 0.0),
+                         delta_bvp=ref.delta, S_bvp=ref.S, delta=res.delta, S=res.S,
+                         success=bool(res.success), steps=res.info.get("steps"),
+                         n_cells=res.info.get("n_cells"), remeshes=res.info.get("remeshes"),
+                         t_transient=t_fv, t_bvp=t_bvp, errors=e, delta_tol=tol_d, passed=ok))
+    return rows
+
+
+def refined(r):
+    """Mesh keywords of refinement level r (r = 1: the default resolution)."""
+    return dict(dx_fine=0.1 / r, growth=1.0 + 0.12 / r)
+
+
+def fitted_order(hs, errs):
+    hs, errs = np.asarray(hs, float), np.asarray(errs, float)
+    ok = errs > 0
+    if ok.sum() < 2:
+        return math.nan
+    return float(np.polyfit(np.log(hs[ok]), np.log(errs[ok]), 1)[0])
+
+
+def run_convergence(quick):
+    levels = (0.25, 0.5, 1.0, 2.0, 4.0) if not quick else (0.25, 0.5, 1.0, 2.0, 4.0)
+    out = []
+    for sc in (Planar(h=70, V=2.0, g=0.05), Annular(h=50, V=2.5)):
+        ref = solve_bvp(sc, tol=1e-10, max_nodes=200000)
+        lam = sc.decay_length
+        pts = []
+        for r in levels:
+            kw = refined(r)
+            res, t = timed(lambda: solve_transient(sc, dx_max=min(lam / r, 4 * lam), tol=1e-11, **kw))
+            e = errors(res, ref)
+            pts.append(dict(level=r, dx_fine=kw["dx_fine"], n_cells=res.info["n_cells"],
+                            success=bool(res.success), seconds=t, **{f"err_{k}": v for k, v in e.items()}))
+        hs = [p["dx_fine"] for p in pts]
+        orders = {k: fitted_order(hs, [p[f"err_{k}"] for p in pts])
+                  for k in ("delta", "S", "u_fast", "u_bed", "lnT_fast")}
+        out.append(dict(scene=sc.kind, h=sc.h, V=sc.V, delta_ref=ref.delta, S_ref=ref.S,
+                        points=pts, orders=orders))
+    return out
+
+
+def run_work_precision(conv):
+    """Error in S against time, both methods, and the time ratio at equal accuracy."""
+    out = []
+    for c in conv:
+        sc = Planar(h=70, V=2.0, g=0.05) if c["scene"] == "planar" else Annular(h=50, V=2.5)
+        ref = solve_bvp(sc, tol=1e-11, max_nodes=400000)
+        bvp_pts = []
+        for tol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
+            res, t = timed(lambda: solve_bvp(sc, tol=tol), repeat=2)
+            bvp_pts.append(dict(tol=tol, seconds=t, err_S=abs(res.S / ref.S - 1.0),
+                                err_delta=abs(res.delta - ref.delta), success=bool(res.success)))
+        fv_pts = [dict(dx_fine=p["dx_fine"], seconds=p["seconds"], err_S=p["err_S"],
+                       err_delta=p["err_delta"]) for p in c["points"]]
+        ratios = {}
+        for target in (1e-3, 1e-4, 1e-5):
+            tf = _time_at(fv_pts, target)
+            tb = _time_at(bvp_pts, target)
+            ratios[f"{target:g}"] = (tf / tb) if (tf and tb) else None
+        out.append(dict(scene=c["scene"], transient=fv_pts, bvp=bvp_pts, time_ratio_at_err_S=ratios))
+    return out
+
+
+def _time_at(pts, target):
+    """Shortest time of the points reaching err_S <= target (None when none does)."""
+    ok = [p["seconds"] for p in pts if p["err_S"] <= target]
+    return min(ok) if ok else None
+
+
+def run_speed(repeat):
+    out = []
+    for sc, V_near in ((Planar(h=70, V=2.0, g=0.05), 1.9), (Annular(h=50, V=2.5), 2.4)):
+        cold, t_cold = timed(lambda: solve_transient(sc), repeat=repeat)
+        near = solve_transient(sc.with_V(V_near))
+        warm, t_warm = timed(lambda: solve_transient(sc, initial=near), repeat=repeat)
+        near_bvp = solve_bvp(sc.with_V(V_near))
+        warm_b, t_warm_b = timed(lambda: solve_transient(sc, initial=near_bvp), repeat=repeat)
+        bvp, t_bvp = timed(lambda: solve_bvp(sc), repeat=repeat)
+        out.append(dict(scene=sc.kind, V=sc.V, from_rest_s=t_cold, steps_from_rest=cold.info["steps"],
+                        warm_from_transient_s=t_warm, steps_warm=warm.info["steps"],
+                        warm_from_bvp_s=t_warm_b, steps_warm_bvp=warm_b.info["steps"],
+                        bvp_s=t_bvp, n_cells=cold.info["n_cells"],
+                        residual_calls_from_rest=cold.info["residual_calls"]))
+    return out
+
+
+def run_skips():
+    """What each skip saves, measured on the default planar case."""
+    sc = Planar(h=70, V=2.0, g=0.05)
+    res = solve_transient(sc)
+    m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"]))
+    x = res.info["state"]
+    k = 300
+
+    def per_call(model):
+        t0 = time.perf_counter()
+        for _ in range(k):
+            model.residual(x)
+        return (time.perf_counter() - t0) / k
+
+    t_skip = per_call(m)
+    m._fast_everywhere = True
+    t_all = per_call(m)
+    R_all = m.residual(x)
+    m._fast_everywhere = False
+    same = bool(np.array_equal(R_all, m.residual(x)))
+    frac_fast = float(np.mean(m.evaluate(x)["fast_frac"] > 0))
+    # coloured Jacobian against one residual per column
+    _, t_col = timed(lambda: stepping.jacobian(m, x), repeat=3)
+    R0 = m.residual(x)
+
+    def dense():
+        h = stepping._fd_steps(m, x)
+        J = np.empty((x.size, x.size))
+        for j in range(x.size):
+            xp = x.copy()
+            xp[j] += h[j]
+            J[:, j] = (m.residual(xp) - R0) / h[j]
+        return J
+    Jd, t_dense = timed(dense)
+    _, t_fipy = timed(lambda: fipy_residuals(m, x), repeat=3)
+    Jc = stepping.jacobian(m, x).toarray()
+    jac_diff = float(np.max(np.abs(Jc - Jd)) / np.max(np.abs(Jd)))
+    # Jacobian reuse in the pseudo-time steps (default: refreshed every 3 steps or when
+    # the residual stops falling) against a fresh Jacobian every step
+    import functools
+    import granflow.solvers.transient.solve as solve_mod
+    orig = solve_mod.pseudo_transient
+    lag = {}
+    for age in (1, 3):
+        solve_mod.pseudo_transient = functools.partial(orig, jac_age=age)
+        try:
+            r, t = timed(lambda: solve_transient(sc), repeat=3)
+        finally:
+            solve_mod.pseudo_transient = orig
+        lag[age] = (t, r.info["steps"], r.info["residual_calls"], r.S)
+    return dict(jacobian_every_step_s=lag[1][0], jacobian_every_step_steps=lag[1][1],
+                jacobian_every_step_residual_calls=lag[1][2],
+                jacobian_lagged_s=lag[3][0], jacobian_lagged_steps=lag[3][1],
+                jacobian_lagged_residual_calls=lag[3][2],
+                jacobian_lag_same_S=abs(lag[1][3] / lag[3][3] - 1.0),
+                residual_fast_cells_only_ms=t_skip * 1e3, residual_fast_closures_everywhere_ms=t_all * 1e3,
+                fast_cell_fraction=frac_fast, same_residual=same, n_cells=m.n,
+                jacobian_coloured_ms=t_col * 1e3, jacobian_column_by_column_ms=t_dense * 1e3,
+                jacobian_max_relative_difference=jac_diff, fipy_terms_residual_ms=t_fipy * 1e3,
+                annular_gravity="p(y), r(y) and ln T_switch(y) are computed once per model, so "
+                                "neither scene evaluates pressure or gravity terms inside a step")
+
+
+def run_physical():
+    """Physical mode from rest: time-accurate start-up, then continuation; same state as pseudo."""
+    out = []
+    for sc in (Planar(h=70, V=2.0, g=0.05), Annular(h=50, V=2.5)):
+        a = solve_transient(sc)
+        b, t = timed(lambda: solve_transient(sc, mode="physical"))
+        out.append(dict(scene=sc.kind, seconds=t, success=bool(b.success), steps=b.info["steps"],
+                        physical_steps=b.info["physical_steps"], physical_time=b.info["physical_time"],
+                        delta_diff=abs(a.delta - b.delta), S_diff=abs(b.S / a.S - 1.0)))
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer sweep cases and repeats")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    out = dict(granflow=granflow.__version__, quick=args.quick)
+    out["sweep"] = run_sweep(args.quick)
+    out["convergence"] = run_convergence(args.quick)
+    out["work_precision"] = run_work_precision(out["convergence"])
+    out["speed"] = run_speed(1 if args.quick else 3)
+    out["skips"] = run_skips()
+    out["physical"] = run_physical()
+    out["total_seconds"] = time.perf_counter() - t0
+    os.makedirs(os.path.dirname(RESULTS), exist_ok=True)
+    with open(RESULTS, "w") as fh:
+        json.dump(out, fh, indent=1, default=float)
+    report(out)
+    return 0 if all(r["passed"] for r in out["sweep"]) else 1
+
+
+def report(out):
+    print("Accuracy sweep (default resolution, from rest)")
+    print(f"{'set':17s} {'h':>5s} {'V':>6s} {'g':>5s} {'delta_bvp':>9s} {'d_err':>8s} {'S_err':>8s} "
+          f"{'u_fast':>8s} {'u_bed':>8s} {'t_fv':>6s} {'t_bvp':>6s} ok")
+    for r in out["sweep"]:
+        e = r["errors"] or {}
+        print(f"{r['set']:17s} {r['h']:5.0f} {r['V']:6.4g} {r['g']:5.3g} {r['delta_bvp']:9.4f} "
+              f"{e.get('delta', math.nan):8.1e} {e.get('S', math.nan):8.1e} {e.get('u_fast', math.nan):8.1e} "
+              f"{e.get('u_bed', math.nan):8.1e} {r['t_transient']:6.2f} {r['t_bvp']:6.2f} "
+              f"{'yes' if r['passed'] else 'NO'}")
+    print("\nGrid convergence against a tight BVP")
+    for c in out["convergence"]:
+        print(f"{c['scene']} h={c['h']:g} V={c['V']:g}")
+        print(f"  {'dx_fine':>8s} {'cells':>6s} {'d_err':>9s} {'S_err':>9s} {'u_fast':>9s} {'u_bed':>9s} "
+              f"{'lnT':>9s} {'sec':>6s}")
+        for p in c["points"]:
+            print(f"  {p['dx_fine']:8.4f} {p['n_cells']:6d} {p['err_delta']:9.2e} {p['err_S']:9.2e} "
+                  f"{p['err_u_fast']:9.2e} {p['err_u_bed']:9.2e} {p['err_lnT_fast']:9.2e} {p['seconds']:6.2f}")
+        print("  fitted orders: " + ", ".join(f"{k} {v:.2f}" for k, v in c["orders"].items()))
+    print("\nWork-precision (error in S) and transient/BVP time ratio at equal accuracy")
+    for w in out["work_precision"]:
+        print(f"{w['scene']}: BVP " + ", ".join(f"tol {p['tol']:.0e}: {p['err_S']:.1e} in {p['seconds']:.3f}s"
+                                               for p in w["bvp"]))
+        print(f"{'':9s}FV  " + ", ".join(f"dx {p['dx_fine']:.3g}: {p['err_S']:.1e} in {p['seconds']:.2f}s"
+                                         for p in w["transient"]))
+        print("   time ratio transient/BVP at err_S <= " + ", ".join(
+            f"{k}: {'n/a' if v is None else f'{v:.1f}'}" for k, v in w["time_ratio_at_err_S"].items()))
+    print("\nSpeed at the default resolution")
+    for s in out["speed"]:
+        print(f"{s['scene']} V={s['V']:g}: from rest {s['from_rest_s']:.2f}s ({s['steps_from_rest']} steps, "
+              f"{s['n_cells']} cells), warm from V-0.1 (transient) {s['warm_from_transient_s']:.3f}s "
+              f"({s['steps_warm']} steps), warm from BVP {s['warm_from_bvp_s']:.3f}s "
+              f"({s['steps_warm_bvp']} steps), BVP {s['bvp_s']:.3f}s")
+    k = out["skips"]
+    print(f"\nSkips: residual {k['residual_fast_cells_only_ms']:.3f} ms with fast closures only in "
+          f"fast cells ({100 * k['fast_cell_fraction']:.0f}% of {k['n_cells']}) vs "
+          f"{k['residual_fast_closures_everywhere_ms']:.3f} ms everywhere; Jacobian coloured "
+          f"{k['jacobian_coloured_ms']:.1f} ms vs column by column {k['jacobian_column_by_column_ms']:.0f} ms "
+          f"(max rel. difference {k['jacobian_max_relative_difference']:.1e}); the same residual through "
+          f"FiPy terms {k['fipy_terms_residual_ms']:.1f} ms")
+    print(f"Jacobian reuse: from rest {k['jacobian_lagged_s']:.3f}s ({k['jacobian_lagged_steps']} steps, "
+          f"{k['jacobian_lagged_residual_calls']} residuals) vs fresh every step "
+          f"{k['jacobian_every_step_s']:.3f}s ({k['jacobian_every_step_steps']} steps, "
+          f"{k['jacobian_every_step_residual_calls']} residuals); same S to {k['jacobian_lag_same_S']:.1e}")
+    for s in out["physical"]:
+        print(f"Physical mode {s['scene']}: {s['seconds']:.2f}s to steady state from rest "
+              f"({s['physical_steps']} time-accurate steps to t = {s['physical_time']:.1f}, then "
+              f"{s['steps'] - s['physical_steps']} continuation steps); |delta - delta_pseudo| = "
+              f"{s['delta_diff']:.1e}, |S/S_pseudo - 1| = {s['S_diff']:.1e}")
+    n_ok = sum(r["passed"] for r in out["sweep"])
+    print(f"\n{n_ok}/{len(out['sweep'])} sweep cases within the issue-3 tolerances; "
+          f"total {out['total_seconds']:.0f}s")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
