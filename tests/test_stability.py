@@ -70,3 +70,42 @@ def test_bad_mass_is_rejected():
     toy.m = np.array([1.0, 0.0])
     with pytest.raises(ValueError, match="mass"):
         linear_stability(toy, toy.x_star)
+
+
+# -- the finite-volume model: velocity and stress driving ------------------------------
+
+@pytest.fixture(scope="module")
+def planar_state():
+    import granflow
+    r = granflow.solve_transient(granflow.Planar())
+    assert r.success
+    return r
+
+
+def test_stress_driven_model_has_the_velocity_driven_state_as_steady_state(planar_state):
+    import granflow
+    r = planar_state
+    # drive by the state's S from another V: it must come back to the same state and V = 2
+    rs = granflow.solve_transient(granflow.Planar(V=1.5), drive="stress", S=r.S, initial=r)
+    assert rs.success
+    assert rs.scene.V == pytest.approx(2.0, rel=1e-6)
+    assert rs.delta == pytest.approx(r.delta, abs=1e-6)
+
+
+def test_bad_drive_is_rejected(planar_state):
+    import granflow
+    with pytest.raises(ValueError, match="drive"):
+        granflow.TransientModel(granflow.Planar(), drive="force")
+    with pytest.raises(ValueError, match="S"):
+        granflow.TransientModel(granflow.Planar(), drive="stress")
+
+
+@pytest.mark.parametrize("drive", ["velocity", "stress"])
+def test_linear_and_nonlinear_rates_agree_on_the_model(planar_state, drive):
+    from granflow.studies.stability import state_stability
+    st = state_stability(planar_state, drive=drive, nonlinear=True)
+    assert st.residual_norm < 1e-8
+    assert st.verdict in ("stable", "unstable")
+    assert st.info["nonlinear_success"]
+    # issue 4: within 10 % (implicit Euler with dt = 0.02/|sigma| biases the measurement by ~1 %)
+    assert st.info["nonlinear_rate"] == pytest.approx(st.growth_rate, rel=0.1)

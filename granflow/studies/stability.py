@@ -30,7 +30,10 @@ import scipy.sparse.linalg
 log = logging.getLogger(__name__)
 
 __all__ = ["StabilityResult", "finite_difference_jacobian", "linear_stability",
-           "nonlinear_growth_rate"]
+           "nonlinear_growth_rate", "model_of", "state_stability", "DRIVES"]
+
+#: Ways of driving the moving wall in a stability analysis.
+DRIVES = ("velocity", "stress")
 
 #: Systems up to this size use dense eigenvalues.
 DENSE_LIMIT = 2500
@@ -139,10 +142,13 @@ def nonlinear_growth_rate(model, x_star, direction, *, amplitude: float = 1e-4,
                           **run_options) -> dict:
     """Growth rate of a small perturbation measured in a physical-time run.
 
-    The state x* + amplitude * direction (direction real, unit max-norm) is
-    evolved with ``model.run``; the growth rate is the slope of
-    ln ||x(t) - x*|| fitted over the second half of the run, where the leading
-    mode dominates.
+    The state x* + amplitude Re(v) (v the leading eigenvector, real or complex,
+    scaled to unit max-norm) is evolved with ``model.run``. The deviation is
+    projected onto the real subspace of the mode, x - x* ~ Re(c(t) v), by least
+    squares; |c(t)| grows like exp(Re(sigma) t) whether or not the mode
+    oscillates, and the rate is the slope of ln |c| fitted where |c| is still
+    within three decades of its start (above the solver's noise floor) and
+    after the first tenth of the run (once faster modes have decayed).
 
     Parameters
     ----------
@@ -152,22 +158,102 @@ def nonlinear_growth_rate(model, x_star, direction, *, amplitude: float = 1e-4,
 
     Returns
     -------
-    dict with ``rate``, ``times``, ``norms`` and ``success``.
+    dict with ``rate``, ``times``, ``amplitudes`` (|c|) and ``success``.
     """
     x_star = np.asarray(x_star, dtype=float)
-    d = np.real(np.asarray(direction))
-    d = d / np.max(np.abs(d))
+    v = np.asarray(direction, dtype=complex)
+    v = v / np.max(np.abs(v))
     if t_end is None:
         if not rate_hint:
             raise ValueError("give t_end or rate_hint")
         t_end = 3.0 / abs(rate_hint)
-    times, states = model.run(t_end, x_star + amplitude * d, **run_options)
-    times = np.asarray(times)
-    norms = np.array([np.max(np.abs(np.asarray(s) - x_star)) for s in states])
-    ok = np.isfinite(norms) & (norms > 0)
-    half = times >= 0.5 * times[-1]
-    sel = ok & half
+    out = model.run(t_end, x_star + amplitude * v.real, **run_options)
+    times, states = np.asarray(out[0]), out[1]
+    basis = np.column_stack((v.real, -v.imag)) if np.any(v.imag != 0) else v.real[:, None]
+    amps = []
+    for st in states:
+        dev = np.asarray(st, dtype=float) - x_star
+        coef = np.linalg.lstsq(basis, dev, rcond=None)[0] if np.all(np.isfinite(dev)) else [np.nan]
+        amps.append(float(np.hypot(*coef)) if len(coef) == 2 else float(abs(coef[0])))
+    amps = np.array(amps)
+    sel = (np.isfinite(amps) & (amps > 1e-3 * amps[0]) & (times >= 0.1 * times[-1])
+           & (amps < 1e3 * amps[0]))
     if sel.sum() < 3:
-        return dict(rate=math.nan, times=times, norms=norms, success=False)
-    slope = np.polyfit(times[sel], np.log(norms[sel]), 1)[0]
-    return dict(rate=float(slope), times=times, norms=norms, success=True)
+        return dict(rate=math.nan, times=times, amplitudes=amps, success=False)
+    slope = np.polyfit(times[sel], np.log(amps[sel]), 1)[0]
+    return dict(rate=float(slope), times=times, amplitudes=amps, success=True)
+
+
+def model_of(result, drive: str = "velocity"):
+    """The physical-mode finite-volume model of a transient steady state, and its state vector.
+
+    Under ``drive="stress"`` the wall stress is held at the state's S, so the
+    same steady state is analysed with a Neumann instead of a slip condition.
+    """
+    from ..solvers.transient import TransientModel, default_mesh
+    if drive not in DRIVES:
+        raise ValueError(f"drive = {drive!r} is not allowed: choose one of {DRIVES}")
+    if result.method != "transient" or "state" not in result.info:
+        raise ValueError("state_stability needs a steady state from method='transient' "
+                         "(solve with granflow.solve(scene, method='transient'))")
+    sc = result.scene
+    mesh = default_mesh(sc, fine_depth=result.info["fine_depth"], dx_fine=result.info["dx_fine"])
+    model = TransientModel(sc, mesh, mode="physical", bottom=result.info.get("bottom", "bed"),
+                           drive=drive, S=result.S if drive == "stress" else None)
+    x = np.asarray(result.info["state"], dtype=float)
+    if x.shape != (model.size,):
+        raise ValueError("the state of the result does not fit its mesh")
+    return model, x
+
+
+class _Linearised:
+    """Adapter giving a transient model the sparse coloured Jacobian of its residual."""
+
+    def __init__(self, model):
+        from ..solvers.transient import jacobian
+        self._model = model
+        self._jac = jacobian
+
+    def residual(self, x):
+        return self._model.residual(x)
+
+    def mass(self, x):
+        return self._model.mass(x)
+
+    def jacobian(self, x):
+        return self._jac(self._model, x)
+
+    def run(self, *a, **kw):
+        return self._model.run(*a, **kw)
+
+
+def state_stability(result, *, drive: str = "velocity", n_eigs: int = 6, tol: float = 1e-8,
+                    nonlinear: bool = False, amplitude: float = 1e-4) -> StabilityResult:
+    """Linear stability of a transient steady state under velocity or stress driving.
+
+    Parameters
+    ----------
+    result : SteadyState
+        A converged ``method="transient"`` state.
+    drive : {"velocity", "stress"}
+        Wall held at the state's V (the paper's case) or at its S.
+    nonlinear : bool
+        Also perturb along the leading eigenvector and measure the growth or
+        decay rate in a physical-time run (``info["nonlinear_rate"]``).
+    """
+    model, x = model_of(result, drive)
+    lin = _Linearised(model)
+    res = linear_stability(lin, x, n_eigs=n_eigs, tol=tol)
+    res.info.update(drive=drive, n_cells=model.n)
+    if nonlinear:
+        sigma = res.eigenvalues[0]
+        rate = abs(sigma.real) if sigma.real != 0 else 1.0
+        t_end = 3.0 / rate
+        fastest = max(rate, abs(sigma.imag))
+        # implicit Euler measures -ln(1 - sigma dt)/dt: steps of 0.02/|sigma| bias it by ~1 %
+        nl = nonlinear_growth_rate(lin, x, res.eigenvectors[:, 0], amplitude=amplitude,
+                                   t_end=t_end, dt0=0.002 / fastest, dt_max=0.02 / fastest,
+                                   t_eval=np.linspace(0.0, t_end, 120), max_steps=20000)
+        res.info["nonlinear_rate"] = nl["rate"]
+        res.info["nonlinear_success"] = nl["success"]
+    return res

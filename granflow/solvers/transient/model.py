@@ -86,12 +86,14 @@ from ...physics.material import check_range
 from ...scenes.base import Scene
 from .mesh import DEFAULT_DX_FINE, DEFAULT_GROWTH, TransientMesh, build_mesh
 
-__all__ = ["TransientModel", "BOTTOM_CONDITIONS", "MODES", "default_mesh"]
+__all__ = ["TransientModel", "BOTTOM_CONDITIONS", "MODES", "DRIVES", "default_mesh"]
 
 #: Names of the conditions at the fixed wall y = 0.
 BOTTOM_CONDITIONS = ("bed", "adiabatic")
 #: Time-stepping modes.
 MODES = ("pseudo", "physical")
+#: Ways of driving the moving wall.
+DRIVES = ("velocity", "stress")
 
 _L_MIN = 1e-12          # guard: L = 0 (no shear) would make Gamma infinite
 _TINY = 1e-300
@@ -167,19 +169,35 @@ class TransientModel:
         bed, default) or zero energy flux.
     fine_depth : float, optional
         Depth of the fine zone of the default mesh.
+    drive : {"velocity", "stress"}
+        How the moving wall is driven: at the scene's velocity V with the slip
+        (11) (the paper's case, default), or by a prescribed wall shear stress
+        ``S`` (a slider pulled by a given force): then eta u'(h) = S and the
+        wall velocity V = u(h) + u_B is an outcome (``profiles(...)["V"]``).
+    S : float
+        The wall stress for ``drive="stress"``, in (0, 10).
     """
 
     def __init__(self, scene: Scene, mesh_or_n_cells=None, mode: str = "pseudo",
-                 bottom: str = "bed", fine_depth: float | None = None):
+                 bottom: str = "bed", fine_depth: float | None = None,
+                 drive: str = "velocity", S: float | None = None):
         if not isinstance(scene, Scene):
             raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
         if mode not in MODES:
             raise ValueError(f"mode = {mode!r} is not allowed: choose one of {MODES}")
         if bottom not in BOTTOM_CONDITIONS:
             raise ValueError(f"bottom = {bottom!r} is not allowed: choose one of {BOTTOM_CONDITIONS}")
+        if drive not in DRIVES:
+            raise ValueError(f"drive = {drive!r} is not allowed: choose one of {DRIVES}")
+        if drive == "stress":
+            if S is None:
+                raise ValueError("drive = 'stress' needs the wall stress S")
+            S = check_range("S", S, 0.0, 10.0)
         self.scene = scene
         self.mode = mode
         self.bottom = bottom
+        self.drive = drive
+        self.S_drive = S
         m = mesh_or_n_cells
         if isinstance(m, TransientMesh):
             mesh = m
@@ -269,9 +287,16 @@ class TransientModel:
         eta_h = float(closures.viscosity(self.p_h, T_h, mat))
         ell = self.c_slip * math.sqrt(T_h) * eta_h
         a0, a1, a2 = self.alpha
-        u_h = (self.V - ell * (a1 * u[-1] + a2 * u[-2])) / (1.0 + ell * a0)
-        du_h = a0 * u_h + a1 * u[-1] + a2 * u[-2]
-        S = eta_h * du_h
+        if self.drive == "velocity":
+            # slip (11) as a Robin condition: u_h + ell u'_h = V
+            u_h = (self.V - ell * (a1 * u[-1] + a2 * u[-2])) / (1.0 + ell * a0)
+            du_h = a0 * u_h + a1 * u[-1] + a2 * u[-2]
+            S = eta_h * du_h
+        else:
+            # prescribed stress: eta_h u'_h = S (Neumann); V = u_h + u_B is an outcome
+            S = self.S_drive
+            du_h = S / eta_h
+            u_h = (du_h - a1 * u[-1] - a2 * u[-2]) / a0
         u_B = float(boundary.wall_slip(S, T_h, mat))
         nu_h, _ = closures.nu_from_pressure(self.p_h, T_h, mat)
         D = phi - self.phisw_n[:-1]
@@ -544,7 +569,7 @@ class TransientModel:
         Q = np.concatenate(([ev["Q"][0]], Qc, [ev["Q"][-1]]))
         yE = _top_interface(ev, self.h)
         return dict(y=y, u=uu, T=TT, nu=nu, Q=Q, delta=self.h - yE, S=ev["S"], u_slip=ev["u_B"],
-                    y_E=yE)
+                    y_E=yE, V=float(ev["u_h"] + ev["u_B"]))
 
     def interface_flux(self, state) -> dict:
         """Energy flux at the interface nearest the moving wall, both sides, and (13)/(25).

@@ -56,7 +56,9 @@ def solve_transient(scene: Scene, *, mode: str = "pseudo", initial=None, perturb
     callback : callable, optional
         Called after each step with a dict (step, dt, residual, delta, S).
     **opts
-        ``bottom`` ("bed" or "adiabatic"); mesh: ``fine_depth``, ``dx_fine``
+        ``bottom`` ("bed" or "adiabatic"); ``drive`` ("velocity", default,
+        or "stress" with ``S`` the prescribed wall stress: the result's
+        ``scene.V`` is then the wall velocity reached); mesh: ``fine_depth``, ``dx_fine``
         (default 0.1), ``growth`` (default 1.12), ``dx_max`` (largest bed
         cell, default lambda); ``dt0`` (first pseudo step, default 10 from
         rest, 1e3 warm); ``remesh`` (bool, default True: if the interface
@@ -88,6 +90,8 @@ def solve_transient(scene: Scene, *, mode: str = "pseudo", initial=None, perturb
         max_steps = 400 if mode == "pseudo" else 3000
     max_steps = int(check_range("max_steps", max_steps, 1, 1e6, low_open=False, high_open=False))
     bottom = opts.pop("bottom", "bed")
+    drive = opts.pop("drive", "velocity")
+    S_drive = opts.pop("S", None)
     if bottom not in BOTTOM_CONDITIONS:
         raise ValueError(f"bottom = {bottom!r} is not allowed: choose one of {BOTTOM_CONDITIONS}")
     fine_depth = opts.pop("fine_depth", None)
@@ -119,7 +123,7 @@ def solve_transient(scene: Scene, *, mode: str = "pseudo", initial=None, perturb
     if dx_max is not None:
         mesh_kw["dx_max"] = check_range("dx_max", dx_max, 0.0, scene.h, high_open=False)
     mesh = default_mesh(scene, **mesh_kw)
-    model = TransientModel(scene, mesh, mode=mode, bottom=bottom)
+    model = TransientModel(scene, mesh, mode=mode, bottom=bottom, drive=drive, S=S_drive)
     x0 = _initial_state(model, initial)
     x0 = _perturb(model, x0, perturbation)
     total_steps = 0
@@ -157,7 +161,7 @@ def solve_transient(scene: Scene, *, mode: str = "pseudo", initial=None, perturb
                      prof["delta"], mesh.fine_depth)
             mesh_kw["fine_depth"] = depth
             mesh = default_mesh(scene, **mesh_kw)
-            new = TransientModel(scene, mesh, mode=mode, bottom=bottom)
+            new = TransientModel(scene, mesh, mode=mode, bottom=bottom, drive=drive, S=S_drive)
             x0 = new.state_from_profiles(prof["y"], prof["u"], prof["T"])
             calls += model.counters["residual_calls"]
             model = new
@@ -174,7 +178,7 @@ def solve_transient(scene: Scene, *, mode: str = "pseudo", initial=None, perturb
     else:
         status, message = STATUS_FAILED, out["message"]
     info = dict(steps=total_steps, residual=out["residual"], n_cells=model.n, converged=converged,
-                remeshes=remeshes, mode=mode, bottom=bottom, fine_depth=mesh.fine_depth,
+                remeshes=remeshes, mode=mode, bottom=bottom, drive=drive, V=prof["V"], fine_depth=mesh.fine_depth,
                 dx_fine=mesh.dx_fine, growth=mesh_kw.get("growth", DEFAULT_GROWTH),
                 dx_max=mesh_kw.get("dx_max", scene.decay_length), history=history, rejected=out.get("rejected", 0),
                 state=x.copy(), y_E=prof["y_E"], residual_calls=calls + model.counters["residual_calls"])
@@ -182,6 +186,8 @@ def solve_transient(scene: Scene, *, mode: str = "pseudo", initial=None, perturb
         info["physical_time"] = float(physical["t"])
         info["physical_steps"] = int(physical["steps"])
         info["physical_status"] = physical["status"]
+    if drive == "stress" and converged and math.isfinite(prof["V"]) and prof["V"] > 0:
+        scene = scene.with_V(prof["V"])     # the wall velocity is an outcome
     return SteadyState(success=converged, status=status, message=message, method="transient",
                        scene=scene, delta=float(prof["delta"]), S=float(prof["S"]),
                        u_slip=float(prof["u_slip"]), y=prof["y"], u=prof["u"], nu=prof["nu"],
