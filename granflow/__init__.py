@@ -12,6 +12,7 @@ from .physics.material import (ANNULAR_PAPER, B_RICHMAN_LIKELY, B_RICHMAN_PRINTE
 from .scenes import Annular, Planar, Scene, Units
 from .solvers import METHODS, SteadyState, solve, solve_bvp
 from .solvers.bed_profiles import onset_velocity
+from .studies import Branch, branch, point_stability, state_stability, states_at, sweep
 
 __version__ = "0.1.0"
 
@@ -30,4 +31,5 @@ def __getattr__(name):
 __all__ = ["Material", "ModelOptions", "PLANAR_PAPER", "ANNULAR_PAPER", "B_RICHMAN_LIKELY",
            "B_RICHMAN_PRINTED", "CITATION", "Scene", "Units", "Planar", "Annular", "solve",
            "solve_bvp", "SteadyState", "METHODS", "onset_velocity", "solve_transient",
-           "TransientModel", "__version__"]
+           "TransientModel", "branch", "Branch", "states_at", "point_stability",
+           "state_stability", "sweep", "__version__"]

@@ -57,7 +57,7 @@ from .common import EXIT_INTERNAL, EXIT_USAGE, ArgumentParser, one_line
 __all__ = ["COMMANDS", "build_parser", "main"]
 
 #: Modules of this package that register commands, in the order of ``--help``.
-COMMANDS = ("solve",)
+COMMANDS = ("solve", "branch")
 
 PROG = "granflow"
 

@@ -30,29 +30,30 @@ def bed_profiles(scene: Scene, y, delta, S, T_E, Q_E):
     return u, nu, T, Q
 
 
-def _wall_L(scene: Scene, S: float, T_h: float) -> float:
-    """Correlation length at the moving wall when the bed reaches it.
+def _wall_lengths(scene: Scene, S: float, T_h: float) -> tuple[float, float]:
+    """Correlation lengths (L_h of Eq. 12, L_E of Eq. 13/25) when the bed reaches the wall.
 
-    ``options.interface_L == "fast"``: Eq. (7) with the bed shear rate of
-    (14), u' = C S T^1/2 at p = 1, and the wall volume fraction; ``"bed"``:
-    Eq. (16). Either way the state is the delta -> 0 limit of the fast-flow
-    conditions, which use the same L in (12) and (13).
+    The state without fast flow is the delta -> 0 limit of the fast-flow
+    conditions: the wall condition (12) takes Eq. (7) at the wall, here with
+    the bed shear rate of (14), u' = C S T^1/2 at p = 1, and the wall volume
+    fraction; the bed flux (13)/(25) takes the same L with
+    ``options.interface_L == "fast"`` and L of Eq. (16) with ``"bed"``.
     """
-    if scene.options.interface_L == "bed":
-        return scene.bed_L
     m = scene.material
     nu_h, _ = closures.nu_from_pressure(1.0, T_h, m)
     du = bed_velocity_prefactor(m) * S * math.sqrt(T_h)
-    return float(closures.correlation_length(nu_h, T_h, du, m, scene.options))
+    L_h = float(closures.correlation_length(nu_h, T_h, du, m, scene.options))
+    L_E = scene.bed_L if scene.options.interface_L == "bed" else L_h
+    return L_h, L_E
 
 
 def _wall_residual(scene: Scene, S: float, T_h: float) -> float:
     """Q_E + Q_B at the moving wall, divided by T_h^1/2: zero when (12) meets (13)/(25)."""
     m = scene.material
-    L = _wall_L(scene, S, T_h)
+    L_h, L_E = _wall_lengths(scene, S, T_h)
     u_B = float(boundary.wall_slip(S, T_h, m))
-    Q_E = float(boundary.bed_energy_flux(1.0, T_h, L, m, scene.options))   # Q(h) from the bed
-    Q_B = float(boundary.wall_energy_flux(S, u_B, T_h, L, m))             # Q(h) = -Q_B
+    Q_E = float(boundary.bed_energy_flux(1.0, T_h, L_E, m, scene.options))  # Q(h) from the bed
+    Q_B = float(boundary.wall_energy_flux(S, u_B, T_h, L_h, m))            # Q(h) = -Q_B
     return (Q_E + Q_B) / math.sqrt(T_h)
 
 
@@ -91,8 +92,7 @@ def no_fast_flow_state(scene: Scene, y):
 
     The slip (11) with the bed velocity (19)/(29) at delta = 0 gives
     T_h^1/2 = V / (S (C bed_shape(h) + c_slip)); the wall energy flux (12)
-    must then equal the flux drawn by the bed (13)/(25), which fixes S
-    (with the bed L of (16) T_h cancels and S does not depend on V).
+    must then equal the flux drawn by the bed (13)/(25), which fixes S.
 
     Returns
     -------
@@ -105,8 +105,8 @@ def no_fast_flow_state(scene: Scene, y):
 
     S = _root_in_S(lambda S: _wall_residual(scene, S, T_of(S)))
     T_h = T_of(S)
-    L = _wall_L(scene, S, T_h)
-    Q_h = float(boundary.bed_energy_flux(1.0, T_h, L, m, scene.options))
+    _, L_E = _wall_lengths(scene, S, T_h)
+    Q_h = float(boundary.bed_energy_flux(1.0, T_h, L_E, m, scene.options))
     u, nu, T, Q = bed_profiles(scene, y, 0.0, S, T_h, Q_h)
     valid = T_h <= float(scene.switch_temperature(scene.h))
     return dict(S=S, T_h=T_h, u_slip=float(boundary.wall_slip(S, T_h, m)), valid=valid,

@@ -302,13 +302,9 @@ class TransientModel:
         D = phi - self.phisw_n[:-1]
         D_h = phi_h - self.phisw_n[-1]
         wall_fast = D_h > 0
-        if wall_fast or opt.interface_L == "fast":
-            # Eq. (7) at the wall; with the bed at the wall this is the delta -> 0
-            # limit of the interface L (as in the BVP's state without fast flow)
-            L_h = float(closures.correlation_length(nu_h, T_h, du_h, mat, opt))
-            L_h = max(L_h, _L_MIN)
-        else:
-            L_h = self.bed_L
+        # Eq. (7) at the wall, also when the bed reaches it: the delta -> 0 limit of the
+        # fast-flow wall condition (as in the BVP's state without fast flow)
+        L_h = max(float(closures.correlation_length(nu_h, T_h, du_h, mat, opt)), _L_MIN)
         Q_B = float(boundary.wall_energy_flux(S, u_B, T_h, L_h, mat))
         # ---- bottom values (y = 0)
         slope0 = 1.0 / self.lam if self.bottom == "bed" else 0.0

@@ -1,0 +1,195 @@
+"""``granflow branch``: every steady state over a range of V, with folds and the onset of fast flow.
+
+Examples
+--------
+::
+
+    granflow branch planar --V-min 0.3 --V-max 1            # a table of points and folds
+    granflow branch annular --V-min 0.05 --V-max 6 --json   # one JSON object on stdout
+    granflow branch planar --V-min 0.3 --V-max 1 --out b.csv
+
+With ``--json`` the object holds ``points`` (each with ``V``, ``delta``, ``S``,
+``branch``: 0 the state without fast flow, 1, 2, ... the fast-flow branches,
+``segment``, ``stable``, ``growth_rate`` and ``verdict``), ``folds`` (each with
+``V``, ``delta``, ``S``), ``onset``, ``decreasing_segments`` and
+``stability_ranges``. The verdicts are the linear stability of the
+finite-volume model with the velocity-driven wall; ``stable`` is null where no
+verdict could be given (at a fold the discrete model is degenerate) or with
+``--no-stability``.
+
+``granflow stability planar --V 0.43`` lists every steady state at one V
+(here three: delta = 0 and two fast-flow states on both sides of the fold),
+each with its verdict and growth rate.
+
+Exit codes: 0 the branch was traced over the range, 1 the trace stopped early
+(the output says why), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+
+from .. import __version__
+from ..solvers.result import STATUS_SUCCESS
+from .common import (EXIT_NOT_CONVERGED, EXIT_OK, UsageError, add_output_arguments,
+                     add_scene_arguments, check_output_path, number, positive_int, print_json,
+                     scene_from_args)
+
+__all__ = ["add_parser", "run"]
+
+log = logging.getLogger(__name__)
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``branch`` command."""
+    p = subparsers.add_parser(
+        "branch", help="every steady state over a range of V, through folds",
+        description="Trace the steady states of one scene over V_min <= V <= V_max: the "
+                    "state without fast flow (delta = 0) and every fast-flow branch, with a "
+                    "parametrisation that passes folds; report folds (where V turns back) "
+                    "and the onset of the fast flow. Other parameters default to the paper's.",
+        epilog="Exit codes: 0 traced, 1 the trace stopped early, 2 bad input.")
+    add_scene_arguments(p, with_V=False)
+    rng = p.add_argument_group("range")
+    rng.add_argument("--V-min", dest="V_min", type=number, required=True, metavar="A",
+                     help="smallest wall velocity")
+    rng.add_argument("--V-max", dest="V_max", type=number, required=True, metavar="B",
+                     help="largest wall velocity")
+    rng.add_argument("--drive", choices=("velocity", "stress"), default="velocity",
+                     help="how the wall is driven in the stability analysis: at the state's V "
+                          "(default) or at its wall stress S")
+    add_output_arguments(p)
+    p.add_argument("--out", metavar="FILE.csv",
+                   help="write the points (V, delta, S, branch, segment, stable, growth_rate) "
+                        "with folds and onset as comment lines to this CSV file")
+    p.add_argument("--no-stability", dest="stability", action="store_false",
+                   help="skip the linear stability verdicts (stable and growth_rate are then null)")
+    p.add_argument("--check-resolution", action="store_true",
+                   help="repeat each verdict at twice the resolution and report whether it holds")
+    adv = p.add_argument_group("advanced")
+    adv.add_argument("--max-step", dest="max_step", type=number, default=None,
+                     help="largest arclength step in (delta, V) (default 0.25)")
+    adv.add_argument("--max-points", dest="max_points", type=positive_int, default=None,
+                     help="bound on the traced points (default 2000)")
+
+    q = subparsers.add_parser(
+        "stability", help="every steady state at one V, with its stability verdict",
+        description="List every steady state of one scene at the wall velocity --V: the state "
+                    "without fast flow (when it exists) and each fast-flow state, on both "
+                    "sides of any fold, each with its linear-stability verdict.",
+        epilog="Exit codes: 0 at least one state found, 1 none converged, 2 bad input.")
+    add_scene_arguments(q)
+    q.add_argument("--drive", choices=("velocity", "stress"), default="velocity",
+                   help="how the wall is driven in the stability analysis: at the state's V "
+                        "(default) or at its wall stress S")
+    q.add_argument("--check-resolution", action="store_true",
+                   help="repeat each verdict at twice the resolution and report whether it holds")
+    add_output_arguments(q)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``branch`` or ``stability`` (dispatch on ``args.command``) and return the exit code."""
+    if getattr(args, "command", "branch") == "stability":
+        return run_stability(args)
+    from ..studies.branch import branch
+
+    scene = scene_from_args(args)
+    check_output_path("--out", args.out)
+    kw = {k: getattr(args, k) for k in ("max_step", "max_points") if getattr(args, k) is not None}
+    log.info("tracing %r over V in [%g, %g]", scene, args.V_min, args.V_max)
+    res = branch(scene, args.V_min, args.V_max, parameter="V", stability=args.stability,
+                 check_resolution=args.check_resolution, drive=args.drive, **kw)
+    if args.out is not None:
+        res.to_csv(args.out)
+    if args.json:
+        out = res.to_dict()
+        out["version"] = __version__
+        out["out"] = args.out
+        out["stability"] = (f"linear stability of the finite-volume model ({args.drive}-driven wall)"
+                            if args.stability else "not computed (--no-stability)")
+        print_json(out)
+    else:
+        print(format_table(res, args.out))
+    return EXIT_OK if res.status == STATUS_SUCCESS else EXIT_NOT_CONVERGED
+
+
+def format_table(res, out: str | None = None) -> str:
+    """A short human-readable account of a branch."""
+    sc = res.scene
+    lines = [f"scene    {sc.kind}: h = {sc.h:g}" + (f", g = {sc.g:g}" if sc.has_gravity else ""),
+             f"outcome  {'traced' if res.success else 'STOPPED EARLY'}: {res.message}",
+             f"points   {len(res)} ({res.info.get('solves', 0)} BVP solves, {res.seconds:.3g} s)",
+             "", f"{'V':>10} {'delta':>10} {'S':>10} {'branch':>6} {'segment':>7} "
+                 f"{'verdict':>9} {'growth':>10}"]
+    verdicts = res.info.get("stability") or [{}] * len(res)
+    for i in range(len(res)):
+        v = verdicts[i].get("verdict") or ("-" if not verdicts[i] else "none")
+        g = res.growth_rate[i]
+        lines.append(f"{res.V[i]:10.5g} {res.delta[i]:10.5g} {res.S[i]:10.5g} "
+                     f"{res.branch[i]:6d} {res.segment[i]:7d} {v:>9} "
+                     + (f"{g:10.4g}" if g == g else f"{'-':>10}"))
+    lines.append("")
+    for f in res.fold_points:
+        lines.append(f"fold     V = {f.V:.6f} (V {f.extremum}), delta = {f.delta:.5g}, S = {f.S:.5g}, "
+                     f"branch {f.branch}")
+    for f in res.folds:
+        if f.kind != "fold":
+            lines.append(f"{f.kind:<8} V = {f.V:.6f}, delta = {f.delta:.5g}, S = {f.S:.5g}")
+    if not res.fold_points:
+        lines.append("fold     none in the range")
+    o = res.onset
+    if o is not None:
+        lines.append(f"onset    fast branch reaches delta -> 0 at V = {o.fast_end:.6g} (S = "
+                     f"{o.fast_end_S:.5g}); the state without fast flow ends at V = "
+                     f"{o.no_fast_end:.6g} (S = {o.no_fast_S:.5g}); "
+                     f"{'connected' if o.connected else 'not connected'}")
+    dec = res.decreasing_segments()
+    lines.append("delta falls as V grows on: " + (", ".join(f"[{a:.5g}, {b:.5g}]" for a, b in dec)
+                                                  if dec else "nowhere in the range"))
+    if res.info.get("stability") is None:
+        lines.append("stability: not computed (--no-stability)")
+    else:
+        for r in res.stability_ranges():
+            lines.append(f"branch {r['branch']}: {r['verdict'] or 'no verdict'} for V in "
+                         f"[{r['from']:.5g}, {r['to']:.5g}] ({r['points']} points)")
+    if out:
+        lines.append(f"written  {out}")
+    return "\n".join(lines)
+
+
+def run_stability(args: argparse.Namespace) -> int:
+    """``granflow stability``: every steady state at one V."""
+    from ..studies.branch import point_stability, states_at
+
+    scene = scene_from_args(args)
+    states = states_at(scene)
+    rows = []
+    for r in states:
+        v = point_stability(r, check_resolution=args.check_resolution, drive=args.drive)
+        row = dict(V=r.scene.V, delta=r.delta, S=r.S, fast_flow=bool(r.delta > 0),
+                   u_slip=r.u_slip, T_wall=r.T_wall, stable=v.get("stable"),
+                   growth_rate=v.get("growth_rate"), verdict=v.get("verdict"),
+                   eigenvalues=v.get("eigenvalues"), note=v.get("message"))
+        if args.check_resolution:
+            row.update(growth_rate_2x=v.get("growth_rate_2x"),
+                       resolution_converged=v.get("resolution_converged"))
+        rows.append(row)
+    if args.json:
+        print_json(dict(scene=scene.describe(), version=__version__, states=rows,
+                        stability="linear stability of the finite-volume model "
+                                  f"({args.drive}-driven wall)"))
+    else:
+        sc = scene
+        print(f"scene    {sc.kind}: h = {sc.h:g}, V = {sc.V:g}"
+              + (f", g = {sc.g:g}" if sc.has_gravity else ""))
+        print(f"states   {len(rows)}")
+        print(f"{'delta':>10} {'S':>10} {'u_slip':>10} {'T_wall':>11} {'verdict':>9} "
+              f"{'growth':>10}")
+        for r in rows:
+            g = r["growth_rate"]
+            print(f"{r['delta']:10.5g} {r['S']:10.5g} {r['u_slip']:10.4g} {r['T_wall']:11.4g} "
+                  f"{r['verdict'] or 'none':>9} " + (f"{g:10.4g}" if g is not None else f"{'-':>10}")
+                  + ("" if r["note"] == "ok" else f"  ({r['note']})"))
+    return EXIT_OK if rows else EXIT_NOT_CONVERGED
