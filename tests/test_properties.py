@@ -75,3 +75,41 @@ def test_invariants_of_states_without_fast_flow(V):
     res = granflow.solve(sc)
     assert res.success and res.delta == 0.0
     assert check_invariants(res) == []
+
+
+def _agree_or_other_state(tr, bv):
+    """The transient state equals the BVP's, or is another steady state of the model.
+
+    Between the fold and the onset several states coexist at one V (delta = 0,
+    an unstable thin layer and a stable thicker one); the BVP then returns the
+    delta = 0 state while the transient from rest may reach the thick one. That
+    one is checked by prescribing its delta to the BVP, which must give back V.
+    """
+    if abs(tr.delta - bv.delta) <= max(2e-3 * bv.delta, 0.02):
+        assert tr.S == pytest.approx(bv.S, rel=2e-3)
+        return
+    other = granflow.solve_bvp(tr.scene, delta=tr.delta)
+    assert other.success, other.message
+    assert other.scene.V == pytest.approx(tr.scene.V, rel=1e-2)
+    assert other.S == pytest.approx(tr.S, rel=1e-2)
+
+
+TRANSIENT_SETTINGS = settings(max_examples=6, derandomize=True, deadline=None,
+                              suppress_health_check=[HealthCheck.too_slow])
+
+
+@TRANSIENT_SETTINGS
+@given(scene=st.sampled_from(["planar", "annular"]), **box)
+def test_transient_states_satisfy_invariants_and_match_the_bvp(scene, log_g, log_h, log_V, e,
+                                                               eps, psi):
+    mat = granflow.Material(e=e, eps=eps, psi=psi)
+    if scene == "planar":
+        sc = granflow.Planar(h=10 ** log_h, V=10 ** log_V, g=10 ** log_g, material=mat)
+    else:
+        sc = granflow.Annular(h=10 ** log_h, V=10 ** log_V, material=mat)
+    with np.errstate(all="raise"):
+        tr = granflow.solve(sc, method="transient")
+        bv = granflow.solve(sc, method="bvp")
+    _check(tr)
+    if tr.success and bv.success and tr.delta < sc.h - 1e-6:
+        _agree_or_other_state(tr, bv)

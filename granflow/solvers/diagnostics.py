@@ -24,7 +24,7 @@ from scipy.integrate import trapezoid
 from ..physics import closures
 from .result import SteadyState
 
-__all__ = ["energy_budget", "interface_height", "integrate_positive", "check_invariants"]
+__all__ = ["energy_budget", "interface_height", "integrate_positive", "check_invariants", "ENERGY_TOL"]
 
 
 def integrate_positive(f, y) -> float:
@@ -65,70 +65,119 @@ def interface_height(y, nu, nu_E) -> float:
     return float(y[i] + f * (y[i + 1] - y[i]))
 
 
+def _interface_fluxes(y, Q, yE, lam):
+    """Q at y_E from each side: exponentially from the bed (Q ~ T ~ e^{y/lambda}), linearly from the fast flow.
+
+    Q has a kink at y_E (the conductivity jumps there), so linear
+    interpolation across it would be first-order wrong on coarse profiles.
+    """
+    bed = np.nonzero(y <= yE)[0]
+    fast = np.nonzero(y > yE)[0]
+    Q_bed = float(Q[bed[-1]] * math.exp((yE - y[bed[-1]]) / lam)) if bed.size else math.nan
+    if fast.size >= 2:
+        i, j = fast[0], fast[1]
+        Q_fast = float(Q[i] + (yE - y[i]) * (Q[j] - Q[i]) / (y[j] - y[i]))
+    elif fast.size == 1:
+        Q_fast = float(Q[fast[0]])
+    else:
+        Q_fast = Q_bed
+    return Q_bed, Q_fast
+
+
 def energy_budget(res: SteadyState) -> dict:
     """Terms of the fluctuation-energy budget of a steady state.
 
     Returns
     -------
     dict
-        wall_supply, production_fast, dissipation_fast, flux_into_bed,
-        flux_bottom, dissipation_bed, fast_imbalance (relative),
-        bed_imbalance (relative), production_bed (the working of the stress in
-        the bed, which the model neglects), work_bed (S u_E), work_wall (S V).
+        wall_supply, production_fast, dissipation_fast, flux_into_bed (from the
+        bed side), flux_from_fast (the fast side's flux at y_E), flux_bottom,
+        dissipation_bed, fast_imbalance and bed_imbalance (relative),
+        interface_jump (relative difference of the two one-sided fluxes),
+        production_bed (the working of the stress in the bed, which the model
+        neglects), work_bed (S u_E) and work_wall (S V).
     """
     sc = res.scene
     m = sc.material
-    y, u, T, Q = res.y, res.u, res.T, res.Q
+    y, u, T, Q = (np.asarray(a, dtype=float) for a in (res.y, res.u, res.T, res.Q))
+    lam = sc.decay_length
     yE = sc.h - res.delta
-    fast = y >= yE - 1e-12
-    p = sc.pressure(y)
-    nu, _ = closures.nu_from_pressure(p, T, m)
-    n2g = closures.nu2g0_from_pressure(p, T, m)
-    s = res.S * sc.stress_shape(y)
-    du = s / closures.viscosity(p, T, m)
+    T_E = float(sc.switch_temperature(yE)) if res.delta > 0 else float(T[-1])
+    u_E = float(np.interp(yE, y, u))
     wall_supply = -float(Q[-1])
-    if res.delta > 0 and fast.sum() >= 2:
-        yf = y[fast]
-        L = closures.correlation_length(nu[fast], T[fast], du[fast], m, sc.options)
-        prod = float(trapezoid(s[fast] * du[fast], yf))
-        diss = float(trapezoid(closures.dissipation(n2g[fast], T[fast], L, m), yf))
-        Q_E = float(np.interp(yE, y, Q))
+    if res.delta > 0:
+        Q_bed, Q_fast = _interface_fluxes(y, Q, yE, lam)
+    else:
+        Q_bed = Q_fast = float(Q[-1])
+
+    def with_interface(sel, first):
+        """Profiles of one region with the interface point added at its end."""
+        yy, uu, TT = y[sel], u[sel], T[sel]
+        if first:
+            return np.r_[yE, yy], np.r_[u_E, uu], np.r_[T_E, TT]
+        return np.r_[yy, yE], np.r_[uu, u_E], np.r_[TT, T_E]
+
+    def local(yy, uu, TT):
+        p = sc.pressure(yy)
+        nu, _ = closures.nu_from_pressure(p, TT, m)
+        n2g = closures.nu2g0_from_pressure(p, TT, m)
+        s = res.S * sc.stress_shape(yy)
+        du = s / closures.viscosity(p, TT, m)
+        return nu, n2g, s, du
+
+    fast_sel = y > yE + 1e-12
+    if res.delta > 0 and fast_sel.sum() >= 1:
+        yf, uf, Tf = with_interface(fast_sel, first=True)
+        nu, n2g, s, du = local(yf, uf, Tf)
+        L = closures.correlation_length(nu, Tf, du, m, sc.options)
+        prod = float(trapezoid(s * du, yf))
+        diss = float(trapezoid(closures.dissipation(n2g, Tf, L, m), yf))
     else:
         prod = diss = 0.0
-        Q_E = float(Q[-1])
-    flux_bed = -Q_E
+    bed_sel = y < yE - 1e-12
     flux_bottom = -float(Q[0])
-    # Bed dissipation of Eq. (15) with the uniform conductivity that carries Q_E:
-    # kappa_b T / lambda^2, kappa_b = -Q_E lambda / T_E.
-    lam = sc.decay_length
-    T_E = float(np.interp(yE, y, T))
-    bed = y <= yE + 1e-12
-    if bed.sum() >= 2 and T_E > 0:
-        kappa = -Q_E * lam / T_E
-        diss_bed = kappa / lam ** 2 * integrate_positive(T[bed], y[bed])
-        production_bed = integrate_positive(s[bed] * du[bed], y[bed])
+    if bed_sel.sum() >= 1 and T_E > 0:
+        yb, ub, Tb = with_interface(bed_sel, first=False)
+        _, _, s, du = local(yb, ub, Tb)
+        # Bed dissipation of Eq. (15) with the uniform conductivity that carries the
+        # interface flux: kappa_b T / lambda^2, kappa_b = -Q_E lambda / T_E.
+        kappa = -Q_bed * lam / T_E
+        diss_bed = kappa / lam ** 2 * integrate_positive(Tb, yb)
+        production_bed = integrate_positive(s * du, yb)
     else:
         diss_bed = production_bed = 0.0
+    flux_bed = -Q_bed
     scale_f = max(abs(wall_supply) + abs(prod), 1e-300)
     scale_b = max(abs(flux_bed), 1e-300)
-    u_E = float(np.interp(yE, y, u))
     return dict(
         wall_supply=wall_supply, production_fast=prod, dissipation_fast=diss,
-        flux_into_bed=flux_bed, flux_bottom=flux_bottom, dissipation_bed=diss_bed,
-        fast_imbalance=(wall_supply + prod - diss - flux_bed) / scale_f,
+        flux_into_bed=flux_bed, flux_from_fast=-Q_fast, flux_bottom=flux_bottom,
+        dissipation_bed=diss_bed,
+        fast_imbalance=(wall_supply + prod - diss + Q_fast) / scale_f,
         bed_imbalance=(flux_bed - flux_bottom - diss_bed) / scale_b if flux_bed != 0 else math.nan,
+        interface_jump=(Q_fast - Q_bed) / scale_b if flux_bed != 0 else 0.0,
         production_bed=production_bed, work_bed=res.S * u_E, work_wall=res.S * sc.V,
     )
 
 
-def check_invariants(res: SteadyState, energy_tol: float = 1e-3) -> list[str]:
+#: Default closure tolerance of the energy budget, by method. The budget is
+#: integrated from the result's profiles: the BVP's collocation mesh closes it
+#: to ~1e-4; the finite-volume cell-centred profiles (spacing 0.1, a kink of Q
+#: at the interface) to ~2.5e-3 at worst over the stress-test box.
+ENERGY_TOL = {"bvp": 1e-3, "transient": 5e-3}
+
+
+def check_invariants(res: SteadyState, energy_tol: float | None = None) -> list[str]:
     """Invariants every successful steady state must satisfy; returns the violations.
 
     u rises from 0 at the fixed wall to the wall value; 0 < nu <= nu_c with
     nu_c - nu > 0 (computed from p/T); T > 0; S > 0; the energy budget closes
-    within ``energy_tol`` in the fast flow and in the bed; the reported delta
-    matches where nu crosses nu_E (within max(1e-3 delta, 0.02)).
+    within ``energy_tol`` (default :data:`ENERGY_TOL` of the result's method)
+    in the fast flow and in the bed; the reported delta matches where nu
+    crosses nu_E (within max(1e-3 delta, 0.02)).
     """
+    if energy_tol is None:
+        energy_tol = ENERGY_TOL.get(res.method, 1e-3)
     bad = []
     sc = res.scene
     m = sc.material
