@@ -173,6 +173,9 @@ def solve_transient(scene: Scene, *, mode: str = "pseudo", initial=None, perturb
         status = STATUS_SUCCESS
         message = (f"converged: relative residual {out['residual']:.2e} < tol {tol:g} after "
                    f"{total_steps} steps" + (f" ({remeshes} remesh)" if remeshes else ""))
+        if prof["delta"] >= scene.h * (1 - 1e-9):
+            message += ("; the fast flow fills the whole gap (no bed): the bottom condition "
+                        f"({bottom!r}) then acts on the fast flow, outside the paper's model")
     elif total_steps >= max_steps:
         status, message = STATUS_NOT_CONVERGED, out["message"]
     else:
