@@ -15,7 +15,6 @@ the validation report) and saves ``examples/output/stability_decreasing_branch.p
 """
 
 import json
-import math
 import sys
 import time
 from pathlib import Path

@@ -339,10 +339,6 @@ def test_solver_options_of_the_other_method_are_rejected(capsys, argv, flag):
 
 def test_real_transient_budget_exhausted_exits_1(capsys):
     """With a budget of 2 steps the transient solver cannot converge: exit 1, JSON says why."""
-    try:
-        from granflow.solvers.transient import solve_transient  # noqa: F401
-    except ImportError:
-        pytest.skip("the transient solver is not available")
     code, out, err = run_cli(capsys, "solve", "planar", "--method", "transient",
                              "--max-steps", "2", "--json")
     assert code == 1, err

@@ -32,7 +32,7 @@ import logging
 
 from .. import __version__
 from ..solvers.result import STATUS_SUCCESS
-from .common import (EXIT_NOT_CONVERGED, EXIT_OK, UsageError, add_output_arguments,
+from .common import (EXIT_NOT_CONVERGED, EXIT_OK, add_output_arguments,
                      add_scene_arguments, check_output_path, number, positive_int, print_json,
                      scene_from_args)
 

@@ -218,7 +218,7 @@ class TransientModel:
         sc, mat, me = self.scene, self.scene.material, self.mesh
         self.mat = mat
         self.opt = sc.options
-        self.n = n = me.n_cells
+        self.n = me.n_cells
         self.h = sc.h
         self.V = sc.V
         self.lam = sc.decay_length
@@ -301,7 +301,6 @@ class TransientModel:
         nu_h, _ = closures.nu_from_pressure(self.p_h, T_h, mat)
         D = phi - self.phisw_n[:-1]
         D_h = phi_h - self.phisw_n[-1]
-        wall_fast = D_h > 0
         # Eq. (7) at the wall, also when the bed reaches it: the delta -> 0 limit of the
         # fast-flow wall condition (as in the BVP's state without fast flow)
         L_h = max(float(closures.correlation_length(nu_h, T_h, du_h, mat, opt)), _L_MIN)
@@ -421,7 +420,7 @@ class TransientModel:
 
     def _crossing(self, k, Dn, phi, phi_h, F, up):
         """Interface in segment k (between node k and k+1): y_E, kappa and the face flux."""
-        mat, opt = self.mat, self.opt
+        mat = self.mat
         phin_k = phi[k]
         phin_k1 = phi[k + 1] if k + 1 < self.n else phi_h
         dy = self.dyn[k]
