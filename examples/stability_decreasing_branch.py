@@ -5,7 +5,9 @@ steady state over V_MIN <= V <= V_MAX through folds (BVP with delta
 prescribed), gives each point a linear-stability verdict from the finite-volume
 model under a velocity-driven and a stress-driven wall, and checks the leading
 eigenvalue against a nonlinear physical-time run at one point of each segment
-with delta decreasing. It also asks whether any named variant of the closures
+with delta decreasing. A slow ramp of V up and down across the fold shows the
+hysteresis, and at one V of the bistable range the transient is started from
+rest and from a hot state. It also asks whether any named variant of the closures
 produces the paper's maximum of delta and S near V = 2.5 (annular, Figs. 10-11).
 
     python examples/stability_decreasing_branch.py
@@ -22,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 import granflow
+from granflow.studies.hysteresis import ramp, reachable_states
 from granflow.studies.stability import state_stability
 
 # ---- parameters -------------------------------------------------------------------
@@ -97,6 +100,22 @@ for label, (mat_change, opts) in VARIANTS.items():
         V_of_S_max=float(br.V[j_max]), S_max=float(br.S[j_max]),
         interior_maximum=bool(br.V[i_max] < 0.95 * V_MAX or br.V[j_max] < 0.95 * V_MAX),
         decreasing_segments_above_V1=[list(s) for s in br.decreasing_segments()])
+hysteresis = {}
+for name, scene in SCENES.items():
+    # a slow ramp of V across the fold and the onset, up then down, and the states
+    # reached at one V inside the bistable range from rest and from a hot state
+    e = study[name]
+    fold = e["folds"][0]["V"] if e["folds"] else None
+    onset = granflow.onset_velocity(scene)
+    if fold is None:
+        continue
+    _progress(f"{name}: ramp of V across [{0.9 * fold:.3f}, {1.05 * onset:.3f}] and back")
+    r = ramp(scene, 0.9 * fold, 1.05 * onset, n=21)
+    V_mid = 0.5 * (fold + onset)
+    reach = reachable_states(scene.with_V(V_mid), mode="pseudo")
+    hysteresis[name] = dict(fold=fold, onset=onset, jumps=r["jumps"],
+                            all_converged=r["all_converged"], V_bistable=V_mid,
+                            reached={k: v["delta"] for k, v in reach.items()})
 seconds = time.perf_counter() - t_start
 
 
@@ -135,6 +154,15 @@ def verdict_lines():
                 runs.append(cur)
             txt = ", ".join(f"[{a:.4f}, {b:.4f}]" for a, b in runs) or "none"
             lines.append(f"{name}, {drive}-driven wall: unstable fast-flow states for V in {txt}")
+    for name, hy in hysteresis.items():
+        ups = [j for j in hy["jumps"] if j[0] == "up"]
+        downs = [j for j in hy["jumps"] if j[0] == "down"]
+        txt_up = ", ".join(f"{a:.4f} -> {b:.4f}" for _, a, b, _, _ in ups) or "none"
+        txt_dn = ", ".join(f"{a:.4f} -> {b:.4f}" for _, a, b, _, _ in downs) or "none"
+        reached = ", ".join(f"{k}: delta = {v:.3g}" for k, v in hy["reached"].items())
+        lines.append(f"{name}: slow ramp of V (fold {hy['fold']:.4f}, onset {hy['onset']:.4f}): "
+                     f"jump up at V {txt_up}, jump down at V {txt_dn}; at V = "
+                     f"{hy['V_bistable']:.4f} the transient reaches {reached}")
     paper = [lab for lab, v in variants.items() if v["interior_maximum"]]
     lines.append("paper's maximum of delta and S near V = 2.5 (annular, h = 50): " +
                  ("reproduced by " + ", ".join(paper) if paper else
@@ -143,8 +171,8 @@ def verdict_lines():
     return lines
 
 
-result = dict(V_range=[V_MIN, V_MAX], scenes=study, variants=variants, seconds=seconds,
-              verdict=verdict_lines())
+result = dict(V_range=[V_MIN, V_MAX], scenes=study, variants=variants, hysteresis=hysteresis,
+              seconds=seconds, verdict=verdict_lines())
 OUT_JSON.parent.mkdir(parents=True, exist_ok=True)
 OUT_JSON.write_text(json.dumps(result, indent=1, default=float))
 

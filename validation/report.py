@@ -9,8 +9,12 @@ the reading notes with their effect, and the sections filled from the JSON
 files that the other validation scripts write to ``validation/results/``
 (benchmarks, grid convergence, branches and stability, stress test).
 
-``--quick`` computes coarser sweeps (used by the test suite); ``--out-dir``
-writes the report and its figures somewhere else. Progress goes to stderr.
+``--all`` first reruns the scripts that write those JSON files (the BVP,
+transient and branch benchmarks, the stress test and the stability study), so
+that ``python validation/report.py --all`` regenerates every number of the
+report in one command; ``--quick`` computes coarser sweeps (used by the test
+suite); ``--out-dir`` writes the report and its figures somewhere else.
+Progress goes to stderr.
 """
 
 from __future__ import annotations
@@ -1457,14 +1461,46 @@ def build(out_dir: Path | str = HERE, quick: bool = False) -> Path:
     return out_dir / "report.md"
 
 
+#: The scripts whose results the report reads, run first by ``--all`` (each
+#: writes its JSON into validation/results/).
+PRODUCERS = [
+    ["validation/bench_bvp.py"],
+    ["validation/bench_transient.py"],
+    ["validation/bench_branch.py"],
+    ["validation/stress_test.py", "--n", "80", "--fresh", "--methods", "bvp,transient"],
+    ["examples/stability_decreasing_branch.py"],
+]
+
+
+def run_producers() -> list[str]:
+    """Run every script of :data:`PRODUCERS` in turn; returns the ones that failed."""
+    root = HERE.parent
+    failed = []
+    for cmd in PRODUCERS:
+        t0 = time.perf_counter()
+        print(f"[report --all] running {' '.join(cmd)}", file=sys.stderr, flush=True)
+        proc = subprocess.run([sys.executable, *cmd], cwd=root, stdout=subprocess.DEVNULL)
+        print(f"[report --all]   exit {proc.returncode} after {time.perf_counter() - t0:.0f} s",
+              file=sys.stderr, flush=True)
+        if proc.returncode != 0:
+            failed.append(cmd[0])
+    return failed
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Regenerate validation/report.md and its figures.")
     ap.add_argument("--quick", action="store_true", help="coarse sweeps (the test subset)")
+    ap.add_argument("--all", action="store_true",
+                    help="first rerun the benchmark, stress-test and stability scripts whose "
+                         "results the report reads (about 6-8 minutes on 2 cores)")
     ap.add_argument("--out-dir", default=str(HERE), help="where report.md and figures/ go")
     args = ap.parse_args(argv)
+    failed = run_producers() if args.all else []
     with np.errstate(all="ignore"):
         build(args.out_dir, args.quick)
-    return 1 if build.failures else 0
+    for f in failed:
+        print(f"[report --all] {f} failed: its section shows the previous results", file=sys.stderr)
+    return 1 if (build.failures or failed) else 0
 
 
 if __name__ == "__main__":
