@@ -2,9 +2,9 @@
 
 Quick use::
 
-    import granflow
-    res = granflow.solve(granflow.Annular(h=50, V=2.5), method="bvp")
-    print(res.delta, res.S)
+    >>> import granflow
+    >>> res = granflow.solve(granflow.Annular(h=50, V=2.5), method="bvp")
+    >>> print(res.delta, res.S)  # doctest: +SKIP
 """
 
 from .physics.material import (ANNULAR_PAPER, B_RICHMAN_LIKELY, B_RICHMAN_PRINTED, CITATION,
