@@ -569,30 +569,10 @@ class Report:
                  f"{fmt(self.pl_branch[0][1])} and S = {fmt(self.pl_branch[0][2])}; the delta = 0 "
                  f"state ends at V = {fmt(self.pl_onset)} with S = {fmt(self.pl_S0)}: "
                  + _join_text(self.pl_branch[0], self.pl_S0, self.pl_onset) + "\n")
-        for kind in ("delta", "S"):
-            fig, ax = plt.subplots(figsize=(5.6, 4))
-            col = 0 if kind == "delta" else 2
-            ax.plot(br[:, 1], br[:, col], "k-", label="BVP, fast-flow branch")
-            Vn = [V for V, r in self.pl_V if ok(r)]
-            ax.plot(Vn, [getattr(r, kind) for V, r in self.pl_V if ok(r)], "k.", ms=4,
-                    label="BVP, continuation in $V$")
-            V0 = self.pl_V0
-            ax.plot(V0, np.zeros_like(V0) if kind == "delta" else self.pl_S0c,
-                    "k-", lw=3, alpha=0.5, label=r"$\delta=0$ state")
-            trs = [(V, r) for V, r in self.pl_tr_V if ok(r)]
-            if trs:
-                ax.plot([V for V, _ in trs], [getattr(r, kind) for _, r in trs], "s", color="C0",
-                        mfc="none", label="transient")
-            ax.axvline(0.25, color="C3", lw=0.8, ls=":", label="paper's onset $V=0.25$")
-            ax.set_xlabel(r"$V$")
-            ax.set_ylabel(r"$\delta$" if kind == "delta" else r"$S$")
-            ax.set_xlim(0, 6)
-            ax.legend(fontsize=8)
-            n = 3 if kind == "delta" else 5
-            ax.set_title(f"Fig. {n}: planar, $h=70$, $g=0.05$")
-            self.save(fig, f"fig{n}_planar_{kind}_V.png",
-                      f"Fig. {n}: {'thickness of the fast flow' if kind == 'delta' else 'shear stress'}"
-                      " against V, planar, h = 70, g = 0.05")
+        self._branch_figures(br, self.pl_V, self.pl_V0, self.pl_S0c, self.pl_tr_V,
+                             v_paper=(0.25, "paper's onset $V=0.25$"), V_max=6, numbers=(3, 5),
+                             scene="planar", title="planar, $h=70$, $g=0.05$",
+                             caption="planar, h = 70, g = 0.05")
         # Figs. 4 and 6
         self.add("## Figs. 4 and 6 — planar delta(g) and S(g), h = 70, V = 2\n")
         for kind in ("delta", "S"):
@@ -694,31 +674,38 @@ class Report:
                  f"V = {fmt(self.an_branch[0][1])} and S = {fmt(self.an_branch[0][2])}; the delta = 0 "
                  f"state ends at V = {fmt(self.an_onset)} with S = {fmt(self.an_S0)}: "
                  + _join_text(self.an_branch[0], self.an_S0, self.an_onset) + "\n")
-        for kind in ("delta", "S"):
+        self._branch_figures(br, self.an_V, self.an_V0, self.an_S0c, self.an_tr,
+                             v_paper=(2.5, "paper's maximum, $V\\approx2.5$"), V_max=10,
+                             numbers=(10, 11), scene="annular", title="annular, $h=50$",
+                             caption="annular, h = 50")
+
+    def _branch_figures(self, br, cont, V0, S0c, transient, *, v_paper, V_max, numbers, scene,
+                        title, caption):
+        """The delta(V) and S(V) figures of a scene: traced branch, continuation points,
+        the delta = 0 state and the transient points."""
+        for kind, n in zip(("delta", "S"), numbers):
             fig, ax = plt.subplots(figsize=(5.6, 4))
             col = 0 if kind == "delta" else 2
-            m = br[:, 1] <= 10.5
+            m = br[:, 1] <= 1.05 * V_max
             ax.plot(br[m, 1], br[m, col], "k-", label="BVP, fast-flow branch")
-            good = [(V, r) for V, r in self.an_V if ok(r)]
+            good = [(V, r) for V, r in cont if ok(r)]
             ax.plot([V for V, _ in good], [getattr(r, kind) for _, r in good], "k.", ms=4,
                     label="BVP, continuation in $V$")
-            V0 = self.an_V0
-            ax.plot(V0, np.zeros_like(V0) if kind == "delta" else self.an_S0c,
+            ax.plot(V0, np.zeros_like(V0) if kind == "delta" else S0c,
                     "k-", lw=3, alpha=0.5, label=r"$\delta=0$ state")
-            trs = [(V, r) for V, r in self.an_tr if ok(r)]
+            trs = [(V, r) for V, r in transient if ok(r)]
             if trs:
                 ax.plot([V for V, _ in trs], [getattr(r, kind) for _, r in trs], "s", color="C0",
                         mfc="none", label="transient")
-            ax.axvline(2.5, color="C3", lw=0.8, ls=":", label="paper's maximum, $V\\approx2.5$")
+            ax.axvline(v_paper[0], color="C3", lw=0.8, ls=":", label=v_paper[1])
             ax.set_xlabel(r"$V$")
             ax.set_ylabel(r"$\delta$" if kind == "delta" else r"$S$")
-            ax.set_xlim(0, 10)
+            ax.set_xlim(0, V_max)
             ax.legend(fontsize=8)
-            n = 10 if kind == "delta" else 11
-            ax.set_title(f"Fig. {n}: annular, $h=50$")
-            self.save(fig, f"fig{n}_annular_{kind}_V.png",
+            ax.set_title(f"Fig. {n}: {title}")
+            self.save(fig, f"fig{n}_{scene}_{kind}_V.png",
                       f"Fig. {n}: {'thickness of the fast flow' if kind == 'delta' else 'shear stress'}"
-                      " against V, annular, h = 50")
+                      f" against V, {caption}")
 
     # Claims ---------------------------------------------------------------------------
     def evaluate_claims(self):

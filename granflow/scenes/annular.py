@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..physics.bed import annular_bed_shape
-from ..physics.material import ANNULAR_PAPER, Material, ModelOptions, check_range
-from .base import Scene, Units
+from ..physics.material import ANNULAR_PAPER, Material, ModelOptions
+from .base import Scene
 
 __all__ = ["Annular"]
 
@@ -67,9 +67,7 @@ class Annular(Scene):
 
         The dimensionless controls are h/d and V (rho_p/P)^1/2.
         """
-        for name, value in (("d", d), ("rho_p", rho_p), ("P", P)):
-            check_range(name, value, 0.0, float("inf"), high_open=True)
-        u = Units(d=float(d), rho_p=float(rho_p), P=float(P))
+        u = cls._si_units(d, rho_p, P)
         scene = cls(h=h / d, V=V / u.velocity, material=material, options=options)
         scene.units = u
         return scene

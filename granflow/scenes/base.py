@@ -137,5 +137,12 @@ class Scene(ABC):
         return f"{type(self).__name__}({inner})"
 
     @staticmethod
+    def _si_units(d: float, rho_p: float, P: float) -> Units:
+        """Validated scales of a dimensional scene (all three positive)."""
+        for name, value in (("d", d), ("rho_p", rho_p), ("P", P)):
+            check_range(name, value, 0.0, float("inf"))
+        return Units(d=float(d), rho_p=float(rho_p), P=float(P))
+
+    @staticmethod
     def _as_array(y):
         return np.asarray(y, dtype=float)

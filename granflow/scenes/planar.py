@@ -6,7 +6,7 @@ import numpy as np
 
 from ..physics.bed import planar_bed_shape
 from ..physics.material import PLANAR_PAPER, Material, ModelOptions, check_range
-from .base import Scene, Units
+from .base import Scene
 
 __all__ = ["Planar"]
 
@@ -80,9 +80,7 @@ class Planar(Scene):
         The dimensionless controls are h/d, V (rho_p/P)^1/2 and g rho_p d / P;
         ``scene.units`` keeps the scales to convert results back.
         """
-        for name, value in (("d", d), ("rho_p", rho_p), ("P", P)):
-            check_range(name, value, 0.0, float("inf"), high_open=True)
-        u = Units(d=float(d), rho_p=float(rho_p), P=float(P))
+        u = cls._si_units(d, rho_p, P)
         scene = cls(h=h / d, V=V / u.velocity, g=g / u.acceleration, material=material,
                     options=options)
         scene.units = u
