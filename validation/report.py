@@ -1012,15 +1012,8 @@ class Report:
                            label=f"{name}, transient")
             axes[1].loglog([r["seconds"] for r in bvp_rows], [max(r["e_S"], 1e-16) for r in bvp_rows],
                            mk + "--", mfc="none", label=f"{name}, BVP")
-        axes[0].set_xlabel(r"fine-zone spacing $\Delta y$")
-        axes[0].xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-        axes[0].set_ylabel("error")
-        axes[0].set_title("grid convergence of the transient solver")
-        axes[0].legend(fontsize=7)
-        axes[1].set_xlabel("wall time [s]")
-        axes[1].set_ylabel(r"relative error of $S$")
-        axes[1].set_title("work-precision (one run)")
-        axes[1].legend(fontsize=7)
+        _label_convergence_axes(axes, "error", "grid convergence of the transient solver",
+                                "work-precision (one run)")
         self.save(fig, "convergence_work_precision.png",
                   "Grid convergence (left) and work-precision (right): error of S against wall time, "
                   "transient at several resolutions and BVP at several tolerances, same run")
@@ -1199,15 +1192,8 @@ class Report:
                     axes[1].loglog(*zip(*sorted(bv)), mk + "--", mfc="none", label=f"{w['scene']}, BVP")
                 for err, ratio in (w.get("time_ratio_at_err_S") or {}).items():
                     ratios.append([w["scene"], err, fmt(ratio, 3)])
-            axes[0].set_xlabel(r"fine-zone spacing $\Delta y$")
-            axes[0].xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-            axes[0].set_ylabel("error against the BVP")
-            axes[0].set_title("transient grid convergence")
-            axes[0].legend(fontsize=7)
-            axes[1].set_xlabel("wall time [s]")
-            axes[1].set_ylabel(r"relative error of $S$")
-            axes[1].set_title("work-precision")
-            axes[1].legend(fontsize=7)
+            _label_convergence_axes(axes, "error against the BVP", "transient grid convergence",
+                                    "work-precision")
             self.save(fig, "transient_benchmark_convergence.png",
                       f"From {p.name}: grid convergence of the transient solver (left) and "
                       "work-precision of both methods (right)")
@@ -1446,6 +1432,19 @@ def build(out_dir: Path | str = HERE, quick: bool = False) -> Path:
     sys.stderr.write(f"report written to {out_dir / 'report.md'} in {total:.1f} s"
                      + (f"; failed sections: {', '.join(rep.failures)}" if rep.failures else "") + "\n")
     return out_dir / "report.md"
+
+
+def _label_convergence_axes(axes, left_ylabel, left_title, right_title):
+    """Labels of a (grid convergence, work-precision) pair of axes."""
+    axes[0].set_xlabel(r"fine-zone spacing $\Delta y$")
+    axes[0].xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    axes[0].set_ylabel(left_ylabel)
+    axes[0].set_title(left_title)
+    axes[0].legend(fontsize=7)
+    axes[1].set_xlabel("wall time [s]")
+    axes[1].set_ylabel(r"relative error of $S$")
+    axes[1].set_title(right_title)
+    axes[1].legend(fontsize=7)
 
 
 #: The scripts whose results the report reads, run first by ``--all`` (each
