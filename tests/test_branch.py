@@ -94,7 +94,12 @@ def test_onset(traced):
     r = gf.solve_bvp(sc, delta=1e-5)
     assert o.fast_end == pytest.approx(r.scene.V, abs=1e-5)
     assert o.fast_end_S == pytest.approx(r.S, abs=1e-4)
-    assert o.connected == (abs(o.gap) <= 1e-3 and abs(o.S_jump) <= 1e-3)
+    # connected, judged from the direct solves alone: the delta -> 0 state and the delta = 0
+    # state at the onset velocity agree in V and S to well within the 1e-3 of `connected`
+    gap, jump = o.no_fast_end - r.scene.V, r0.S - r.S
+    assert abs(gap) < 1e-4 and abs(jump) < 1e-4
+    assert o.connected is True
+    assert o.gap == pytest.approx(gap, abs=1e-5) and o.S_jump == pytest.approx(jump, abs=1e-4)
 
 
 def test_decreasing_segment_is_the_lower_piece(traced):
@@ -218,8 +223,6 @@ def test_cli_table_and_bad_range():
 
 def test_cli_registered_main_exit_code():
     from granflow import cli
-    if "branch" not in cli.COMMANDS:
-        pytest.skip("branch not registered in granflow.cli.COMMANDS yet")
     with contextlib.redirect_stderr(io.StringIO()) as err:
         rc = cli.main(["branch", "planar", "--V-min", "0.5", "--V-max", "0.4"])
     assert rc == 2 and "V_max" in err.getvalue()

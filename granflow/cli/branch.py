@@ -161,7 +161,8 @@ def format_table(res, out: str | None = None) -> str:
 
 def run_stability(args: argparse.Namespace) -> int:
     """``granflow stability``: every steady state at one V."""
-    from ..studies.branch import point_stability, states_at
+    from ..studies.branch import states_at
+    from ..studies.stability import point_stability
 
     scene = scene_from_args(args)
     states = states_at(scene)

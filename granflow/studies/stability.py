@@ -20,20 +20,21 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
 
+from ..scenes.boundaries import DRIVES
+
 log = logging.getLogger(__name__)
 
 __all__ = ["StabilityResult", "finite_difference_jacobian", "linear_stability",
-           "nonlinear_growth_rate", "model_of", "state_stability", "DRIVES"]
-
-#: Ways of driving the moving wall in a stability analysis.
-DRIVES = ("velocity", "stress")
+           "nonlinear_growth_rate", "model_of", "state_stability", "point_stability", "DRIVES"]
 
 #: Systems up to this size use dense eigenvalues.
 DENSE_LIMIT = 2500
@@ -256,4 +257,85 @@ def state_stability(result, *, drive: str = "velocity", n_eigs: int = 6, tol: fl
                                    t_eval=np.linspace(0.0, t_end, 120), max_steps=20000)
         res.info["nonlinear_rate"] = nl["rate"]
         res.info["nonlinear_success"] = nl["success"]
+    return res
+
+
+def point_stability(state, *, check_resolution: bool = False, n_eigs: int = 3,
+                    tol: float = 1e-8, match_tol: float = 0.05,
+                    drive: str = "velocity") -> dict[str, Any]:
+    """Linear stability of one steady state (wall driven at its V, or at its S).
+
+    The state is taken onto the finite-volume model of the transient solver
+    (``solve_transient`` warm-started from it, which converges to the nearby
+    discrete steady state), and that model, with its physical mass matrix, is
+    linearised there (:func:`linear_stability`, with
+    the model's coloured finite-difference Jacobian).
+
+    Parameters
+    ----------
+    state : SteadyState
+        A converged steady state (from the BVP, say).
+    check_resolution : bool
+        Repeat at twice the resolution (half the fine-zone spacing) and report
+        whether the verdict is the same.
+    n_eigs : int
+        Leading eigenvalues kept.
+    tol : float
+        Growth rates within +-tol are "marginal".
+    match_tol : float
+        The discrete state must have delta within max(match_tol, 5 %) of the
+        given state's, or the verdict is withheld (it would belong to another state).
+    drive : {"velocity", "stress"}
+        Linearise with the wall held at the state's V (the paper's case) or at
+        its wall stress S (a slider pulled by a given force).
+
+    Returns
+    -------
+    dict
+        ``stable`` (bool, or None when no verdict), ``growth_rate``,
+        ``verdict`` ("stable", "unstable", "marginal" or None), ``eigenvalues``
+        (list of [re, im]), ``delta_discrete``, ``n`` (unknowns), ``seconds``,
+        ``message``; with ``check_resolution`` also ``growth_rate_2x``,
+        ``verdict_2x`` and ``resolution_converged``.
+    """
+    from ..solvers.transient import solve_transient
+
+    t0 = time.perf_counter()
+    if state is None or not getattr(state, "success", False):
+        return dict(stable=None, growth_rate=None, verdict=None,
+                    message="no converged state to analyse", seconds=0.0)
+
+    def one(dx_fine=None):
+        kw = {} if dx_fine is None else dict(dx_fine=dx_fine)
+        tr = solve_transient(state.scene, initial=state, **kw)
+        if not tr.success:
+            return None, f"the finite-volume model did not converge near the state: {tr.message}"
+        d_ok = abs(tr.delta - state.delta) <= max(match_tol, 0.05 * state.delta)
+        if not d_ok:
+            return None, (f"the finite-volume model converged to another state (delta "
+                          f"{tr.delta:.4g} instead of {state.delta:.4g})")
+        ls = state_stability(tr, drive=drive, n_eigs=n_eigs, tol=tol)
+        return (ls, tr), "ok"
+
+    with np.errstate(all="ignore"):
+        out, msg = one()
+        if out is None:
+            return dict(stable=None, growth_rate=None, verdict=None, message=msg,
+                        seconds=time.perf_counter() - t0)
+        ls, tr = out
+        res = dict(stable=None if ls.verdict == "marginal" else bool(ls.stable),
+                   growth_rate=float(ls.growth_rate), verdict=ls.verdict,
+                   eigenvalues=[[float(w.real), float(w.imag)] for w in ls.eigenvalues],
+                   delta_discrete=float(tr.delta), n=int(ls.info.get("n", 0)),
+                   residual_norm=float(ls.residual_norm), message="ok")
+        if check_resolution:
+            out2, msg2 = one(0.5 * tr.info["dx_fine"])
+            if out2 is None:
+                res.update(growth_rate_2x=None, verdict_2x=None, resolution_converged=False,
+                           message=f"at twice the resolution: {msg2}")
+            else:
+                ls2 = out2[0]
+                res.update(growth_rate_2x=float(ls2.growth_rate), verdict_2x=ls2.verdict,
+                           resolution_converged=ls2.verdict == ls.verdict)
+    res["seconds"] = time.perf_counter() - t0
     return res

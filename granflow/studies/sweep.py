@@ -240,10 +240,6 @@ class _Csv:
         if not cells or cells[0] != _KEY or cells[-1] != _CRC:
             return False
         self.header = cells
-        i_extra = cells.index(_EXTRA)
-        inner = cells[1:i_extra]
-        # point fields come first; a result field name never repeats a point field
-        self._inner = inner
         return True
 
     def encode(self, key, point, result, error) -> str:
