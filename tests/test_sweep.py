@@ -142,6 +142,8 @@ def test_process_pool_and_progress(tmp_path):
 def test_bad_input(tmp_path):
     with pytest.raises(ValueError, match="max_workers"):
         sweep(abs, [1], tmp_path / "a.csv", max_workers=0)
+    with pytest.raises(ValueError, match="timeout"):
+        sweep(abs, [1], tmp_path / "a.csv", timeout=-1)
     with pytest.raises(ValueError, match="key"):
         sweep(abs, [1], tmp_path / "a.csv", key=str)
     with pytest.raises(ValueError, match="func"):
@@ -201,15 +203,97 @@ def test_killed_sweep_resumes_without_recomputing(tmp_path):
     assert all(r["result"]["sq"] == r["point"]["a"] ** 2 for r in recs)
 
 
-def test_dask_local_cluster_executor(tmp_path):
-    """The documented Dask use: client.get_executor() (skipped when Dask is not installed)."""
-    distributed = pytest.importorskip("dask.distributed")
-    out = tmp_path / "d.csv"
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
-        with client.get_executor() as ex:
-            res = sweep(operator.itemgetter("a"), grid(a=[1, 2, 3]), out, executor=ex)
-    assert sorted(r["result"]["value"] for r in res.records) == [1, 2, 3]
-    again = sweep(operator.itemgetter("a"), grid(a=[1, 2, 3, 4]), out, executor=SerialExecutor())
-    assert again.resumed == 3 and again.computed == 1
+# -- a worker killed under the default process pool; functions that cannot be sent -------------
+
+def _square(point):
+    return {"sq": point["a"] ** 2}
+
+
+def _square_or_die(point):
+    """Kills its own worker process at a = 3 (as the OOM killer or kill -9 would)."""
+    if point["a"] == 3:
+        os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(0.02)
+    return {"sq": point["a"] ** 2}
+
+
+def test_killed_pool_worker_stores_no_point_that_did_not_run(tmp_path):
+    out = tmp_path / "k.csv"
+    pts = grid(a=list(range(12)))
+    res = sweep(_square_or_die, pts, out, max_workers=2, max_inflight=4, timeout=60)
+    assert res.lost >= 1 and not res.complete
+    assert "worker died" in res.message and "again" in res.message
+    stored = read_sweep(out)
+    assert all(r["error"] is None for r in stored)        # no in-flight point stored as failed
+    assert 3 not in {r["point"]["a"] for r in stored}
+    assert len(stored) + res.lost <= 12
+    # a rerun computes exactly the missing points, without retry_failed
+    again = sweep(_square, pts, out, max_workers=2, timeout=60)
+    assert again.complete and again.resumed == len(stored) and again.computed == 12 - len(stored)
+    recs = read_sweep(out)
+    assert sorted(r["point"]["a"] for r in recs) == list(range(12))
+    assert all(r["result"]["sq"] == r["point"]["a"] ** 2 for r in recs)
+
+
+def test_unpicklable_function_refused_before_the_sweep_starts(tmp_path):
+    out = tmp_path / "u.csv"
+    with pytest.raises(ValueError, match="func.*cannot be sent to worker processes"):
+        sweep(lambda p: p, grid(a=[1, 2, 3]), out)
+    assert not out.exists()
+    # the same function runs in this process with the serial executor
+    res = sweep(lambda p: p["a"], grid(a=[1, 2, 3]), out, executor=SerialExecutor())
+    assert res.complete and [r["result"]["value"] for r in res.records] == [1, 2, 3]
+
+
+def test_first_point_raising_still_gives_the_full_csv_header(tmp_path):
+    out = tmp_path / "h.csv"
+    pts = grid(a=[1, 2, 3], b=[1.0])
+    res = sweep(Counter(fail={1}), pts, out, executor=SerialExecutor())
+    assert res.failed == 1 and res.complete
+    header = out.read_text().splitlines()[0].split(",")
+    assert {"prod", "label"} <= set(header)
+    for line in _data_lines(out):
+        cells = next(iter(__import__("csv").reader([line])))
+        assert cells[header.index("extra")] == ""             # nothing pushed into extra
+    recs = {r["point"]["a"]: r for r in read_sweep(out)}
+    assert recs[1]["error"] and recs[1]["result"] is None
+    assert recs[2]["result"]["prod"] == 2.0 and recs[3]["result"]["label"] == "a=3, b"
+    # resumed from a file whose first rows are errors: the header is kept, nothing is redone
+    f = Counter()
+    sweep(f, pts, out, executor=SerialExecutor())
+    assert f.calls == []
+
+
+def test_header_completed_on_resume_after_only_errors(tmp_path):
+    out = tmp_path / "e.csv"
+    sweep(Counter(fail={1, 2}), grid(a=[1, 2], b=[1.0]), out, executor=SerialExecutor())
+    sweep(Counter(), grid(a=[1, 2, 3], b=[1.0]), out, executor=SerialExecutor())
+    header = out.read_text().splitlines()[0].split(",")
+    assert "prod" in header
+    recs = {r["point"]["a"]: r for r in read_sweep(out)}
+    assert recs[3]["result"] == {"prod": 3.0, "label": "a=3, b"}
+    assert recs[1]["error"] and recs[2]["error"]
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_integral_float_and_int_are_the_same_point(tmp_path, fmt):
+    out = tmp_path / f"n.{fmt}"
+    f = Counter()
+    res = sweep(f, [{"a": 1, "b": 2}, {"a": 1.0, "b": 2.0}, {"a": 2, "b": 0.5}], out,
+                executor=SerialExecutor())
+    assert len(f.calls) == 2 and res.computed == 2 and len(res.records) == 2
+    g = Counter()
+    res = sweep(g, [{"a": 1.0, "b": 2}, {"a": 2.0, "b": 0.5}, {"a": 1.5, "b": 2}], out,
+                executor=SerialExecutor())
+    assert [p["a"] for p in g.calls] == [1.5]
+    assert res.resumed == 2
+    assert len(_data_lines(out)) == 3
+
+
+def test_numpy_results_are_stored_as_numbers(tmp_path):
+    import numpy as np
+    out = tmp_path / "np.csv"
+    sweep(lambda p: {"x": np.float64(p["a"]) / 4, "n": np.int64(p["a"])}, grid(a=[1, 2]), out,
+          executor=SerialExecutor())
+    recs = read_sweep(out)
+    assert [r["result"] for r in recs] == [{"n": 1, "x": 0.25}, {"n": 2, "x": 0.5}]

@@ -8,7 +8,9 @@ file first and computes only the points that are not in it, so a sweep stopped
 by Ctrl-C, a crash or ``kill -9`` resumes where it stopped. A line that was
 being written when the process died (no final newline, or a checksum that does
 not match) is detected, dropped from the file and computed again; it is never
-read as data.
+read as data. A point whose worker died, or that the executor could not run,
+is not written: the sweep says so (``lost``, ``message``) and a rerun computes
+it.
 
 File formats, chosen by the extension of ``out``:
 
@@ -20,10 +22,12 @@ File formats, chosen by the extension of ``out``:
   ``error`` and ``crc``.
 
 Points are dicts of JSON-serialisable values (numbers, strings, booleans), or
-anything :func:`json.dumps` accepts; the key of a point is its canonical JSON
-(sorted keys) unless ``key=`` gives another function. ``func`` returns a dict
-of results (or a single value, stored as ``value``); it must be picklable for
-a process pool (a module-level function).
+anything :func:`json.dumps` accepts. Two points are the same point when their
+canonical JSON (sorted keys) agrees with integral floats written as integers
+(``{"V": 1}`` and ``{"V": 1.0}``), unless ``key=`` gives another function.
+``func`` returns a dict of results (or a single value, stored as ``value``); it
+must be picklable for a process pool (a module-level function), which is
+checked before the sweep starts.
 
 Using a Dask cluster
 --------------------
@@ -32,33 +36,37 @@ not a dependency of granflow)::
 
     from dask.distributed import Client
     client = Client("scheduler-address:8786")        # or Client() for a local cluster
-    with client.get_executor() as ex:
+    with client.get_executor(pure=False) as ex:
         granflow.studies.sweep(func, points, out="grid.csv", executor=ex)
 
 The file is written by the process that calls :func:`sweep`, never by the
-workers, so the workers need no shared file system.
+workers, so the workers need no shared file system. Dask reruns a task whose
+worker died on another worker; a point it gives up on is not written.
+``pure=False`` makes every submission a new task: with Dask's default a point
+submitted again soon after a cancelled run (a resume on the same client)
+would be taken for the cancelled task and cancelled too.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
-import csv
-import io
 import itertools
 import json
 import logging
+import math
 import os
+import pickle
 import sys
 import time
-import zlib
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable
+
+from ..physics.material import check_range
+from .sweep_io import Writer, canonical, identity, keyed_by_point, load, open_format, plain
 
 log = logging.getLogger(__name__)
 
 __all__ = ["sweep", "read_sweep", "SweepResult", "SerialExecutor", "grid"]
-
-_KEY, _EXTRA, _ERROR, _CRC = "key", "extra", "error", "crc"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -104,8 +112,14 @@ class SweepResult:
         Points whose function raised (their ``error`` holds the message).
     dropped : int
         Broken lines (truncated or corrupt) dropped from the file and redone.
+    lost : int
+        Points submitted but not run to the end: their worker died
+        (``BrokenProcessPool``), the executor failed or gave up on them, or
+        ``timeout`` passed. They are not written; a rerun computes them.
     interrupted : bool
         True when the sweep was stopped (KeyboardInterrupt) before the end.
+    message : str
+        What happened.
     seconds : float
         Wall time.
     """
@@ -116,12 +130,16 @@ class SweepResult:
     computed: int = 0
     failed: int = 0
     dropped: int = 0
+    lost: int = 0
     interrupted: bool = False
+    message: str = ""
     seconds: float = 0.0
+    total: int = 0
 
     @property
     def complete(self) -> bool:
-        return not self.interrupted
+        """Every point of the grid has its line in the file."""
+        return not self.interrupted and len(self.records) == self.total
 
     def results(self) -> list[dict]:
         """Point and result fields merged, one dict per record (error as ``error``)."""
@@ -135,198 +153,18 @@ class SweepResult:
         return out
 
 
-def _canonical(point) -> str:
-    return json.dumps(point, sort_keys=True, separators=(",", ":"), allow_nan=True)
-
-
-def _crc(text: str) -> str:
-    return format(zlib.crc32(text.encode("utf-8")) & 0xFFFFFFFF, "08x")
-
-
-def _as_result(value) -> dict:
-    return dict(value) if isinstance(value, dict) else {"value": value}
-
-
 def _call(func, point):
     """Run in the worker: (result dict, None) or (None, error message)."""
     try:
-        return _as_result(func(point)), None
+        value = func(point)
     except Exception as exc:                  # noqa: BLE001 - reported per point
         return None, f"{type(exc).__name__}: {exc}"
-
-
-# ---------------------------------------------------------------------------------------------
-# the two line formats
-# ---------------------------------------------------------------------------------------------
-class _JsonLines:
-    header = None
-
-    def __init__(self, path):
-        self.path = path
-
-    def encode(self, key, point, result, error) -> str:
-        body = json.dumps(dict(key=key, point=point, result=result, error=error),
-                          sort_keys=True, allow_nan=True)
-        return json.dumps(dict(key=key, point=point, result=result, error=error, crc=_crc(body)),
-                          sort_keys=True, allow_nan=True) + "\n"
-
-    def decode(self, line: str):
-        d = json.loads(line)
-        crc = d.pop("crc")
-        if _crc(json.dumps(d, sort_keys=True, allow_nan=True)) != crc:
-            raise ValueError("checksum mismatch")
-        return d
-
-    def header_line(self, point, result) -> str | None:
-        return None
-
-    def read_header(self, line) -> bool:
-        return False
-
-
-class _Csv:
-    def __init__(self, path):
-        self.path = path
-        self.header: list[str] | None = None
-        self.point_fields: list[str] = []
-        self.result_fields: list[str] = []
-
-    @staticmethod
-    def _cell(v) -> str:
-        if v is None:
-            return ""
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, float):
-            return repr(v)
-        if isinstance(v, (int, str)):
-            return str(v)
-        return json.dumps(v)
-
-    @staticmethod
-    def _parse(s: str):
-        if s == "":
-            return None
-        if s in ("true", "false"):
-            return s == "true"
-        for conv in (int, float):
-            try:
-                return conv(s)
-            except ValueError:
-                pass
-        if s[:1] in "[{\"":
-            try:
-                return json.loads(s)
-            except ValueError:
-                pass
-        return s
-
-    @staticmethod
-    def _row(cells) -> str:
-        buf = io.StringIO()
-        csv.writer(buf, lineterminator="\n").writerow(cells)
-        return buf.getvalue()
-
-    def header_line(self, point, result) -> str:
-        self.point_fields = sorted(point) if isinstance(point, dict) else ["point"]
-        self.result_fields = sorted(result) if isinstance(result, dict) else []
-        self.header = [_KEY] + [f"point.{k}" if k in self.result_fields or k in
-                                (_KEY, _EXTRA, _ERROR, _CRC) else k for k in self.point_fields] \
-            + self.result_fields + [_EXTRA, _ERROR, _CRC]
-        return self._row(self.header)
-
-    def read_header(self, line: str) -> bool:
-        cells = next(csv.reader([line]))
-        if not cells or cells[0] != _KEY or cells[-1] != _CRC:
-            return False
-        self.header = cells
-        return True
-
-    def encode(self, key, point, result, error) -> str:
-        pvals = [point.get(k) for k in self.point_fields] if isinstance(point, dict) else [point]
-        res = result or {}
-        rvals = [res.get(k) for k in self.result_fields]
-        extra = {k: v for k, v in res.items() if k not in self.result_fields}
-        cells = [key] + [self._cell(v) for v in pvals] + [self._cell(v) for v in rvals] + \
-            [json.dumps(extra) if extra else "", error or ""]
-        body = self._row(cells)[:-1]
-        return self._row(cells + [_crc(body)])
-
-    def decode(self, line: str):
-        cells = next(csv.reader([line]))
-        if self.header is None or len(cells) != len(self.header):
-            raise ValueError("wrong number of fields")
-        if _crc(self._row(cells[:-1])[:-1]) != cells[-1]:
-            raise ValueError("checksum mismatch")
-        key = cells[0]
-        point = json.loads(key)
-        n_p = len(point) if isinstance(point, dict) else 1
-        names = self.header[1:-3]
-        vals = cells[1:-3]
-        result = {n: self._parse(v) for n, v in zip(names[n_p:], vals[n_p:])}
-        if cells[-3]:
-            result.update(json.loads(cells[-3]))
-        if isinstance(point, dict):
-            self.point_fields = sorted(point)
-        self.result_fields = list(names[n_p:])
-        return dict(key=key, point=point, result=None if cells[-2] else result,
-                    error=cells[-2] or None)
-
-
-def _format(path: str):
-    return _JsonLines(path) if str(path).endswith((".jsonl", ".ndjson")) else _Csv(path)
-
-
-def _load(fmt) -> tuple[dict[str, dict], int]:
-    """Valid records of an existing file, keyed; drop broken lines by rewriting the file."""
-    path = fmt.path
-    if not os.path.exists(path):
-        return {}, 0
-    with open(path, "r", encoding="utf-8", newline="") as fh:
-        raw = fh.read()
-    lines = raw.splitlines(keepends=True)
-    done: dict[str, dict] = {}
-    good: list[str] = []
-    dropped = 0
-    have_header = fmt.header is not None
-    for i, line in enumerate(lines):
-        if not line.endswith("\n"):
-            dropped += 1
-            log.warning("sweep file %s: dropping a truncated last line (%d characters)", path,
-                        len(line))
-            continue
-        body = line[:-1]
-        if isinstance(fmt, _Csv) and not have_header:
-            if fmt.read_header(body):
-                have_header = True
-                good.append(line)
-                continue
-            dropped += 1
-            continue
-        try:
-            rec = fmt.decode(body)
-        except Exception:                       # noqa: BLE001 - any broken line is redone
-            dropped += 1
-            log.warning("sweep file %s: dropping unreadable line %d", path, i + 1)
-            continue
-        done.pop(rec["key"], None)          # a later line (a retried point) wins
-        done[rec["key"]] = rec
-        good.append(line)
-    if dropped:
-        tmp = f"{path}.tmp{os.getpid()}"
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            fh.writelines(good)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    if isinstance(fmt, _Csv) and not done:
-        # a header without rows (or nothing readable): start the file afresh
-        fmt.header = None
-        if good:
-            with open(path, "w", encoding="utf-8", newline="") as fh:
-                fh.flush()
-                os.fsync(fh.fileno())
-    return done, dropped
+    result = plain(dict(value) if isinstance(value, dict) else {"value": value})
+    try:
+        json.dumps(result, allow_nan=True)
+    except (TypeError, ValueError) as exc:
+        return None, f"func returned a result that cannot be stored as JSON: {exc}"
+    return result, None
 
 
 def read_sweep(path) -> list[dict]:
@@ -334,7 +172,7 @@ def read_sweep(path) -> list[dict]:
 
     Broken lines are skipped (and removed from the file).
     """
-    done, _ = _load(_format(str(path)))
+    done, _ = load(open_format(str(path)), lambda rec: identity(rec["point"]))
     return list(done.values())
 
 
@@ -358,20 +196,104 @@ class _Progress:
             sys.stderr.flush()
 
 
+def _check_picklable(func) -> None:
+    try:
+        pickle.dumps(func)
+    except Exception as exc:                  # noqa: BLE001 - any pickling failure
+        raise ValueError(
+            f"func = {func!r} cannot be sent to worker processes ({type(exc).__name__}: "
+            f"{exc}): define it at module level of an importable module, or pass "
+            "executor=SerialExecutor() to run in this process") from None
+
+
+def _stop_pool(ex: cf.ProcessPoolExecutor) -> None:
+    """Shut a pool down without waiting, ending workers that still run a point."""
+    procs = list((getattr(ex, "_processes", None) or {}).values())
+    ex.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+
+
+class _Run:
+    """Submits the points in turn, a bounded number in flight, and writes each as it ends."""
+
+    def __init__(self, ex, func, todo, cap, writer, done, res, prog, timeout):
+        self.ex, self.func, self.it, self.cap = ex, func, iter(todo), cap
+        self.writer, self.done, self.res, self.prog = writer, done, res, prog
+        self.timeout = timeout
+        self.pending: dict[cf.Future, tuple[str, str, Any]] = {}
+        self.problem: str | None = None       # why the executor stopped taking points
+
+    def fill(self) -> None:
+        if self.problem is not None:
+            return
+        for ident, k, p in self.it:
+            try:
+                fut = self.ex.submit(_call, self.func, p)
+            except (cf.BrokenExecutor, RuntimeError) as exc:   # broken or shut down
+                self.problem = f"the executor refused new points ({type(exc).__name__}: {exc})"
+                return
+            self.pending[fut] = (ident, k, p)
+            if len(self.pending) >= self.cap or fut.done():
+                return              # an inline executor: write this one first
+
+    def loop(self) -> None:
+        self.fill()
+        while self.pending:
+            finished, _ = cf.wait(list(self.pending), timeout=self.timeout,
+                                  return_when=cf.FIRST_COMPLETED)
+            if not finished:
+                self.problem = f"no point finished within timeout = {self.timeout:g} s"
+                for fut in self.pending:
+                    fut.cancel()
+                self.res.lost += len(self.pending)
+                self.pending.clear()
+                return
+            for fut in finished:
+                self._finish(fut)
+            self.fill()
+
+    def _finish(self, fut) -> None:
+        ident, k, p = self.pending.pop(fut)
+        try:
+            result, error = fut.result()
+        except Exception as exc:              # noqa: BLE001 - the point did not run to the end
+            self.res.lost += 1
+            log.warning("sweep: point %s not run to the end (%s: %s); not written", k,
+                        type(exc).__name__, exc)
+            if isinstance(exc, cf.BrokenExecutor):
+                self.problem = (f"a worker died ({type(exc).__name__}); the points in "
+                                "flight were not written")
+            elif self.problem is None:
+                self.problem = f"the executor failed on a point ({type(exc).__name__}: {exc})"
+            return
+        rec = dict(key=k, point=p, result=result, error=error)
+        self.writer.write(ident, rec)
+        self.done[ident] = rec
+        self.res.computed += 1
+        self.res.failed += error is not None
+        self.prog(len(self.done))
+
+
 def sweep(func: Callable, grid_points: Iterable, out: str = "sweep.csv", *,
           executor: cf.Executor | None = None, max_workers: int = 2,
           key: Callable | None = None, progress: bool | Callable | None = None,
-          retry_failed: bool = False, max_inflight: int | None = None) -> SweepResult:
+          retry_failed: bool = False, max_inflight: int | None = None,
+          timeout: float | None = None) -> SweepResult:
     """Run ``func(point)`` for every point not yet in ``out``, writing each result at once.
 
     Parameters
     ----------
     func : callable
         ``func(point) -> dict`` (or a value, stored as ``value``). Exceptions
-        are caught per point and recorded in the ``error`` field.
+        are caught per point and recorded in the ``error`` field. For a
+        process pool (the default) it must be picklable; a ValueError naming
+        ``func`` is raised before anything runs if it is not.
     grid_points : iterable
         The points (dicts of JSON-serialisable values, e.g. from :func:`grid`).
-        Duplicates (same key) are run once.
+        The same point given twice (also as ``{"V": 1}`` and ``{"V": 1.0}``)
+        is run once.
     out : str or path
         Output file, ``.csv`` or ``.jsonl``; created if missing, resumed if present.
     executor : concurrent.futures.Executor, optional
@@ -381,9 +303,10 @@ def sweep(func: Callable, grid_points: Iterable, out: str = "sweep.csv", *,
     max_workers : int
         Workers of the default pool, in [1, 256] (default 2).
     key : callable, optional
-        ``key(point) -> str``; default the canonical JSON of the point (which
-        the CSV format also needs to recover the point, so a custom key is
-        supported by the ``.jsonl`` format only).
+        ``key(point) -> str``, what makes two points the same; default the
+        canonical JSON of the point (which the CSV format also needs to
+        recover the point, so a custom key is supported by the ``.jsonl``
+        format only).
     progress : bool or callable, optional
         ``True``: a progress bar on stderr; ``False``: none; ``None`` (default):
         a bar only when stderr is a terminal. A callable is called as
@@ -393,82 +316,90 @@ def sweep(func: Callable, grid_points: Iterable, out: str = "sweep.csv", *,
         line counts as finished).
     max_inflight : int, optional
         Bound on the points submitted but not finished (default 4 x workers).
+    timeout : float, optional
+        Give up when no point finishes for this many seconds (default: wait
+        as long as points keep running); the points in flight are then lost
+        (not written) and the result says so.
 
     Returns
     -------
     SweepResult
-        On KeyboardInterrupt the pending points are cancelled, every finished
+        ``complete`` when every point has its line. When a worker dies the
+        points in flight are not written (``lost``) and the sweep stops, with
+        the reason in ``message``; a rerun computes them. On KeyboardInterrupt
+        the pending points are cancelled (on any executor), every finished
         point is already on disk, and the interrupt is raised again.
     """
     t0 = time.perf_counter()
     if not callable(func):
         raise ValueError(f"func must be callable, got {type(func).__name__}")
-    if not (isinstance(max_workers, int) and 1 <= max_workers <= 256):
+    if not (isinstance(max_workers, int) and not isinstance(max_workers, bool)
+            and 1 <= max_workers <= 256):
         raise ValueError(f"max_workers must be an integer in [1, 256], got {max_workers!r}")
+    if timeout is not None:
+        timeout = check_range("timeout", timeout, 0.0, math.inf)
+    if max_inflight is not None:
+        max_inflight = int(check_range("max_inflight", max_inflight, 1, 1e6, False, False))
     path = os.fspath(out)
-    fmt = _format(path)
-    if key is not None and isinstance(fmt, _Csv):
+    fmt = open_format(path)
+    if key is not None and keyed_by_point(fmt):
         raise ValueError("key: a custom key needs the .jsonl format (the CSV key is the point's JSON)")
-    keyf = key or _canonical
-    points: dict[str, Any] = {}
+    own = executor is None
+    if own or isinstance(executor, cf.ProcessPoolExecutor):
+        _check_picklable(func)
+    identf = key or identity
+    points: dict[str, tuple[str, Any]] = {}
     for p in grid_points:
-        points.setdefault(keyf(p), p)
-    done, dropped = _load(fmt)
-    if retry_failed:
-        done = {k: r for k, r in done.items() if r["error"] is None}
-    todo = [(k, p) for k, p in points.items() if k not in done]
-    res = SweepResult(path=path, resumed=sum(1 for k in points if k in done), dropped=dropped)
+        points.setdefault(identf(p), ((key or canonical)(p), p))
+    loaded, dropped = load(fmt, (lambda rec: rec["key"]) if key else
+                           (lambda rec: identity(rec["point"])))
+    done = {k: r for k, r in loaded.items() if not (retry_failed and r["error"] is not None)}
+    todo = [(i, k, p) for i, (k, p) in points.items() if i not in done]
+    res = SweepResult(path=path, resumed=sum(1 for i in points if i in done), dropped=dropped,
+                      total=len(points))
     enabled = progress is True or (progress is None and sys.stderr.isatty())
     prog = _Progress(len(points), enabled, progress if callable(progress) else None)
-    n_done = res.resumed
-    if n_done:
-        prog(n_done)
-    own = executor is None
+    done = {i: done[i] for i in points if i in done}    # progress counts points of this grid
+    if done:
+        prog(len(done))
     ex = cf.ProcessPoolExecutor(max_workers=max_workers) if own else executor
-    inflight_cap = max_inflight or 4 * (max_workers if own else max(getattr(ex, "_max_workers", 2), 1))
+    cap = max_inflight or 4 * (max_workers if own else max(getattr(ex, "_max_workers", 2), 1))
+    writer = run = None
     try:
-        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        with open(path, "a", encoding="utf-8", newline="") as fh:
-            pending: dict[cf.Future, tuple[str, Any]] = {}
-            it = iter(todo)
-
-            def fill():
-                for k, p in it:
-                    fut = ex.submit(_call, func, p)
-                    pending[fut] = (k, p)
-                    if len(pending) >= inflight_cap or fut.done():
-                        break              # an inline executor: write this one first
-
-            fill()
-            while pending:
-                finished, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
-                for fut in finished:
-                    k, p = pending.pop(fut)
-                    try:
-                        result, error = fut.result()
-                    except Exception as exc:          # noqa: BLE001 - worker died, pickling...
-                        result, error = None, f"{type(exc).__name__}: {exc}"
-                    if isinstance(fmt, _Csv) and fmt.header is None:
-                        fh.write(fmt.header_line(p, result or {}))
-                    line = fmt.encode(k, p, result, error)
-                    fh.write(line)
-                    fh.flush()
-                    os.fsync(fh.fileno())
-                    done[k] = dict(key=k, point=p, result=result, error=error)
-                    res.computed += 1
-                    res.failed += error is not None
-                    n_done += 1
-                    prog(n_done)
-                fill()
+        writer = Writer(fmt, loaded)
+        run = _Run(ex, func, todo, cap, writer, done, res, prog, timeout)
+        run.loop()
     except KeyboardInterrupt:
         res.interrupted = True
+        res.message = f"interrupted: {len(done)} of {len(points)} points on disk"
         log.warning("sweep interrupted: %d of %d points on disk in %s", len(done), len(points), path)
+        for fut in (run.pending if run is not None else ()):
+            fut.cancel()                  # also on an executor passed in (a cluster)
         if own:
-            ex.shutdown(wait=False, cancel_futures=True)
+            _stop_pool(ex)
         raise
     finally:
+        if writer is not None:
+            writer.close()
         if own and not res.interrupted:
-            ex.shutdown(wait=True)
-        res.records = [done[k] for k in points if k in done]
+            if run is not None and run.problem is not None:
+                _stop_pool(ex)
+            else:
+                ex.shutdown(wait=True)
+        res.records = [done[i] for i in points if i in done]
         res.seconds = time.perf_counter() - t0
+        if not res.interrupted:
+            res.message = _message(res, run.problem if run is not None else None)
+            if run is not None and run.problem is not None:
+                log.warning("sweep %s: %s", path, res.message)
     return res
+
+
+def _message(res: SweepResult, problem: str | None) -> str:
+    left = res.total - len(res.records)
+    text = (f"{len(res.records)} of {res.total} points in the file ({res.resumed} resumed, "
+            f"{res.computed} computed, {res.failed} raised)")
+    if problem is None:
+        return text
+    return (f"stopped: {problem}; {text}; {res.lost} lost, {left} not in the file: "
+            "run the sweep again to compute them")
