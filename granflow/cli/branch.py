@@ -6,7 +6,7 @@ Examples
 
     granflow branch planar --V-min 0.3 --V-max 1            # a table of points and folds
     granflow branch annular --V-min 0.05 --V-max 6 --json   # one JSON object on stdout
-    granflow branch planar --V-min 0.3 --V-max 1 --out b.csv
+    granflow branch planar --V-min 0.3 --V-max 1 --out b.csv  # rerun: resumes from b.csv
 
 With ``--json`` the object holds ``points`` (each with ``V``, ``delta``, ``S``,
 ``branch``: 0 the state without fast flow, 1, 2, ... the fast-flow branches,
@@ -21,20 +21,27 @@ verdict could be given (at a fold the discrete model is degenerate) or with
 (here three: delta = 0 and two fast-flow states on both sides of the fold),
 each with its verdict and growth rate.
 
+With ``--out`` each point goes to the file as it is found, and a rerun of the
+same command after an interruption (Ctrl-C, kill -9) resumes from it: the
+solves and verdicts logged in the file are read back, not computed again.
+A file written by the command with other arguments is refused (exit 2).
+
 Exit codes: 0 the branch was traced over the range, 1 the trace stopped early
-(the output says why), 2 bad input.
+(the output says why), 2 bad input (also an ``--out`` that cannot be written,
+found before any solve).
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import os
+import sys
 
 from .. import __version__
 from ..solvers.result import STATUS_SUCCESS
-from .common import (EXIT_NOT_CONVERGED, EXIT_OK, add_output_arguments,
-                     add_scene_arguments, check_output_path, number, positive_int, print_json,
-                     scene_from_args)
+from .common import (EXIT_NOT_CONVERGED, EXIT_OK, UsageError, add_output_arguments,
+                     add_scene_arguments, number, positive_int, print_json, scene_from_args)
 
 __all__ = ["add_parser", "run"]
 
@@ -61,8 +68,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                           "(default) or at its wall stress S")
     add_output_arguments(p)
     p.add_argument("--out", metavar="FILE.csv",
-                   help="write the points (V, delta, S, branch, segment, stable, growth_rate) "
-                        "with folds and onset as comment lines to this CSV file")
+                   help="write each point (V, delta, S, branch, segment, stable, growth_rate) to "
+                        "this CSV file as it is found, flushed to disk; at the end it holds the "
+                        "table with folds and onset as comment lines, followed by '# log' lines. "
+                        "Rerunning the same command resumes from the file: what its log holds "
+                        "is read back, not computed again")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="show each point as it is found on stderr (default: when stderr is a "
+                        "terminal)")
     p.add_argument("--no-stability", dest="stability", action="store_false",
                    help="skip the linear stability verdicts (stable and growth_rate are then null)")
     p.add_argument("--check-resolution", action="store_true",
@@ -96,23 +109,72 @@ def run(args: argparse.Namespace) -> int:
     from ..studies.branch import branch
 
     scene = scene_from_args(args)
-    check_output_path("--out", args.out)
+    check_writable("--out", args.out)
     kw = {k: getattr(args, k) for k in ("max_step", "max_points") if getattr(args, k) is not None}
+    show = args.progress if args.progress is not None else sys.stderr.isatty()
+    progress = _Progress(sys.stderr) if show else None
     log.info("tracing %r over V in [%g, %g]", scene, args.V_min, args.V_max)
-    res = branch(scene, args.V_min, args.V_max, parameter="V", stability=args.stability,
-                 check_resolution=args.check_resolution, drive=args.drive, **kw)
-    if args.out is not None:
-        res.to_csv(args.out)
+    try:
+        res = branch(scene, args.V_min, args.V_max, parameter="V", stability=args.stability,
+                     check_resolution=args.check_resolution, drive=args.drive, out=args.out,
+                     callback=progress, **kw)
+    finally:
+        if progress is not None:
+            progress.close()
     if args.json:
         out = res.to_dict()
         out["version"] = __version__
         out["out"] = args.out
+        out["read_back"] = int(res.info.get("replayed", 0))
         out["stability"] = (f"linear stability of the finite-volume model ({args.drive}-driven wall)"
                             if args.stability else "not computed (--no-stability)")
         print_json(out)
     else:
         print(format_table(res, args.out))
     return EXIT_OK if res.status == STATUS_SUCCESS else EXIT_NOT_CONVERGED
+
+
+def check_writable(flag: str, path: str | None) -> None:
+    """Raise UsageError unless ``path`` can be opened for appending (before any solve).
+
+    The file is opened, not merely checked with ``os.access`` (which is always
+    true for root); one created by the check is removed again.
+    """
+    if path is None:
+        return
+    existed = os.path.exists(path)
+    try:
+        with open(path, "a", encoding="utf-8"):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{flag} = {path!r} cannot be written: "
+                         f"{exc.strerror or type(exc).__name__}") from None
+    if not existed:
+        os.remove(path)
+
+
+class _Progress:
+    """One self-overwriting line on stderr per point found."""
+
+    def __init__(self, stream):
+        self.stream = stream
+        self.points = self.read_back = 0
+
+    def __call__(self, point: dict) -> None:
+        self.points += 1
+        self.read_back += bool(point.get("resumed"))
+        verdict = f", {point['verdict']}" if point.get("verdict") else ""
+        if point.get("kind", "point") != "point":
+            verdict += f" ({point['kind']})"
+        back = f" ({self.read_back} read back)" if self.read_back else ""
+        self.stream.write(f"\rgranflow branch: {self.points} points{back}; V = {point['V']:.5g}, "
+                          f"delta = {point['delta']:.4g}, branch {point['branch']}{verdict}   ")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.points:
+            self.stream.write("\n")
+            self.stream.flush()
 
 
 def format_table(res, out: str | None = None) -> str:

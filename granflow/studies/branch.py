@@ -41,9 +41,10 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import time
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
@@ -52,10 +53,12 @@ from ..scenes.base import Scene
 from ..solvers.bed_profiles import onset_velocity
 from ..solvers.bvp import solve_bvp
 from ..solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
-from .continuation import (P_SCALE, PARAMETERS, RANGES, Point, TraceOptions, Tracer, Turn,
-                           covered, no_fast_branch, onset_extrapolation, refine_turn,
-                           seeds_at, trace_curve, turning_indices)
+from ..scenes.boundaries import DRIVES
+from .continuation import (P_SCALE, PARAMETERS, RANGES, Point, TraceOptions, Tracer, covered,
+                           no_fast_branch, onset_extrapolation, seeds_at, trace_curve)
+from .recorder import Recorder, open_journal, signature
 from .results import Branch, Fold, Onset
+from .turns import Turn, refine_turn, turning_indices
 from .stability import point_stability
 
 log = logging.getLogger(__name__)
@@ -92,7 +95,7 @@ class _Row(NamedTuple):
 
 def _settings(scene, p_min, p_max, parameter, *, delta_min, delta_max, step, max_step,
               max_angle, max_points, zero_points, fold_tol, margin, probe,
-              keep_states) -> _Settings:
+              keep_states, drive) -> _Settings:
     """Check every argument of :func:`branch` (ValueError naming the parameter)."""
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
@@ -100,6 +103,8 @@ def _settings(scene, p_min, p_max, parameter, *, delta_min, delta_max, step, max
         raise ValueError(f"parameter must be one of {PARAMETERS}, got {parameter!r}")
     if parameter == "g" and not scene.has_gravity:
         raise ValueError(f"parameter 'g' needs a scene with gravity, got a {scene.kind} scene")
+    if drive not in DRIVES:
+        raise ValueError(f"drive = {drive!r} is not allowed: choose one of {DRIVES}")
     limits = RANGES[parameter]
     name_min, name_max = f"{parameter}_min", f"{parameter}_max"
     p_min = check_range(name_min, p_min, *limits)
@@ -125,7 +130,7 @@ def _settings(scene, p_min, p_max, parameter, *, delta_min, delta_max, step, max
                      fold_tol=fold_tol, trace=trace)
 
 
-def _curves_in_V(tr: Tracer, cfg: _Settings, onset: Onset):
+def _curves_in_V(tr: Tracer, cfg: _Settings, onset: Onset, rec: Recorder):
     """The fast branch from its delta -> 0 end, then any branch that a cold probe finds off it."""
     opt = cfg.trace
     curves: list[list[Point]] = []
@@ -133,7 +138,8 @@ def _curves_in_V(tr: Tracer, cfg: _Settings, onset: Onset):
     a = tr.fix_delta(opt.delta_min, cfg.p_min, None)
     b = tr.fix_delta(opt.delta_min + opt.step, cfg.p_min, a.state) if a is not None else None
     if b is not None:
-        pts, rs, onset_pts = trace_curve(tr, a, b, False, cfg.lo_stop, cfg.hi_stop, opt)
+        pts, rs, onset_pts = trace_curve(tr, a, b, False, cfg.lo_stop, cfg.hi_stop, opt,
+                                         rec.on_curve(len(curves) + 1))
         curves.append(pts)
         reasons += rs
         if onset_pts is not None:
@@ -150,13 +156,14 @@ def _curves_in_V(tr: Tracer, cfg: _Settings, onset: Onset):
         b = tr.fix_p(seed.p * (1 + opt.step), res)
         if b is None:
             continue
-        pts, rs, _ = trace_curve(tr, seed, b, True, cfg.lo_stop, cfg.hi_stop, opt)
+        pts, rs, _ = trace_curve(tr, seed, b, True, cfg.lo_stop, cfg.hi_stop, opt,
+                                 rec.on_curve(len(curves) + 1))
         curves.append(pts)
         reasons += rs
     return curves, reasons
 
 
-def _curves_in_p(tr: Tracer, cfg: _Settings, onset: Onset):
+def _curves_in_p(tr: Tracer, cfg: _Settings, onset: Onset, rec: Recorder):
     """For p = g or h: every curve through the states at both ends and the middle of the range."""
     opt = cfg.trace
     ps = P_SCALE[tr.parameter]
@@ -171,7 +178,8 @@ def _curves_in_p(tr: Tracer, cfg: _Settings, onset: Onset):
             if b is None:
                 continue
             a_, b_ = (seed, b) if sgn > 0 else (b, seed)
-            pts, rs, onset_pts = trace_curve(tr, a_, b_, True, cfg.lo_stop, cfg.hi_stop, opt)
+            pts, rs, onset_pts = trace_curve(tr, a_, b_, True, cfg.lo_stop, cfg.hi_stop, opt,
+                                             rec.on_curve(len(curves) + 1))
             curves.append(pts)
             reasons += rs
             if onset_pts is not None and not math.isfinite(onset.fast_end):
@@ -241,28 +249,14 @@ def _rows(zero, curves, turns: list[Turn], cfg: _Settings) -> list[_Row]:
     return rows
 
 
-def _verdicts(rows, info, *, check_resolution, drive):
-    """Linear-stability verdict of every row (into ``info``); the arrays stable, growth_rate."""
-    t_st = time.perf_counter()
-    verdicts = [point_stability(r.state, check_resolution=check_resolution, drive=drive)
-                if r.state is not None else dict(verdict=None, message="no state kept")
-                for r in rows]
-    info["stability"] = verdicts
-    info["stability_seconds"] = time.perf_counter() - t_st
-    stable = np.array([np.nan if v.get("stable") is None else float(v["stable"])
-                       for v in verdicts])
-    growth = np.array([v.get("growth_rate", np.nan) if v.get("growth_rate") is not None
-                       else np.nan for v in verdicts], dtype=float)
-    return stable, growth
-
-
 def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
            delta_min: float = 1e-3, delta_max: float | None = None, step: float = 0.02,
            max_step: float = 0.25, max_angle: float = 0.35, max_points: int = 2000,
            zero_points: int = 11, fold_tol: float = 1e-4, margin: float | None = None,
            probe: int = 3, keep_states: bool = False, stability: bool = False,
            check_resolution: bool = False, drive: str = "velocity",
-           bvp_options: dict | None = None) -> Branch:
+           bvp_options: dict | None = None, callback: Callable[[dict], None] | None = None,
+           out: str | os.PathLike | None = None) -> Branch:
     """Every steady state of ``scene`` for a control parameter in [p_min, p_max].
 
     Parameters
@@ -314,6 +308,21 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
         With ``stability``: how the wall is driven in the linearisation.
     bvp_options : dict, optional
         Passed to :func:`granflow.solve_bvp` (tol, max_nodes, bed_points).
+    callback : callable, optional
+        Called as ``callback(point)`` for each point in the range as it is
+        found, ``point`` a dict with ``kind`` ("point", or the kind of a
+        refined turn such as "fold"), ``parameter``, ``value``, ``V``,
+        ``delta``, ``S``, ``branch``, ``stable``, ``growth_rate``, ``verdict``
+        and ``resumed`` (read back from ``out``). It does not change the result.
+    out : str or path, optional
+        A CSV file that receives each point as it is found (flushed and
+        fsynced), with a log of every BVP solve and verdict in ``#`` lines;
+        at the end it holds what :meth:`Branch.to_csv` writes, then the log.
+        If the file exists (an interrupted or finished run with the same
+        arguments) the trace resumes from it: what is in its log is read,
+        not computed again (see :mod:`granflow.studies.journal`); a file
+        written with other arguments is refused (ValueError). States read
+        back have no profiles (``Branch.states`` holds None for them).
 
     Returns
     -------
@@ -328,14 +337,49 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
     cfg = _settings(scene, p_min, p_max, parameter, delta_min=delta_min, delta_max=delta_max,
                     step=step, max_step=max_step, max_angle=max_angle, max_points=max_points,
                     zero_points=zero_points, fold_tol=fold_tol, margin=margin, probe=probe,
-                    keep_states=keep_states or stability)
-    tr = Tracer(scene, parameter, bvp_options or {})
+                    keep_states=keep_states, drive=drive)
+    if callback is not None and not callable(callback):
+        raise ValueError(f"callback must be callable, got {type(callback).__name__}")
+    bvp = dict(bvp_options or {})
+    journal = None
+    if out is not None:
+        sig = signature(scene, cfg, parameter=parameter, stability=bool(stability),
+                         check_resolution=bool(check_resolution), drive=drive, bvp_options=bvp)
+        columns = ([parameter] if parameter != "V" else []) + \
+            ["V", "delta", "S", "branch", "segment", "stable", "growth_rate"]
+        journal = open_journal(out, sig, columns, hold=bool(stability))
+    try:
+        res = _trace(scene, parameter, cfg, bvp, journal, stability=stability,
+                     check_resolution=check_resolution, drive=drive, callback=callback,
+                     keep_states=keep_states, t0=t0)
+    except BaseException:
+        if journal is not None:
+            journal.close()
+        raise
+    if journal is not None:
+        journal.finish(res.csv_text())
+        res.info.update(out=journal.path, replayed=journal.replayed)
+    log.info("branch %s: %d points, %d folds, %d BVP solves, %.2f s", parameter, len(res),
+             len(res.fold_points), res.info["solves"], res.seconds)
+    return res
+
+
+def _trace(scene, parameter, cfg, bvp, journal, *, stability, check_resolution, drive,
+           callback, keep_states, t0) -> Branch:
+    """The steps of :func:`branch`: delta = 0 branch, fast curves, turns, rows, verdicts."""
+    tr = Tracer(scene, parameter, bvp, journal)
+    rec = Recorder(tr, cfg, stability=stability, check_resolution=check_resolution,
+                    drive=drive, callback=callback, journal=journal)
     zero, no_fast_end, no_fast_S = no_fast_branch(tr, cfg.p_min, cfg.p_max, cfg.zero_points)
+    for q in zero:
+        rec.found(q, 0)
     onset = Onset(parameter=parameter, no_fast_end=no_fast_end, no_fast_S=no_fast_S)
-    curves, reasons = (_curves_in_V if parameter == "V" else _curves_in_p)(tr, cfg, onset)
+    curves, reasons = (_curves_in_V if parameter == "V" else _curves_in_p)(tr, cfg, onset, rec)
     status, message, reasons = _outcome(curves, zero, reasons)
     onset.connected = _connected(onset)
     turns = _turns(tr, curves, cfg)
+    for t in turns:
+        rec.found(t.point, t.fold.branch, t.fold.kind)
     rows = _rows(zero, curves, turns, cfg)
     info: dict[str, Any] = {"stop": reasons}
     arr = np.array([r[:6] for r in rows], dtype=float).reshape(-1, 6)
@@ -344,14 +388,13 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
     info["solves"] = tr.solves
     stable = growth = None
     if stability:
-        stable, growth = _verdicts(rows, info, check_resolution=check_resolution, drive=drive)
-    res = Branch(scene=scene, parameter=parameter, value=arr[:, 0], V=arr[:, 1], delta=arr[:, 2],
-                 S=arr[:, 3], branch=arr[:, 4].astype(int), segment=arr[:, 5].astype(int),
-                 folds=[t.fold for t in turns], onset=onset, stable=stable, growth_rate=growth,
-                 status=status, message=message, seconds=time.perf_counter() - t0, info=info)
-    log.info("branch %s: %d points, %d folds, %d BVP solves, %.2f s", parameter, len(res),
-             len(res.fold_points), tr.solves, res.seconds)
-    return res
+        stable, growth = rec.arrays(rows, info)
+    if journal is not None:
+        journal.commit()
+    return Branch(scene=scene, parameter=parameter, value=arr[:, 0], V=arr[:, 1], delta=arr[:, 2],
+                  S=arr[:, 3], branch=arr[:, 4].astype(int), segment=arr[:, 5].astype(int),
+                  folds=[t.fold for t in turns], onset=onset, stable=stable, growth_rate=growth,
+                  status=status, message=message, seconds=time.perf_counter() - t0, info=info)
 
 
 def states_at(scene: Scene, *, delta_min: float = 1e-3, max_step: float = 0.25,

@@ -3,9 +3,9 @@
 A steady state with fast flow is a point (delta, p) of a curve, p the control
 parameter. :class:`Tracer` holds the two correctors (delta fixed, p fixed);
 :func:`trace_direction` follows the curve by pseudo-arclength steps with the
-local parametrisation, :func:`trace_curve` both ways from two points;
-:func:`refine_turn` refines a fold of p or an extremum of delta or S between
-three traced points. :func:`no_fast_branch` gives the state without fast
+local parametrisation, :func:`trace_curve` both ways from two points (the
+turns between traced points are refined in :mod:`granflow.studies.turns`).
+:func:`no_fast_branch` gives the state without fast
 flow (delta = 0) and where it ends, :func:`seeds_at` every fast-flow state at
 one parameter value.
 """
@@ -15,22 +15,22 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
+from scipy.optimize import brentq
 
 from ..scenes.base import H_RANGE, V_RANGE, Scene
 from ..scenes.planar import G_RANGE
 from ..solvers.bed_profiles import onset_velocity
 from ..solvers.bvp import solve_bvp
-from .results import Fold
+from .journal import MISSING
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PARAMETERS", "P_SCALE", "RANGES", "Point", "Turn", "TraceOptions", "Tracer",
-           "trace_direction", "trace_curve", "refine_turn", "turning_indices",
-           "onset_extrapolation", "no_fast_branch", "seeds_at", "covered"]
+__all__ = ["PARAMETERS", "P_SCALE", "RANGES", "Point", "Replayed", "TraceOptions", "Tracer",
+           "trace_direction", "trace_curve", "onset_extrapolation", "no_fast_branch",
+           "seeds_at", "covered"]
 
 #: Control parameters that :func:`granflow.branch` can vary.
 PARAMETERS = ("V", "g", "h")
@@ -43,7 +43,6 @@ RANGES = {"V": (*V_RANGE, True, True), "g": (*G_RANGE, False, False),
 P_SCALE = {"V": 1.0, "g": 0.1, "h": 10.0}
 
 _SECANT_ITER = 12          # bound on the secant iterations of the delta-fixed corrector (p = g, h)
-_REFINE_ITER = 40          # bound on the fold refinement
 _MIN_STEP_FACTOR = 1e-4    # smallest step, relative to max_step
 _DELTA_FRACTION = 0.95     # the trace stops where the fast flow fills this fraction of the gap
 
@@ -57,23 +56,39 @@ class Point:
     S: float
     V: float
     state: Any = None       # SteadyState (warm start), dropped once far behind
+    replayed: bool = False  # read back from the log of an earlier run (no state)
 
     def __post_init__(self):
+        if isinstance(self.state, Replayed):
+            self.state, self.replayed = None, True
         self.p, self.delta, self.S, self.V = (float(v) for v in (self.p, self.delta, self.S, self.V))
 
 
+class _ReplayedScene(NamedTuple):
+    V: float
+
+
 @dataclass
-class Turn:
-    """A refined turning point: the :class:`Fold`, its state and where it sits on the curve.
+class Replayed:
+    """The outcome of a BVP solve read back from a log: the scalars, no profiles."""
 
-    ``where`` is (i, x_a, x_b, x): the index of the traced extreme, the curve
-    coordinate of its neighbour before it and of itself, and that of the
-    refined point.
-    """
+    success: bool
+    delta: float
+    S: float
+    scene: _ReplayedScene
 
-    fold: Fold
-    point: Point
-    where: tuple[int, float, float, float]
+    @classmethod
+    def of(cls, value: dict) -> "Replayed":
+        return cls(bool(value["success"]), float(value["delta"]), float(value["S"]),
+                   _ReplayedScene(float(value["V"])))
+
+
+def _summary(res) -> dict | None:
+    """What the log keeps of a solve: the scalars the tracer reads."""
+    if res is None:
+        return None
+    return dict(success=bool(res.success), delta=float(res.delta), S=float(res.S),
+                V=float(res.scene.V))
 
 
 @dataclass(frozen=True)
@@ -99,12 +114,14 @@ def in_range(parameter: str, p: float) -> bool:
 class Tracer:
     """Corrector solves in the (delta, p) plane for one scene and one parameter."""
 
-    def __init__(self, scene: Scene, parameter: str, bvp_options: dict):  # noqa: D107
+    def __init__(self, scene: Scene, parameter: str, bvp_options: dict,  # noqa: D107
+                 journal=None):
         self.scene = scene
         self.parameter = parameter
         self.V0 = scene.V
         self.bvp = dict(bvp_options)
         self.solves = 0
+        self.journal = journal      # a Journal: solves are read from and written to its log
 
     def scene_at(self, p: float) -> Scene:
         if self.parameter == "V":
@@ -116,14 +133,32 @@ class Tracer:
             return False
         return self.parameter != "h" or p >= 1.0001 * delta
 
-    def bvp_solve(self, scene, **kw):
-        """One BVP solve (counted); None when the scene or delta is outside a validated range."""
-        self.solves += 1
+    def bvp_solve(self, scene, *, count: bool = True, logged: bool = True, **kw):
+        """One BVP solve; None when the scene or delta is outside a validated range.
+
+        With a journal the outcome is read from its log when it is there (a
+        :class:`Replayed`, without profiles) and logged otherwise. ``count``:
+        add it to :attr:`solves`; ``logged``: use the journal.
+        """
+        journal = self.journal if logged else None
+        key = None
+        if journal is not None:
+            g = scene.g if scene.has_gravity else None
+            key = f"bvp h={scene.h!r} V={scene.V!r} g={g!r} delta={kw.get('delta')!r}"
+            hit = journal.take(key)
+            if hit is not MISSING:
+                return None if hit is None else Replayed.of(hit)
+        if isinstance(kw.get("guess"), Replayed):
+            kw["guess"] = None
+        self.solves += bool(count)
         try:
-            return solve_bvp(scene, **kw, **self.bvp)
+            res = solve_bvp(scene, **kw, **self.bvp)
         except ValueError as exc:          # a step outside a validated range
             log.debug("corrector rejected: %s", exc)
-            return None
+            res = None
+        if journal is not None:
+            journal.put(key, _summary(res))
+        return res
 
     @staticmethod
     def ok(res) -> bool:
@@ -236,8 +271,11 @@ def _stop_reason(tr: Tracer, pts: list[Point], lo_stop, hi_stop, opt: TraceOptio
 
 
 def trace_direction(tr: Tracer, first: Point, second: Point, lo_stop, hi_stop,
-                    opt: TraceOptions):
-    """Follow the curve from (first, second) onward; returns the points and the stop reason."""
+                    opt: TraceOptions, on_point: Callable[[Point], None] | None = None):
+    """Follow the curve from (first, second) onward; returns the points and the stop reason.
+
+    ``on_point(point)`` is called for each new point as it is accepted.
+    """
     ps = P_SCALE[tr.parameter]
     pts = [first, second]
     ds = opt.step
@@ -266,10 +304,12 @@ def trace_direction(tr: Tracer, first: Point, second: Point, lo_stop, hi_stop,
                          f"delta = {pts[-1].delta:.6g}"
                 break
             continue
-        # drop old warm starts to bound memory
-        if len(pts) >= 3 and not opt.keep_states:
+        # drop old warm starts to bound memory, except around a turn (refined later)
+        if len(pts) >= 3 and not opt.keep_states and not _near_turn(pts, len(pts) - 3):
             pts[-3].state = None
         pts.append(new)
+        if on_point is not None:
+            on_point(new)
         ang = math.acos(max(-1.0, min(1.0, float(d @ t) / nd)))
         ds = min(opt.max_step, ds * (1.5 if ang < 0.3 * opt.max_angle
                                      else 1.0 if ang < 0.7 * opt.max_angle else 0.7))
@@ -281,21 +321,36 @@ def trace_direction(tr: Tracer, first: Point, second: Point, lo_stop, hi_stop,
     return pts, reason
 
 
+def _near_turn(pts: list[Point], k: int) -> bool:
+    """Whether p, delta or S turns at pts[k - 1], pts[k] or pts[k + 1]."""
+    for j in (k - 1, k, k + 1):
+        if 1 <= j <= len(pts) - 2:
+            a, b, c = pts[j - 1], pts[j], pts[j + 1]
+            if any((getattr(b, x) - getattr(a, x)) * (getattr(c, x) - getattr(b, x)) < 0
+                   for x in ("p", "delta", "S")):
+                return True
+    return False
+
+
 def trace_curve(tr: Tracer, a: Point, b: Point, both: bool, lo_stop, hi_stop,
-                opt: TraceOptions):
+                opt: TraceOptions, on_point: Callable[[Point], None] | None = None):
     """One connected curve through a and b: forward, and backward when ``both``.
 
     Returns the points in order along the curve, the stop reason of each
     direction, and the points of the end that reached delta_min (or None).
+    ``on_point(point)`` is called for a, b and each point as it is accepted.
     """
+    if on_point is not None:
+        on_point(a)
+        on_point(b)
     states = (a.state, b.state)
-    fwd, r1 = trace_direction(tr, a, b, lo_stop, hi_stop, opt)
+    fwd, r1 = trace_direction(tr, a, b, lo_stop, hi_stop, opt, on_point)
     a.state, b.state = states          # the forward trace dropped them
     reasons = [r1]
     onset_pts = fwd if r1.startswith("onset") else None
     pts = fwd
     if both:
-        bwd, r2 = trace_direction(tr, b, a, lo_stop, hi_stop, opt)
+        bwd, r2 = trace_direction(tr, b, a, lo_stop, hi_stop, opt, on_point)
         reasons.append(r2)
         pts = bwd[::-1][:-2] + fwd
         if r2.startswith("onset"):
@@ -303,64 +358,6 @@ def trace_curve(tr: Tracer, a: Point, b: Point, both: bool, lo_stop, hi_stop,
     elif a.delta <= 1.0001 * opt.delta_min:
         onset_pts = [b, a]
     return pts, reasons, onset_pts
-
-
-def refine_turn(tr: Tracer, pts: list[Point], i: int, kind: str, tol: float) -> Turn | None:
-    """Refine a turning point near pts[i] by a bounded scalar minimisation.
-
-    ``kind`` is "fold" (p extremum in delta), "S" (S extremum in delta) or
-    "delta" (delta extremum in p). Returns the :class:`Turn`, or None when
-    the refinement found no state.
-    """
-    a, b, c = pts[i - 1], pts[i], pts[i + 1]
-    guess = b.state if b.state is not None else (a.state if a.state is not None else c.state)
-    cache = {}
-    if kind in ("fold", "S"):
-        lo_x, hi_x = sorted((a.delta, c.delta))
-        what = "p" if kind == "fold" else "S"
-        sign = 1.0 if getattr(b, what) < getattr(a, what) else -1.0       # minimise sign * p (or S)
-
-        def ev(x):
-            if x not in cache:
-                cache[x] = tr.fix_delta(x, b.p, guess)
-            pt = cache[x]
-            return math.inf if pt is None else sign * getattr(pt, what)
-    else:
-        lo_x, hi_x = sorted((a.p, c.p))
-        sign = 1.0 if b.delta < a.delta else -1.0
-
-        def ev(x):
-            if x not in cache:
-                cache[x] = tr.fix_p(x, guess)
-            pt = cache[x]
-            return math.inf if pt is None else sign * pt.delta
-    if not hi_x > lo_x:
-        return None
-    xatol = 1e-4 * (hi_x - lo_x)
-    r = minimize_scalar(ev, bounds=(lo_x, hi_x), method="bounded",
-                        options=dict(xatol=xatol, maxiter=_REFINE_ITER))
-    best = cache.get(r.x)
-    if best is None:
-        return None
-    # accuracy: spread of the minimised quantity over the evaluations within a few xatol
-    near = [v for x, v in cache.items() if v is not None and abs(x - r.x) <= 10 * xatol and x != r.x]
-    key = {"fold": "p", "S": "S"}.get(kind, "delta")
-    vals = [getattr(v, key) for v in near]
-    ref = getattr(best, key)
-    acc = max((abs(v - ref) for v in vals), default=math.nan)
-    extremum = "min" if sign > 0 else "max"
-    fk = "fold" if kind == "fold" else f"{'S' if kind == 'S' else 'delta'}_{extremum}"
-    fold = Fold(kind=fk, parameter=tr.parameter, value=best.p, V=best.V, delta=best.delta, S=best.S,
-                extremum=extremum, accuracy=acc,
-                converged=bool(r.success) and (not math.isfinite(acc) or acc <= tol))
-    coord = (lambda q: q.p) if kind == "delta" else (lambda q: q.delta)
-    return Turn(fold, best, (i, coord(a), coord(b), float(r.x)))
-
-
-def turning_indices(x: np.ndarray) -> list[int]:
-    """Indices i where x changes direction between x[i-1], x[i], x[i+1]."""
-    dx = np.diff(x)
-    return [i for i in range(1, len(x) - 1) if dx[i - 1] * dx[i] < 0]
 
 
 def onset_extrapolation(tr: Tracer, pts: list[Point], delta_min: float):
@@ -405,16 +402,16 @@ def no_fast_branch(tr: Tracer, lo: float, hi: float, n: int):
         sc = tr.scene_at(p)
         if tr.parameter == "V":
             sc = sc.with_V(min(p, onset_velocity(sc)))
-        res = solve_bvp(sc, **tr.bvp)
-        if res.success and res.delta == 0:
+        res = tr.bvp_solve(sc, count=False)
+        if res is not None and res.success and res.delta == 0:
             out.append(Point(p, 0.0, res.S, sc.V, res))
     S_end = math.nan
     if math.isfinite(end):
         sc = tr.scene_at(end)
         if tr.parameter == "V":
             sc = sc.with_V(onset_velocity(sc))
-        res = solve_bvp(sc, **tr.bvp)
-        S_end = res.S if res.success else math.nan
+        res = tr.bvp_solve(sc, count=False)
+        S_end = res.S if res is not None and res.success else math.nan
     return out, end, S_end
 
 
@@ -426,7 +423,7 @@ def seeds_at(tr: Tracer, p: float, opt: TraceOptions) -> list[Point]:
     """
     sc = tr.scene_at(p)
     V0 = tr.V0
-    vt = Tracer(sc, "V", tr.bvp)
+    vt = Tracer(sc, "V", tr.bvp, tr.journal)
     a = vt.fix_delta(opt.delta_min, V0, None)
     b = vt.fix_delta(opt.delta_min + opt.step, V0, a.state) if a is not None else None
     seeds: list[Point] = []

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 from dataclasses import asdict, dataclass, field
@@ -260,12 +261,22 @@ class Branch:
     def to_json(self, **kw) -> str:
         return json.dumps(self.to_dict(), **kw)
 
+    def csv_columns(self) -> list[str]:
+        """The columns of :meth:`to_csv`."""
+        return ([self.parameter] if self.parameter != "V" else []) + \
+            ["V", "delta", "S", "branch", "segment", "stable", "growth_rate"]
+
     def to_csv(self, path) -> None:
         """One row per point: parameter, V, delta, S, branch, segment, stable, growth_rate.
 
         Folds and onset go into ``#`` comment lines at the top.
         """
         with open(path, "w", newline="") as fh:
+            fh.write(self.csv_text())
+
+    def csv_text(self) -> str:
+        """What :meth:`to_csv` writes."""
+        with io.StringIO(newline="") as fh:
             described = ", ".join(f"{k}={v}" for k, v in self.scene.describe().items())
             fh.write(f"# granflow branch: {described}\n")
             fh.write(f"# parameter={self.parameter}, status={self.status}, message={self.message}\n")
@@ -275,10 +286,8 @@ class Branch:
             if self.onset:
                 fh.write("# onset: " + ", ".join(f"{k}={v}" for k, v in self.onset.to_dict().items())
                          + "\n")
-            w = csv.writer(fh)
-            cols = ([self.parameter] if self.parameter != "V" else []) + \
-                ["V", "delta", "S", "branch", "segment", "stable", "growth_rate"]
-            w.writerow(cols)
+            w = csv.writer(fh, lineterminator="\n")
+            w.writerow(self.csv_columns())
             for i in range(len(self)):
                 row = ([repr(float(self.value[i]))] if self.parameter != "V" else []) + \
                     [repr(float(self.V[i])), repr(float(self.delta[i])), repr(float(self.S[i])),
@@ -286,6 +295,7 @@ class Branch:
                      "" if not np.isfinite(self.stable[i]) else int(bool(self.stable[i])),
                      "" if not np.isfinite(self.growth_rate[i]) else repr(float(self.growth_rate[i]))]
                 w.writerow(row)
+            return fh.getvalue()
 
     def __repr__(self) -> str:
         return (f"Branch({self.scene.kind}, parameter={self.parameter!r}, points={len(self)}, "

@@ -1,0 +1,164 @@
+"""The output file of :func:`granflow.branch`: each point written as found, and a resumable log.
+
+While a branch is traced its ``out`` file receives, flushed and fsynced at
+once, one CSV row per point found (the columns of :meth:`Branch.to_csv`, with
+``segment`` still empty) and ``# log`` comment lines: the outcome of every BVP
+solve and of every stability verdict, each with a CRC-32. When the trace ends
+the file is rewritten (atomically) as :meth:`Branch.to_csv` writes it, with
+the log lines kept after the table. CSV readers that skip ``#`` lines
+(``pandas.read_csv(path, comment="#")``) read the points at any time.
+
+A rerun with the same arguments reads the log first. The trace is
+deterministic, so it takes the same steps again; each solve or verdict found
+in the log is read instead of computed, and computing starts where the log
+ends (that first solve from a cold start, as no profile is stored). Nothing
+in the file is computed twice, with one exception: a stability verdict needs
+the state's profiles, so when a verdict is missing for a point read back, that
+state is solved once more. Work under way when the run stopped (the solves
+since the last point written, under ``stability=True``) is done again. A file
+written with other arguments is refused.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import logging
+import os
+
+from .sweep_io import crc, replace_file
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Journal", "MISSING"]
+
+_LOG = "# log "
+_SIGNATURE = "signature"
+
+#: What :meth:`Journal.take` returns for an evaluation that is not in the log.
+MISSING = object()
+
+
+def _log_line(key: str, value) -> str:
+    body = json.dumps([key, value], sort_keys=True, allow_nan=True)
+    return f"{_LOG}{crc(body)} {body}\n"
+
+
+def _parse(line: str):
+    """(key, value) of a log line, or None for any other or broken line."""
+    if not (line.startswith(_LOG) and line.endswith("\n")):
+        return None
+    stored, _, body = line[len(_LOG):-1].partition(" ")
+    if crc(body) != stored:
+        return None
+    try:
+        key, value = json.loads(body)
+    except (ValueError, TypeError):
+        return None
+    return key, value
+
+
+class Journal:
+    """Reads the log of an earlier run of the same trace, and writes this run's as it goes.
+
+    Parameters
+    ----------
+    path : str
+        The output file.
+    signature : dict
+        The arguments of the trace (JSON values); a file whose log was
+        written with others is refused.
+    header : list of str
+        The CSV columns of a point row.
+    hold : bool
+        Keep log lines back until :meth:`commit` (a point and its verdict go
+        to the file together); otherwise each line is written at once.
+    """
+
+    def __init__(self, path, signature: dict, header: list[str], *, hold: bool = False):
+        self.path = os.fspath(path)
+        self.hold = hold
+        self.replayed = 0
+        self._signature = json.loads(json.dumps(signature, allow_nan=True))
+        self._old: dict[str, collections.deque] = collections.defaultdict(collections.deque)
+        self._lines: list[str] = []         # every valid log line, old and new
+        self._pending: list[str] = []
+        fresh = self._read()
+        self._fh = open(self.path, "a", encoding="utf-8", newline="")
+        if fresh:
+            self._pending.append("# granflow branch: the '# log' lines let a rerun with the "
+                                 "same arguments resume; do not edit them\n")
+            self._add_log(_SIGNATURE, self._signature)
+            self._pending.append(",".join(header) + "\n")
+            self.commit()
+
+    def _read(self) -> bool:
+        """Load the log of an existing file; True when the file is new (or empty)."""
+        if not os.path.exists(self.path) or os.path.getsize(self.path) == 0:
+            return True
+        with open(self.path, encoding="utf-8", newline="") as fh:
+            entries = [e for e in (_parse(line) for line in fh) if e is not None]
+        if not entries or entries[0][0] != _SIGNATURE:
+            raise ValueError(f"out = {self.path!r} exists and is not the file of a granflow "
+                             "branch: remove it or give another file")
+        if entries[0][1] != self._signature:
+            old = entries[0][1]
+            diff = sorted(k for k in set(old) | set(self._signature)
+                          if old.get(k) != self._signature.get(k))
+            raise ValueError(f"out = {self.path!r} holds a branch traced with other arguments "
+                             f"({', '.join(diff)} differ): remove it or give another file")
+        for key, value in entries:
+            self._lines.append(_log_line(key, value))
+            if key != _SIGNATURE:
+                self._old[key].append(value)
+        n = sum(len(q) for q in self._old.values())
+        log.info("branch file %s: %d evaluations read back", self.path, n)
+        return False
+
+    @property
+    def resumed(self) -> bool:
+        """Whether an earlier run's log was read."""
+        return bool(self._lines)
+
+    def take(self, key: str):
+        """The next stored outcome of this evaluation (in the order stored), or MISSING."""
+        q = self._old.get(key)
+        if not q:
+            return MISSING
+        self.replayed += 1
+        return q.popleft()
+
+    def put(self, key: str, value) -> None:
+        """Log an outcome (written at once, or at the next :meth:`commit` when holding)."""
+        self._add_log(key, value)
+        if not self.hold:
+            self.commit()
+
+    def _add_log(self, key, value) -> None:
+        line = _log_line(key, value)
+        self._lines.append(line)
+        self._pending.append(line)
+
+    def row(self, text: str) -> None:
+        """A point row (CSV), written with the next commit."""
+        self._pending.append(text)
+
+    def commit(self) -> None:
+        """Write what is pending, flushed and fsynced."""
+        if not self._pending:
+            return
+        self._fh.write("".join(self._pending))
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+        self._pending.clear()
+
+    def finish(self, table: str) -> None:
+        """Rewrite the file as the final table followed by the whole log."""
+        self.commit()
+        self._fh.close()
+        replace_file(self.path, [table, *self._lines])
+
+    def close(self) -> None:
+        """Close after an interruption: what is still held back is work under way, not written."""
+        if not self._fh.closed:
+            self._fh.close()

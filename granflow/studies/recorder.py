@@ -1,0 +1,120 @@
+"""What :func:`granflow.branch` does with each point as it is found.
+
+:class:`Recorder` gives each point in the range its stability verdict (once,
+or read back from the file's log), reports it to the callback and writes it
+to the ``out`` file through its :class:`~granflow.studies.journal.Journal`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import time
+from typing import Callable
+
+import numpy as np
+
+from ..scenes.base import Scene
+from .continuation import Point, Tracer
+from .journal import MISSING, Journal
+from .stability import point_stability
+
+__all__ = ["Recorder", "signature", "open_journal"]
+
+
+class Recorder:
+    """What happens to each point as it is found: its verdict, the callback, the file."""
+
+    def __init__(self, tr: Tracer, cfg, *, stability: bool, check_resolution: bool,
+                 drive: str, callback: Callable | None, journal: Journal | None):
+        self.tr, self.cfg, self.journal, self.callback = tr, cfg, journal, callback
+        self.stability, self.check_resolution, self.drive = stability, check_resolution, drive
+        self.verdicts: dict[str, dict] = {}
+        self.seconds = 0.0
+
+    def on_curve(self, cid: int) -> Callable[[Point], None]:
+        return lambda pt: self.found(pt, cid)
+
+    def found(self, pt: Point, cid: int, kind: str = "point") -> None:
+        """A point was accepted: give it its verdict, report it and write it (in the range)."""
+        if not self.cfg.p_min <= pt.p <= self.cfg.p_max:
+            if self.journal is not None:
+                self.journal.commit()
+            return
+        v = self.verdict(pt) if self.stability else {}
+        d = dict(kind=kind, parameter=self.tr.parameter, value=pt.p, V=pt.V, delta=pt.delta,
+                 S=pt.S, branch=cid, stable=v.get("stable"), growth_rate=v.get("growth_rate"),
+                 verdict=v.get("verdict"), resumed=pt.replayed)
+        if self.journal is not None:
+            self.journal.row(self._row(d))
+            self.journal.commit()
+        if self.callback is not None:
+            self.callback(d)
+
+    def _row(self, d: dict) -> str:
+        st, g = d["stable"], d["growth_rate"]
+        cells = ([repr(d["value"])] if self.tr.parameter != "V" else []) + \
+            [repr(d["V"]), repr(d["delta"]), repr(d["S"]), d["branch"], "",
+             "" if st is None else int(bool(st)), "" if g is None else repr(float(g))]
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow(cells)
+        return buf.getvalue()
+
+    def verdict(self, pt: Point) -> dict:
+        """The stability verdict of a point: computed once, or read from the log."""
+        key = f"verdict p={pt.p!r} delta={pt.delta!r} V={pt.V!r}"
+        if key in self.verdicts:
+            return self.verdicts[key]
+        v = self.journal.take(key) if self.journal is not None else MISSING
+        if v is MISSING:
+            t0 = time.perf_counter()
+            state = pt.state if pt.state is not None or not pt.replayed else self._solve_again(pt)
+            v = (point_stability(state, check_resolution=self.check_resolution, drive=self.drive)
+                 if state is not None else dict(verdict=None, message="no state kept"))
+            self.seconds += time.perf_counter() - t0
+            if self.journal is not None:
+                self.journal.put(key, v)
+        self.verdicts[key] = v
+        return v
+
+    def _solve_again(self, pt: Point):
+        """The state of a point read back from the log, for its verdict (not logged)."""
+        tr = self.tr
+        if pt.delta == 0:
+            res = tr.bvp_solve(tr.scene_at(pt.p).with_V(pt.V), count=False, logged=False)
+        else:
+            sc = tr.scene if tr.parameter == "V" else tr.scene_at(pt.p)
+            res = tr.bvp_solve(sc, delta=pt.delta, logged=False)
+        return res if res is not None and res.success else None
+
+    def arrays(self, rows: list, info: dict):
+        """The verdicts of the rows into ``info``; the arrays stable and growth_rate."""
+        verdicts = [self.verdict(Point(r.p, r.delta, r.S, r.V, r.state)) for r in rows]
+        info["stability"] = verdicts
+        info["stability_seconds"] = self.seconds
+        stable = np.array([np.nan if v.get("stable") is None else float(v["stable"])
+                           for v in verdicts])
+        growth = np.array([v.get("growth_rate", np.nan) if v.get("growth_rate") is not None
+                           else np.nan for v in verdicts], dtype=float)
+        return stable, growth
+
+
+def signature(scene: Scene, cfg, **args) -> dict:
+    """The arguments that fix a trace, as stored in its file."""
+    t = cfg.trace
+    return dict(scene=scene.describe(), p_min=cfg.p_min, p_max=cfg.p_max,
+                delta_min=t.delta_min, delta_max=t.delta_max, step=t.step, max_step=t.max_step,
+                max_angle=t.max_angle, max_points=t.max_points, zero_points=cfg.zero_points,
+                fold_tol=cfg.fold_tol, margin=[cfg.lo_stop, cfg.hi_stop], probe=cfg.probe, **args)
+
+
+def open_journal(out, sig: dict, columns: list[str], *, hold: bool) -> Journal:
+    """The :class:`Journal` of ``out``; a ValueError naming ``out`` when it cannot be written."""
+    if isinstance(out, bool) or not isinstance(out, (str, os.PathLike)):
+        raise ValueError(f"out must be a path, got {type(out).__name__}")
+    try:
+        return Journal(out, sig, columns, hold=hold)
+    except OSError as exc:
+        raise ValueError(f"out = {os.fspath(out)!r} cannot be written ({exc.strerror or exc})") \
+            from None
