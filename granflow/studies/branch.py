@@ -32,9 +32,14 @@ With ``stability=True`` each point gets the verdict of
 :func:`granflow.studies.stability.point_stability` (the finite-volume model of
 the transient solver, with its physical mass, linearised about the point).
 
+Each point can be reported as it is found (``callback=``) and written to a
+file (``out=``) from which a rerun with the same arguments resumes
+(:mod:`granflow.studies.journal`).
+
 The result objects are in :mod:`granflow.studies.results`, the continuation
-engine (correctors, tracer, refinement of turns) in
-:mod:`granflow.studies.continuation`; this module assembles them.
+engine (correctors, tracer) in :mod:`granflow.studies.continuation`, the
+refinement of turns in :mod:`granflow.studies.turns`, what happens to each
+point found in :mod:`granflow.studies.recorder`; this module assembles them.
 """
 
 from __future__ import annotations
@@ -52,14 +57,14 @@ from ..physics.material import check_range
 from ..scenes.base import Scene
 from ..solvers.bed_profiles import onset_velocity
 from ..solvers.bvp import solve_bvp
-from ..solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
 from ..scenes.boundaries import DRIVES
+from ..solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
 from .continuation import (P_SCALE, PARAMETERS, RANGES, Point, TraceOptions, Tracer, covered,
                            no_fast_branch, onset_extrapolation, seeds_at, trace_curve)
 from .recorder import Recorder, open_journal, signature
 from .results import Branch, Fold, Onset
-from .turns import Turn, refine_turn, turning_indices
 from .stability import point_stability
+from .turns import Turn, refine_turn, turning_indices
 
 log = logging.getLogger(__name__)
 

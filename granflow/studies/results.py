@@ -143,7 +143,9 @@ class Branch:
     seconds : float
         Wall time.
     info : dict
-        Diagnostics: number of BVP solves, stop reason of each direction.
+        Diagnostics: ``solves`` (BVP solves of this call), ``stop`` (the stop
+        reason of each direction); with ``out=`` also ``out`` and ``replayed``
+        (solves and verdicts read back from the file).
     """
 
     scene: Scene
