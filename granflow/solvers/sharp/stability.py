@@ -1,0 +1,276 @@
+"""sharp_stability: growth rates of a BVP steady state in the sharp-interface model.
+
+For each of two resolutions (Chebyshev degree n and about 1.5 n) the BVP
+state is taken onto the collocation grid and polished by Newton's method with
+delta held (regular at folds of V and at extrema of S), the model is
+linearised there with the interface position free and the wall held at the
+polished state's V or S, and the rightmost eigenvalues of J v = sigma M v
+(physical masses; the algebraic rows carry none) are computed densely. The
+difference of the two leading rates is the convergence estimate that the
+result carries.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ...physics import boundary
+from ...physics.material import check_range
+from ...scenes.boundaries import DRIVES
+from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
+from .grid import build_layout
+from .model import BOTTOM_CONDITIONS, SharpModel
+from .steady import initial_state, newton, wall_values
+
+log = logging.getLogger(__name__)
+
+__all__ = ["SharpStabilityResult", "sharp_stability", "linearise"]
+
+
+@dataclass
+class SharpStabilityResult:
+    """Leading eigenvalues of a steady state in the sharp-interface model.
+
+    Attributes
+    ----------
+    success : bool
+        True when the steady state was polished at both resolutions, the
+        eigenvalues were found and the leading rate agrees between them to
+        ``rtol`` (or ``atol``).
+    status : int
+        0 success, 1 the leading rate is not converged to the tolerance,
+        2 failure (Newton or the eigen-solver failed; no rate).
+    message : str
+        What happened.
+    method : str
+        "sharp".
+    drive : str
+        "velocity" or "stress".
+    growth_rate : float or None
+        Leading rate max Re(sigma) at the finer resolution (None on failure).
+    growth_rate_coarse : float or None
+        The same at the coarser resolution.
+    rate_error : float or None
+        |growth_rate - growth_rate_coarse|, the convergence estimate.
+    converged : bool
+        rate_error <= max(rtol |growth_rate|, atol).
+    verdict : str or None
+        "unstable", "stable", or "marginal" when |growth_rate| <= max(tol, rate_error).
+    stable : bool or None
+        True for "stable", False for "unstable", None otherwise.
+    eigenvalues : ndarray
+        Leading eigenvalues (finer resolution), by decreasing real part.
+    eigenvectors : ndarray or None
+        Their eigenvectors on the finer grid (unknowns of :class:`SharpModel`).
+    residual_norm : float
+        Largest relative row residual of the polished steady state (finer grid).
+    delta, V, S : float
+        The polished steady state (finer grid).
+    n : tuple of int
+        The two Chebyshev degrees.
+    seconds : float
+        Wall time.
+    info : dict
+        Per resolution: unknowns, layout, Newton report, eigen method, the
+        steady-state check against the BVP (dV, dS), all eigenvalues kept.
+    """
+
+    success: bool
+    status: int
+    message: str
+    drive: str
+    growth_rate: float | None = None
+    growth_rate_coarse: float | None = None
+    rate_error: float | None = None
+    converged: bool = False
+    verdict: str | None = None
+    stable: bool | None = None
+    eigenvalues: np.ndarray = field(default_factory=lambda: np.empty(0, complex))
+    eigenvectors: np.ndarray | None = None
+    residual_norm: float = math.nan
+    delta: float = math.nan
+    V: float = math.nan
+    S: float = math.nan
+    n: tuple = ()
+    seconds: float = 0.0
+    info: dict[str, Any] = field(default_factory=dict)
+    method: str = "sharp"
+
+    @property
+    def leading_eigenvector(self) -> np.ndarray | None:
+        return None if self.eigenvectors is None else self.eigenvectors[:, 0]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (no arrays but the eigenvalues as [re, im] pairs)."""
+        def num(x):
+            return None if x is None or not math.isfinite(x) else float(x)
+        return dict(success=bool(self.success), status=int(self.status), message=self.message,
+                    method=self.method, drive=self.drive, growth_rate=num(self.growth_rate),
+                    growth_rate_coarse=num(self.growth_rate_coarse),
+                    rate_error=num(self.rate_error), converged=bool(self.converged),
+                    verdict=self.verdict, stable=self.stable,
+                    eigenvalues=[[float(z.real), float(z.imag)] for z in self.eigenvalues],
+                    delta=num(self.delta), V=num(self.V), S=num(self.S), n=list(self.n),
+                    seconds=float(self.seconds))
+
+
+def _q_scale(scene, delta) -> float:
+    """|Q| of the bed flux (13)/(25) at the interface (the unit of the flux conditions)."""
+    yI = scene.h - delta
+    return abs(float(boundary.bed_energy_flux(scene.pressure(yI), scene.switch_temperature(yI),
+                                               scene.bed_L, scene.material)))
+
+
+def linearise(state: SteadyState, n: int, drive: str = "velocity", bottom: str = "bed"):
+    """The sharp model of ``state`` at Chebyshev degree ``n``, polished and linearised.
+
+    Returns
+    -------
+    dict with model (the linearised :class:`SharpModel`), x (its steady
+    state), J (Eulerian Jacobian), M (mass diagonal), newton (report),
+    wall (V, S, delta... of the polished state), ok (bool), message.
+    """
+    sc = state.scene
+    lay = build_layout(sc.h, float(state.delta), sc.decay_length, n)
+    scales = dict(u=float(state.V), S=float(state.S), Q=_q_scale(sc, float(state.delta)))
+    polish = SharpModel(sc, lay, drive="velocity", free="V", V=float(state.V), bottom=bottom,
+                        scales=scales)
+    x, rep = newton(polish, initial_state(state, lay))
+    out = dict(layout=lay, newton=rep, ok=bool(rep["converged"]), message=rep["message"])
+    if not rep["converged"]:
+        return out
+    wall = wall_values(polish, x)
+    if lay.has_interface:
+        x[-1] = lay.yI0
+    model = SharpModel(sc, lay, drive=drive, free="y_I", V=wall["V"], S=wall["S"], bottom=bottom,
+                       scales=scales)
+    with np.errstate(all="ignore"):
+        J = model.eulerian_jacobian(x)
+    M = model.mass(x)
+    if not (np.all(np.isfinite(J)) and np.all(np.isfinite(M))):
+        out.update(ok=False, message="the Jacobian or the mass is not finite at the steady state")
+        return out
+    out.update(model=model, x=x, J=J, M=M, wall=wall)
+    return out
+
+
+def _check_state(state):
+    if not isinstance(state, SteadyState):
+        raise TypeError(f"state must be a granflow SteadyState, got {type(state).__name__}")
+    if not state.success:
+        raise ValueError(f"state must be a converged steady state (success=True); its message: "
+                         f"{state.message}")
+    if state.method != "bvp":
+        raise ValueError(f"state must come from method='bvp' (the sharp model is linearised about "
+                         f"the BVP state), got method={state.method!r}")
+    if state.delta > 0 and "fast_layer" not in state.info:
+        raise ValueError("state has fast flow but no fast_layer solution in its info")
+
+
+def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
+                    n_check: int | None = None, k: int = 6, rtol: float = 1e-4,
+                    atol: float = 1e-6, tol: float = 1e-8, bottom: str = "bed",
+                    vectors: bool = True) -> SharpStabilityResult:
+    """Linear stability of a BVP steady state in the sharp-interface model.
+
+    Parameters
+    ----------
+    state : SteadyState
+        A converged ``method="bvp"`` state (with or without fast flow).
+    drive : {"velocity", "stress"}
+        Wall held at the state's V (the paper's case) or at its S.
+    n : int
+        Chebyshev degree of each subdomain, in [8, 120].
+    n_check : int, optional
+        Second degree for the convergence estimate, in [8, 160], != n
+        (default round(1.5 n)).
+    k : int
+        Leading eigenvalues returned, >= 1.
+    rtol, atol : float
+        The leading rate counts as converged when the two resolutions agree
+        to max(rtol |rate|, atol); rtol in (0, 1), atol >= 0.
+    tol : float
+        Rates within +-max(tol, rate_error) of zero are "marginal", >= 0.
+    bottom : {"bed", "adiabatic"}
+        Condition at y = 0.
+    vectors : bool
+        Return the eigenvectors (finer grid).
+
+    Returns
+    -------
+    SharpStabilityResult
+        It never raises for non-convergence: ``success``/``status``/``message``
+        say what happened, and a failed analysis has ``growth_rate`` None.
+    """
+    t0 = time.perf_counter()
+    _check_state(state)
+    if drive not in DRIVES:
+        raise ValueError(f"drive = {drive!r} is not allowed: choose one of {DRIVES}")
+    if bottom not in BOTTOM_CONDITIONS:
+        raise ValueError(f"bottom = {bottom!r} is not allowed: choose one of {BOTTOM_CONDITIONS}")
+    n = int(check_range("n", n, 8, 120, low_open=False, high_open=False))
+    n2 = int(round(1.5 * n)) if n_check is None else int(
+        check_range("n_check", n_check, 8, 160, low_open=False, high_open=False))
+    if n2 == n:
+        raise ValueError(f"n_check = {n2} must differ from n = {n}")
+    k = int(check_range("k", k, 1, 1000, low_open=False, high_open=False))
+    rtol = check_range("rtol", rtol, 0.0, 1.0)
+    atol = check_range("atol", atol, 0.0, math.inf, low_open=False)
+    tol = check_range("tol", tol, 0.0, math.inf, low_open=False)
+    from ...studies.eigen import rightmost_eigenvalues
+
+    runs = []
+    for N in (n, n2):
+        lin = linearise(state, N, drive, bottom)
+        run = dict(n=N, unknowns=lin["layout"].size, layout=lin["layout"].describe(),
+                   newton=lin["newton"])
+        runs.append(run)
+        if not lin["ok"]:
+            return _failed(state, drive, (n, n2), runs, t0,
+                           f"steady state not polished at n = {N}: {lin['message']}")
+        w = lin["wall"]
+        run["steady_check"] = dict(dV=w["V"] - float(state.V), dS=w["S"] - float(state.S))
+        eig = rightmost_eigenvalues(lin["J"], lin["M"], k=min(k, lin["layout"].size - 2),
+                                    method="dense", vectors=vectors and N == n2)
+        run["eigen"] = dict(method=eig.method, success=eig.success, message=eig.message)
+        if not eig.success:
+            return _failed(state, drive, (n, n2), runs, t0,
+                           f"eigenvalues failed at n = {N}: {eig.message}")
+        run.update(eigenvalues=eig.eigenvalues, vectors=eig.eigenvectors, wall=w)
+    g1 = float(runs[0]["eigenvalues"][0].real)
+    g2 = float(runs[1]["eigenvalues"][0].real)
+    err = abs(g2 - g1)
+    converged = err <= max(rtol * abs(g2), atol)
+    margin = max(tol, err)
+    verdict = "marginal" if abs(g2) <= margin else ("stable" if g2 < 0 else "unstable")
+    w = runs[1]["wall"]
+    status = STATUS_SUCCESS if converged else STATUS_NOT_CONVERGED
+    msg = (f"leading rate {g2:.8g} converged: n = {n} and {n2} differ by {err:.2g}" if converged else
+           f"leading rate not converged: {g1:.8g} at n = {n} against {g2:.8g} at n = {n2}")
+    vectors_out = runs[1].pop("vectors", None)
+    for r in runs:
+        r["eigenvalues"] = [[float(z.real), float(z.imag)] for z in r["eigenvalues"]]
+        r.pop("vectors", None)
+        r.pop("wall", None)
+    res = SharpStabilityResult(
+        success=bool(converged), status=status, message=msg, drive=drive, growth_rate=g2,
+        growth_rate_coarse=g1, rate_error=err, converged=bool(converged), verdict=verdict,
+        stable=None if verdict == "marginal" else verdict == "stable",
+        eigenvalues=np.array([complex(*z) for z in runs[1]["eigenvalues"]]),
+        eigenvectors=vectors_out if vectors else None,
+        residual_norm=float(runs[1]["newton"]["residual"]), delta=w["delta"], V=w["V"], S=w["S"],
+        n=(n, n2), seconds=time.perf_counter() - t0, info=dict(runs=runs, bottom=bottom))
+    log.info("sharp stability (%s): rate %.6g +- %.2g, %s", drive, g2, err, verdict)
+    return res
+
+
+def _failed(state, drive, ns, runs, t0, message):
+    return SharpStabilityResult(success=False, status=STATUS_FAILED, message=message, drive=drive,
+                                delta=float(state.delta), V=float(state.V), S=float(state.S),
+                                n=ns, seconds=time.perf_counter() - t0, info=dict(runs=runs))
