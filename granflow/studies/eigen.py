@@ -55,7 +55,7 @@ log = logging.getLogger(__name__)
 __all__ = ["EigenResult", "rightmost_eigenvalues", "blas_threads", "DENSE_LIMIT", "METHODS"]
 
 #: Default size up to which dense eigenvalues are used.
-DENSE_LIMIT = 3000
+DENSE_LIMIT = 2000
 #: Methods of :func:`rightmost_eigenvalues`.
 METHODS = ("auto", "dense", "sparse")
 
@@ -251,7 +251,7 @@ class _Pencil:
         ncv = min(self.n - 1, max(2 * k + 1, 30))
         try:
             mu = scipy.sparse.linalg.eigs(op, k=k, which="LM", ncv=ncv, tol=tol,
-                                          maxiter=4 * _ARNOLDI_RESTARTS,
+                                          maxiter=_ARNOLDI_RESTARTS,
                                           return_eigenvectors=False)
             converged = True
         except scipy.sparse.linalg.ArpackNoConvergence as err:
@@ -311,7 +311,7 @@ def _ladder(pen, kk, tol, start_shift, max_rate, found):
         lead = max(found, key=lambda t: t[0].real)[0] if found else None
         if lead is not None and s >= max_rate and R >= s - lead.real:
             return shifts, converged
-        s *= _LADDER_RATIO
+        s = min(s * _LADDER_RATIO, max_rate) if s < max_rate else s * _LADDER_RATIO
     return shifts, False
 
 
@@ -375,11 +375,11 @@ def _certification_line(w):
 
 def _cayley_check(pen, found, k, tol):
     """The eigenvalues right of a line Re sigma = b, found again by the Cayley transform."""
-    w = sorted((t[0] for t in found), key=lambda z: (-z.real, -abs(z.imag)))[:k]
+    w = sorted((t[0] for t in found), key=lambda z: (-z.real, -abs(z.imag)))[:k + 4]
     b, d = _certification_line(w)
     a = w[0].real - b + d                  # pole b + a = lead + d, between eigenvalues
     right = [z for z in w if z.real > b]
-    kc = min(max(len(right) + 4, 6), pen.n - 2)
+    kc = min(len(right) + 2, pen.n - 2)
     sig, conv = pen.cayley(b, a, kc, tol)
     diffs = [float(np.min(np.abs(sig - z))) / max(abs(z), 1e-300) if sig.size else math.inf
              for z in right]

@@ -1,0 +1,146 @@
+"""Rightmost eigenvalues at any size, on sparse stiff models whose spectrum is known exactly."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from granflow.studies.eigen import blas_threads, rightmost_eigenvalues
+from granflow.studies.stability import linear_stability
+
+
+def _toeplitz(n, D, b, c):
+    """D u'' + b u' + c u on (0, 1), u = 0 at both ends, central differences.
+
+    A tridiagonal Toeplitz matrix (sub lo, diagonal di, super up) has the
+    eigenvalues di + 2 sqrt(lo up) cos(k pi / (n + 1)), k = 1..n.
+    """
+    h = 1.0 / (n + 1)
+    lo, di, up = D / h ** 2 - b / (2 * h), -2 * D / h ** 2 + c, D / h ** 2 + b / (2 * h)
+    A = sp.diags([np.full(n - 1, lo), np.full(n, di), np.full(n - 1, up)], [-1, 0, 1])
+    k = np.arange(1, n + 1)
+    return A, di + 2 * np.sqrt(lo * up) * np.cos(k * np.pi / (n + 1))
+
+
+def known_model(n1=1300, n2=600, n3=100, n_alg=4, seed=0):
+    """A sparse, stiff pencil (J, M) with a known spectrum.
+
+    Blocks: an advection-diffusion-reaction operator with two unstable real
+    modes; a rotating pair of such operators (eigenvalues lambda_k +- 40 i,
+    one unstable complex pair); a cluster of slow stable modes at -1, -1.01, ...
+    (nearest zero, so that shift-invert at 0 finds them); ``n_alg`` algebraic
+    unknowns (zero mass) that the dynamic rows see but whose own rows pin them
+    at zero. M is a random positive diagonal (J = M A), and the unknowns are
+    permuted. Stiffness: |sigma| reaches about 1e7.
+    """
+    rng = np.random.default_rng(seed)
+    A1, e1 = _toeplitz(n1, 1.0, 3.0, 90.0)
+    A2, e2 = _toeplitz(n2, 1.0, -2.0, 40.0)
+    w = 40.0
+    I2 = sp.identity(n2)
+    B2 = sp.bmat([[A2, -w * I2], [w * I2, A2]])
+    e3 = -1.0 - 0.01 * np.arange(n3)
+    A = sp.block_diag([A1, B2, sp.diags(e3)]).tocsr()
+    ev = np.concatenate((e1, e2 + 1j * w, e2 - 1j * w, e3))
+    n = A.shape[0]
+    m = rng.uniform(0.5, 2.0, n)
+    J = sp.diags(m) @ A
+    if n_alg:
+        C = sp.random(n, n_alg, density=0.01, random_state=seed)
+        J = sp.bmat([[J, C], [None, sp.identity(n_alg)]])
+        m = np.concatenate((m, np.zeros(n_alg)))
+    p = rng.permutation(J.shape[0])
+    P = sp.identity(J.shape[0]).tocsr()[p]
+    return (P @ J @ P.T).tocsr(), m[p], ev
+
+
+def _rightmost(ev, k):
+    return ev[np.lexsort((-np.abs(ev.imag), -ev.real))][:k]
+
+
+@pytest.fixture(scope="module")
+def big():
+    J, m, ev = known_model()
+    return J, m, ev, rightmost_eigenvalues(J, m, k=4, method="sparse")
+
+
+def test_sparse_finds_the_rightmost_eigenvalues_of_a_large_stiff_model(big):
+    J, m, ev, res = big
+    assert J.shape[0] > 2500
+    assert res.method == "sparse" and res.success, res.message
+    exact = _rightmost(ev, 4)             # 77.88, 48.27, 29.13 +- 40 i
+    assert exact[0].real > 70 and exact[2].imag != 0
+    got = res.eigenvalues
+    assert np.allclose(np.sort_complex(got), np.sort_complex(exact), rtol=1e-9, atol=0)
+    cc = res.info["cross_check"]
+    assert cc["agree"] and cc["count_cayley"] == cc["count_ladder"] == 4
+    assert cc["max_difference"] < 1e-8
+    # the eigenvector of the leading mode satisfies J v = sigma M v
+    v = res.eigenvectors[:, 0]
+    r = J @ v - got[0] * (m * v)
+    assert np.linalg.norm(r) < 1e-6 * np.linalg.norm(J @ v)
+
+
+def test_shift_invert_at_zero_misses_what_the_ladder_finds(big):
+    J, m, ev, res = big
+    dyn = m > 0
+    Jd, md = J[dyn][:, dyn], m[dyn]     # the same model without its algebraic unknowns
+
+    class Linear:                        # a model in the form linear_stability takes
+        def residual(self, x):
+            return Jd @ x
+
+        def mass(self, x):
+            return md
+
+        def jacobian(self, x):
+            return Jd
+
+    old = linear_stability(Linear(), np.zeros(md.size), n_eigs=4)
+    assert old.info["method"] == "shift-invert Arnoldi"
+    assert old.growth_rate == pytest.approx(-1.0, abs=1e-6)     # the slow cluster, "stable"
+    assert res.success and res.growth_rate == pytest.approx(_rightmost(ev, 1)[0].real, rel=1e-10)
+
+
+def test_dense_and_sparse_agree_with_singular_mass():
+    J, m, ev = known_model(n1=200, n2=100, n3=30, n_alg=3, seed=3)
+    exact = _rightmost(ev, 4)
+    dense = rightmost_eigenvalues(J, m, k=4, method="dense")
+    sparse = rightmost_eigenvalues(J, m, k=4, method="sparse")
+    assert dense.method == "dense-schur" and dense.success
+    assert sparse.success, sparse.message
+    for res in (dense, sparse):
+        assert np.allclose(np.sort_complex(res.eigenvalues), np.sort_complex(exact), rtol=1e-8)
+    # a non-diagonal mass goes to the QZ algorithm and gives the same eigenvalues
+    Mfull = sp.diags(m).toarray()
+    Mfull[0, 1] = 1e-300            # not diagonal in form, the same pencil in value
+    qz = rightmost_eigenvalues(J.toarray(), Mfull, k=4, method="dense")
+    assert qz.method == "dense-qz"
+    assert np.allclose(np.sort_complex(qz.eigenvalues), np.sort_complex(exact), rtol=1e-6)
+
+
+def test_stable_model_is_reported_stable_with_its_rate():
+    A, e = _toeplitz(3000, 1.0, 0.5, 5.0)     # all modes stable: 5 - pi^2 (1 - ...) < 0
+    res = rightmost_eigenvalues(A.tocsr(), None, k=2, method="auto", dense_limit=2000)
+    assert res.method == "sparse" and res.success
+    assert res.growth_rate == pytest.approx(np.max(e.real), rel=1e-9)
+    assert res.growth_rate < 0
+
+
+def test_bad_input_is_rejected():
+    J = sp.identity(10).tocsr()
+    with pytest.raises(ValueError, match="method"):
+        rightmost_eigenvalues(J, method="fast")
+    with pytest.raises(ValueError, match="k = 20"):
+        rightmost_eigenvalues(J, k=20)
+    with pytest.raises(ValueError, match="square"):
+        rightmost_eigenvalues(np.ones((3, 4)))
+    with pytest.raises(ValueError, match="non-negative"):
+        rightmost_eigenvalues(J, -np.ones(10))
+    with pytest.raises(TypeError, match="J must be"):
+        rightmost_eigenvalues([[1.0, 0.0], [0.0, 1.0]])
+
+
+def test_blas_threads_is_a_context_manager():
+    with blas_threads(1):
+        w = rightmost_eigenvalues(np.diag([1.0, -2.0, -3.0, 0.5]), k=2).eigenvalues
+    assert np.allclose(w, [1.0, 0.5])
