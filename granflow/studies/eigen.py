@@ -1,38 +1,32 @@
 """Rightmost eigenvalues of a linearised model, J v = sigma M v, at any size.
 
-The growth rate of a steady state is the largest real part of the
-generalised eigenvalues of its Jacobian J with its mass matrix M. A diagonal
-M may have zeros (algebraic rows: boundary and interface conditions), which
-give infinite eigenvalues that carry no dynamics.
+A diagonal M may have zeros (algebraic rows: boundary and interface
+conditions); they give infinite eigenvalues, which carry no dynamics.
 
-Dense (up to ``dense_limit`` unknowns)
-    With a diagonal M the algebraic unknowns are eliminated (Schur
-    complement), which leaves a standard eigenproblem for the dynamic
-    unknowns; LAPACK's ``geev`` balances it, which matters for the graded,
-    stiff matrices of diffusion operators. Any other M goes to the QZ
-    algorithm (``scipy.linalg.eig(J, M)``) and infinite eigenvalues are
-    discarded. BLAS threads are limited while the solve runs (with
-    threadpoolctl, when it is installed): on two cores the default threading
-    made a 276-unknown solve about a hundred times slower.
+Dense (up to ``dense_limit`` unknowns): with a diagonal M the algebraic
+unknowns are eliminated (Schur complement) and LAPACK's ``geev`` solves the
+standard problem that is left, balancing it first (which matters for the
+graded, stiff matrices of diffusion operators); any other M goes to QZ
+(``scipy.linalg.eig(J, M)``). BLAS threads are limited meanwhile (with
+threadpoolctl when installed): on two cores the default threading made a
+276-unknown solve about a hundred times slower.
 
-Sparse (above ``dense_limit``)
-    Shift-invert Arnoldi finds the eigenvalues *nearest* its shift s, so a
-    single shift at 0 returns the slowest modes, not the fastest-growing
-    ones. Here the shifts climb a geometric ladder of real, positive values
-    s_j; each returns the ``k`` eigenvalues nearest s_j, i.e. every eigenvalue
-    in the disk |sigma - s_j| < R_j (R_j the distance to the farthest one
-    returned). For s much larger than the rates of interest the nearest
-    eigenvalues are the rightmost ones (|sigma - s| ~ s - Re sigma +
-    (Im sigma)^2 / (2 s)), and stiff modes (sigma -> -infinity) are far from
-    every shift. The ladder stops when a disk reaches back past the rightmost
-    eigenvalue found and the shift exceeds a bound on the spectrum
-    (``max_rate``, by default a Gershgorin bound of M^-1 J, capped).
-    The result is cross-checked by a second method, the Cayley transform
-    C = (J - (b + a) M)^-1 (J - (b - a) M), whose eigenvalues
-    mu = (sigma - b + a) / (sigma - b - a) lie outside the unit circle exactly
-    when Re sigma > b: its largest-magnitude eigenvalues are the eigenvalues
-    to the right of the line Re sigma = b, found by Arnoldi independently of
-    the shift ladder. The two sets are compared and their agreement reported.
+Sparse (above): shift-invert Arnoldi finds the eigenvalues *nearest* its
+shift, so a shift at 0 returns the slowest modes, not the fastest-growing
+ones. The shifts here climb a geometric ladder of real values s_j, each
+giving every eigenvalue in a disk |sigma - s_j| < R_j; for s well above the
+rates of interest the nearest eigenvalues are the rightmost ones
+(|sigma - s| ~ s - Re sigma + (Im sigma)^2 / 2s) and stiff modes are far from
+every shift. The ladder ends past ``max_rate`` (default: a Gershgorin bound
+of M^-1 J, capped) with a disk reaching back past the rightmost value found.
+A Ritz value counts only if shift-invert next to it finds it again with a
+small backward error (far from its shift, a Ritz value of a strongly
+non-normal pencil can be a point of its pseudospectrum). A second method
+checks the result: the Cayley transform C = (J - (b + a) M)^-1 (J - (b - a) M)
+has mu = (sigma - b + a)/(sigma - b - a) outside the unit circle exactly when
+Re sigma > b, so its largest-magnitude eigenvalues are those right of the
+line Re sigma = b, found independently of the ladder; the two sets are
+compared and the agreement reported.
 """
 
 from __future__ import annotations
@@ -64,6 +58,9 @@ _MAX_SHIFTS = 40          # bound on the shift ladder
 _LADDER_RATIO = 4.0       # s_{j+1} / s_j
 _MAX_RATE_CAP = 1e4       # cap of the default bound on Re sigma, in units of the start shift
 _ARNOLDI_RESTARTS = 100  # restarts of one Arnoldi run (partial results are kept)
+_VERIFY_RESIDUAL = 1e-9   # backward error below which a Ritz pair is an eigenpair
+_VERIFY_NEAR = 10.0       # ... if also found within this many |sigma| of its shift
+_VERIFY_MOVE = 1e-6       # a re-found Ritz value may move by this much (relative)
 _MERGE_RTOL = 1e-6        # two Ritz values this close (relative to their shift distance) are one
 
 
@@ -108,7 +105,10 @@ class EigenResult:
         For the sparse method: ``shifts`` (list of [shift, radius, found]),
         ``imag_covered`` (the half-width in Im sigma within which no
         eigenvalue right of the leading one was missed by the largest disk),
-        ``cross_check`` (method, line b, eigenvalues, max_difference, agree).
+        ``cross_check`` (method, the line b, the Cayley eigenvalues, the largest
+        relative difference to the ladder's, agree, missed_by_ladder, and
+        ``rejected``: Ritz values that shift-invert next to them did not
+        confirm), ``rejected_ritz_values`` of the ladder.
     """
 
     success: bool
@@ -217,50 +217,36 @@ class _Pencil:
         A = (self.J - s * self.M).tocsc()
         return scipy.sparse.linalg.splu(A)
 
-    def nearest(self, s, k, tol):
-        """The k eigenvalues nearest the shift s (shift-invert Arnoldi; s may be complex)."""
-        lu = self.lu(s)
-        M = self.M
-        dtype = complex if isinstance(s, complex) else float
-
+    def _arnoldi(self, apply, k, tol, dtype, vectors):
+        """Largest-magnitude eigenvalues of the operator x -> apply(x); partial results kept."""
         def mv(x):
             self.solves += 1
-            return lu.solve((M @ x).astype(dtype, copy=False))
+            return apply(x)
         op = scipy.sparse.linalg.LinearOperator((self.n, self.n), matvec=mv, dtype=dtype)
         ncv = min(self.n - 1, max(2 * k + 1, 30))
         try:
-            mu, vec = scipy.sparse.linalg.eigs(op, k=k, which="LM", ncv=ncv, tol=tol,
-                                               maxiter=_ARNOLDI_RESTARTS)
-            converged = True
+            out = scipy.sparse.linalg.eigs(op, k=k, which="LM", ncv=ncv, tol=tol,
+                                           maxiter=_ARNOLDI_RESTARTS, return_eigenvectors=vectors)
+            return (out if vectors else (out, None)), True
         except scipy.sparse.linalg.ArpackNoConvergence as err:
-            mu, vec = err.eigenvalues, err.eigenvectors
-            converged = False
+            return (err.eigenvalues, err.eigenvectors if vectors else None), False
+
+    def nearest(self, s, k, tol):
+        """The k eigenvalues nearest the shift s (shift-invert Arnoldi; s may be complex)."""
+        lu = self.lu(s)
+        dtype = complex if isinstance(s, complex) else float
+        (mu, vec), conv = self._arnoldi(lambda x: lu.solve((self.M @ x).astype(dtype, copy=False)),
+                                        k, tol, dtype, True)
         keep = np.abs(mu) > 0
-        mu, vec = mu[keep], vec[:, keep]
-        return s + 1.0 / mu, vec, converged
+        return s + 1.0 / mu[keep], vec[:, keep], conv
 
     def cayley(self, b, a, k, tol):
         """Eigenvalues right of Re sigma = b, from the Cayley transform with pole b + a."""
         lu = self.lu(b + a)
         B = (self.J - (b - a) * self.M).tocsc()
-
-        def mv(x):
-            self.solves += 1
-            return lu.solve(B @ x)
-        op = scipy.sparse.linalg.LinearOperator((self.n, self.n), matvec=mv, dtype=float)
-        ncv = min(self.n - 1, max(2 * k + 1, 30))
-        try:
-            mu = scipy.sparse.linalg.eigs(op, k=k, which="LM", ncv=ncv, tol=tol,
-                                          maxiter=_ARNOLDI_RESTARTS,
-                                          return_eigenvectors=False)
-            converged = True
-        except scipy.sparse.linalg.ArpackNoConvergence as err:
-            mu = err.eigenvalues
-            converged = False
-        out = np.abs(mu) > 1.0 + 1e-9
-        mu = mu[out]
-        sig = b + a * (mu + 1.0) / (mu - 1.0)
-        return sig, converged
+        (mu, _), conv = self._arnoldi(lambda x: lu.solve(B @ x), k, tol, float, False)
+        mu = mu[np.abs(mu) > 1.0 + 1e-9]
+        return b + a * (mu + 1.0) / (mu - 1.0), conv
 
 
 def _gershgorin_bound(J, m, Mfull):
@@ -330,17 +316,19 @@ def _sparse(J, m, Mfull, k, vectors, tol, start_shift, max_rate, cross_check):
         return None
     info = dict(shifts=shifts, max_rate=float(max_rate),
                 gershgorin_bound=None if gersh is None else float(gersh))
+    found, rejected = _verify(pen, found, k, tol)
+    info["rejected_ritz_values"] = [[float(z.real), float(z.imag)] for z in rejected]
+    if not found:
+        return None
     if cross_check:
         cc = _cayley_check(pen, found, k, tol)
-        if not cc["agree"] and cc["missed"]:
-            # eigenvalues the ladder missed: resolve each by shift-invert next to it, check again
-            for z in cc["missed"]:
-                sig, vec, _ = pen.nearest(complex(z) + 1e-3 * max(abs(z), 1e-6), kk, tol)
-                _merge(found, sig, vec, complex(z), _MERGE_RTOL)
-            first = cc
-            cc = _cayley_check(pen, found, k, tol)
-            cc["first_pass"] = {key: v for key, v in first.items() if key != "missed"}
-        cc.pop("missed", None)
+        missed = cc.pop("missed")
+        genuine, spurious = _verify(pen, [(z, None, math.inf) for z in missed], len(missed), tol)
+        for z, v, _ in genuine:          # eigenvalues the ladder missed: keep them
+            _merge(found, np.array([z]), v[:, None], z, _MERGE_RTOL)
+        cc["missed_by_ladder"] = [[float(z.real), float(z.imag)] for z, _, _ in genuine]
+        cc["rejected"] = [[float(z.real), float(z.imag)] for z in spurious]
+        cc["agree"] = bool(cc["ladder_matched"] and not genuine)
         info["cross_check"] = cc
     found.sort(key=lambda t: (-t[0].real, -abs(t[0].imag)))
     w = np.array([t[0] for t in found[:k]])
@@ -354,6 +342,56 @@ def _sparse(J, m, Mfull, k, vectors, tol, start_shift, max_rate, cross_check):
     info["arnoldi_converged"] = bool(converged)
     info["linear_solves"] = pen.solves
     return w, v, info
+
+
+def _backward_error(pen, z, v):
+    """||J v - z M v|| / (||J v|| + |z| ||M v||)."""
+    Jv, Mv = pen.J @ v, pen.M @ v
+    return float(np.linalg.norm(Jv - z * Mv) / max(np.linalg.norm(Jv) + abs(z) * np.linalg.norm(Mv),
+                                                   1e-300))
+
+
+def _verify(pen, found, k, tol):
+    """Keep a Ritz value only if shift-invert next to it finds it again, with a small residual.
+
+    Far from its shift a Ritz value of a strongly non-normal pencil can be a
+    point of the pseudospectrum rather than an eigenvalue (seen on the
+    finite-volume Jacobians: values with backward errors of 1e-8 to 1e-4 that
+    the dense solver does not have). Candidates are checked from the right
+    until k + 2 have been confirmed; a confirmed complex value brings its
+    conjugate.
+    """
+    cands = sorted(found, key=lambda t: (-t[0].real, -t[0].imag))
+    kept, rejected = [], []
+    for z, v, d in cands:
+        if len(kept) >= k + 2:
+            break
+        if any(abs(z - w) <= _MERGE_RTOL * max(abs(w), 1e-300) for w, _, _ in kept):
+            continue
+        if d <= _VERIFY_NEAR * max(abs(z), 1.0) and _backward_error(pen, z, v) <= _VERIFY_RESIDUAL:
+            zz, vv = z, v
+        else:
+            off = 1e-6 * max(abs(z), 1e-6)
+            shift = complex(z.real + off, z.imag) if z.imag != 0 else float(z.real + off)
+            try:
+                sig, vec, _ = pen.nearest(shift, min(3, pen.n - 2), tol)
+            except RuntimeError:
+                rejected.append(z)
+                continue
+            if sig.size == 0:
+                rejected.append(z)
+                continue
+            j = int(np.argmin(np.abs(sig - z)))
+            zz, vv = sig[j], vec[:, j]
+            if (abs(zz - z) > _VERIFY_MOVE * max(abs(z), 1e-300)
+                    or _backward_error(pen, zz, vv) > _VERIFY_RESIDUAL):
+                rejected.append(z)
+                continue
+        kept.append((zz, vv, 0.0))
+        if abs(zz.imag) > 1e-12 * max(abs(zz), 1e-300) and not any(
+                abs(np.conj(zz) - w) <= _MERGE_RTOL * abs(zz) for w, _, _ in kept):
+            kept.append((np.conj(zz), np.conj(vv), 0.0))
+    return kept, rejected
 
 
 def _certification_line(w):
@@ -384,18 +422,18 @@ def _cayley_check(pen, found, k, tol):
     diffs = [float(np.min(np.abs(sig - z))) / max(abs(z), 1e-300) if sig.size else math.inf
              for z in right]
     missed = [z for z in sig if not right or np.min(np.abs(np.array(right) - z))
-              > 1e-6 * max(abs(z), 1e-300)]
-    agree = bool(sig.size == len(right) and not missed and (max(diffs) if diffs else 0.0) < 1e-6)
+              > _MERGE_RTOL * max(abs(z), 1e-300)]
     return dict(method="cayley", line=float(b), pole=float(b + a), count_ladder=len(right),
-                count_cayley=int(sig.size),
+                count_cayley=int(sig.size) - len(missed),
                 eigenvalues=[[float(z.real), float(z.imag)] for z in sig],
-                max_difference=max(diffs) if diffs else 0.0, agree=agree,
+                max_difference=max(diffs) if diffs else 0.0,
+                ladder_matched=bool(max(diffs) < _MERGE_RTOL if diffs else True),
                 arnoldi_converged=bool(conv), missed=missed)
 
 
 def rightmost_eigenvalues(J, M=None, k: int = 6, *, method: str = "auto",
                           dense_limit: int = DENSE_LIMIT, vectors: bool = True,
-                          tol: float = 1e-12, start_shift: float | None = None,
+                          tol: float = 1e-12, start_shift: float = 1.0,
                           max_rate: float | None = None, cross_check: bool = True,
                           threads: int = 1) -> EigenResult:
     """The ``k`` rightmost finite eigenvalues of J v = sigma M v.
@@ -417,7 +455,7 @@ def rightmost_eigenvalues(J, M=None, k: int = 6, *, method: str = "auto",
         Also return the eigenvectors.
     tol : float
         Arnoldi tolerance (sparse method), in [0, 1e-2].
-    start_shift : float, optional
+    start_shift : float
         First shift of the sparse ladder, > 0 (default 1: rates of order one
         in the model's unit of time; the ladder climbs from there).
     max_rate : float, optional
@@ -448,8 +486,7 @@ def rightmost_eigenvalues(J, M=None, k: int = 6, *, method: str = "auto",
     k = int(check_range("k", k, 1, n - 2, low_open=False, high_open=False))
     dense_limit = int(check_range("dense_limit", dense_limit, 1, math.inf, low_open=False))
     check_range("tol", tol, 0.0, 1e-2, low_open=False, high_open=False)
-    if start_shift is not None:
-        start_shift = check_range("start_shift", start_shift, 0.0, math.inf)
+    start_shift = check_range("start_shift", start_shift, 0.0, math.inf)
     if max_rate is not None:
         max_rate = check_range("max_rate", max_rate, -math.inf, math.inf)
     m, Mfull = _as_mass(M, n)
@@ -466,8 +503,6 @@ def rightmost_eigenvalues(J, M=None, k: int = 6, *, method: str = "auto",
             if w.size == 0:
                 return EigenResult(False, _STATUS_FAILED, "no finite eigenvalue", w, v, name, n)
             return EigenResult(True, _STATUS_OK, "converged", w, v, name, n, info)
-        if start_shift is None:
-            start_shift = 1.0
         try:
             out = _sparse(J, m, Mfull, k, vectors, tol, start_shift, max_rate, cross_check)
         except (RuntimeError, ValueError, np.linalg.LinAlgError) as err:
@@ -479,15 +514,11 @@ def rightmost_eigenvalues(J, M=None, k: int = 6, *, method: str = "auto",
     w, v, info = out
     cc = info.get("cross_check")
     ok = cc["agree"] if cc is not None else info["arnoldi_converged"]
-    if ok:
-        msg = ("converged" if cc is None else
-               f"converged; the {cc['count_cayley']} eigenvalue(s) right of Re = {cc['line']:.6g} "
-               f"confirmed by the Cayley transform (max relative difference "
-               f"{cc['max_difference']:.1e})")
-    elif cc is not None and not cc["agree"]:
-        msg = (f"the Cayley transform found {cc['count_cayley']} eigenvalues right of "
-               f"Re = {cc['line']:.6g} where the shift ladder found {cc['count_ladder']} "
-               f"(max relative difference {cc['max_difference']:.2g})")
+    if cc is None:
+        msg = "converged" if ok else "Arnoldi did not converge at every shift"
     else:
-        msg = "Arnoldi did not converge at every shift"
+        msg = (f"{'converged; the' if ok else 'not confirmed: the'} Cayley transform found "
+               f"{cc['count_cayley']} eigenvalue(s) right of Re = {cc['line']:.6g}, the shift "
+               f"ladder {cc['count_ladder']} (max relative difference {cc['max_difference']:.1e}, "
+               f"{len(cc['missed_by_ladder'])} missed by the ladder)")
     return EigenResult(ok, _STATUS_OK if ok else _STATUS_NOT_CONVERGED, msg, w, v, "sparse", n, info)
