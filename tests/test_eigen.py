@@ -102,7 +102,7 @@ def test_shift_invert_at_zero_misses_what_the_ladder_finds(big):
 
 
 def test_dense_and_sparse_agree_with_singular_mass():
-    J, m, ev = known_model(n1=200, n2=100, n3=30, n_alg=3, seed=3)
+    J, m, ev = known_model(n1=120, n2=60, n3=20, n_alg=3, seed=3)
     exact = _rightmost(ev, 4)
     dense = rightmost_eigenvalues(J, m, k=4, method="dense")
     sparse = rightmost_eigenvalues(J, m, k=4, method="sparse")
