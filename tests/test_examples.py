@@ -9,6 +9,7 @@ import importlib.util
 import re
 import runpy
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -29,18 +30,18 @@ def _load_report():
 def quick_report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
     mod = _load_report()
-    path = mod.build(out, quick=True)
-    return mod, out, path.read_text()
+    built = mod.build(out, quick=True)
+    return mod, out, built.path.read_text(), built
 
 
 def test_report_builds_every_section(quick_report):
-    mod, out, text = quick_report
-    assert mod.build.failures == []
+    mod, out, text, built = quick_report
+    assert built.failures == []
     assert "This section failed" not in text
 
 
 def test_report_has_every_figure_with_its_image(quick_report):
-    mod, out, text = quick_report
+    mod, out, text, built = quick_report
     for n in (2, 3, 4, 5, 6, 7, 9, 10, 11):
         assert f"Fig. {n}" in text, f"Fig. {n} missing from the report"
     images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
@@ -52,7 +53,7 @@ def test_report_has_every_figure_with_its_image(quick_report):
 
 
 def test_report_states_machine_and_versions(quick_report):
-    mod, out, text = quick_report
+    mod, out, text, built = quick_report
     import numpy
     import scipy
     assert numpy.__version__ in text and scipy.__version__ in text
@@ -61,7 +62,7 @@ def test_report_states_machine_and_versions(quick_report):
 
 
 def test_report_sections_present(quick_report):
-    mod, out, text = quick_report
+    mod, out, text, built = quick_report
     for heading in ("## Claims of sections 2.3 and 3.3", "## Transcription choices",
                     "## Grid convergence and work-precision", "## Branches and stability",
                     "## Numerical stress test"):
@@ -69,7 +70,7 @@ def test_report_sections_present(quick_report):
 
 
 def test_claims_table_marks(quick_report):
-    mod, out, text = quick_report
+    mod, out, text, built = quick_report
     section = text.split("## Claims of sections 2.3 and 3.3")[1].split("\n## ")[0]
     rows = [r for r in section.splitlines() if r.startswith("| ") and "---" not in r][1:]
     # planar: onset, delta(V), delta(g), S(V), S(g), exponential bed, Fig. 7 (two);
@@ -85,7 +86,7 @@ def test_claims_table_marks(quick_report):
 
 def test_report_claims_are_consistent_with_the_solver(quick_report):
     """The trend marks follow from independent solves at two points."""
-    mod, out, text = quick_report
+    mod, out, text, built = quick_report
     import granflow
     a = granflow.solve(granflow.Planar(V=1.0))
     b = granflow.solve(granflow.Planar(V=3.0))
@@ -149,12 +150,37 @@ def test_siavoshi(monkeypatch, tmp_path):
 
 def test_failed_section_is_reported_not_raised(tmp_path):
     mod = _load_report()
-    rep = mod.Report(tmp_path, quick=True)
+    page, failures = mod.Page(tmp_path), []
 
-    def broken():
+    def broken(page):
         raise ZeroDivisionError("boom")
 
-    assert mod._stage(rep, broken, "Broken section") is False
-    assert rep.failures == ["Broken section"]
-    text = "".join(rep.parts)
+    assert mod.run_section(page, "Broken section", broken, failures=failures) == (False, None)
+    assert failures == ["Broken section"]
+    text = "".join(page.parts)
     assert "## Broken section" in text and "ZeroDivisionError: boom" in text
+
+
+def _g_sweep(deltas, S):
+    """The planar g sweep as the claims read it, from given values."""
+    from reporting.planar import PlanarSweeps
+    gs = np.geomspace(0.005, 1.0, len(deltas))
+    states = [SimpleNamespace(success=True, delta=d, S=s) for d, s in zip(deltas, S)]
+    return PlanarSweeps(V=None, g=list(zip(gs, states)), transient_g=[])
+
+
+def test_claims_follow_their_inputs():
+    """A claim's mark and numbers come from the inputs it is given, and only from them."""
+    _load_report()
+    from reporting import claims
+
+    falling = _g_sweep([9.0, 7.0, 5.0, 3.0], [0.39, 0.45, 0.55, 0.66])
+    c = claims.planar_delta_falls_with_g(falling)
+    assert c.mark == claims.REPRODUCED
+    assert "9 at g = 0.005 down to 3 at g = 1, monotone over 4 points" in c.numbers
+    assert claims.planar_S_rises_with_g(falling).mark == claims.REPRODUCED
+    bumpy = _g_sweep([9.0, 7.0, 7.5, 3.0], [0.39, 0.45, 0.44, 0.66])
+    assert claims.planar_delta_falls_with_g(bumpy).mark == claims.PARTLY
+    assert "not monotone" in claims.planar_S_rises_with_g(bumpy).numbers
+    with pytest.raises(ValueError, match="mark"):
+        claims.Claim("2.3", "a claim", "maybe", "1")

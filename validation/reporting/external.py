@@ -1,0 +1,264 @@
+"""The sections read from ``validation/results/``: benchmarks, branches and stability, stress test.
+
+Files of a known layout get their own tables and figures; any other JSON file
+found there is shown generically (scalars as a table, lists of records as
+tables, with a figure where the records look like a convergence study or a branch).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from . import benchmarks
+from .common import HERE, RESULTS, Page, fmt, written
+
+_BENCHMARKS = ("transient_benchmark.json", "bvp_benchmark.json", "convergence.json",
+               "grid_convergence.json", "work_precision.json")
+_RENDERERS = {"transient_benchmark.json": benchmarks.transient_benchmark,
+              "bvp_benchmark.json": benchmarks.bvp_benchmark}
+
+
+def section(page: Page, results: Path = RESULTS) -> None:
+    """Benchmarks, branches and stability, and the stress test, from the results files."""
+    found = [results / n for n in _BENCHMARKS if (results / n).exists()]
+    for p in found:
+        render = _RENDERERS.get(p.name)
+        if render is None or not render(page, p):
+            generic(page, p)
+    if not found:
+        page.add("Benchmarks from `validation/results/`: not yet available (no "
+                 "`transient_benchmark.json` or `bvp_benchmark.json` found).\n")
+    page.add("## Branches and stability\n")
+    files = sorted(list(results.glob("*branch*.json")) + list(results.glob("*stabil*.json")))
+    for p in files:
+        if not (p.name == "stability_study.json" and stability(page, p)):
+            generic(page, p)
+    if not files:
+        page.add("Not yet available: no branch or stability results in `validation/results/`.\n")
+    copy_pngs(page, ("branch", "stabil"), (results, HERE.parent / "examples" / "output"))
+    page.add("## Numerical stress test\n")
+    p = results / "stress_test.json"
+    if p.exists():
+        stress(page, p)
+    else:
+        page.add("Not yet available: `validation/results/stress_test.json` not found.\n")
+
+
+def copy_pngs(page: Page, keys, dirs) -> None:
+    """Copy the figures whose names contain one of ``keys`` into the report's figures."""
+    pngs = []
+    for d in dirs:
+        if d.exists():
+            pngs += sorted(d.glob("*.png"))
+    for png in pngs:
+        if any(k in png.name for k in keys):
+            shutil.copy(png, page.fig_dir / png.name)
+            page.image(png.name, f"{png.name} (copied from {png.parent.parent.name}/"
+                                 f"{png.parent.name}/)", alt=png.stem)
+
+
+def _stability_tables(page: Page, scenes: dict) -> None:
+    rows, nl = [], []
+    for name, d in scenes.items():
+        on = d.get("onset", {})
+        rows.append([name, "; ".join(f"V = {fmt(f['V'])}, delta = {fmt(f['delta'])}"
+                                     for f in d.get("folds", [])),
+                     "; ".join(f"[{fmt(a)}, {fmt(b)}]" for a, b in d.get("decreasing_segments", [])),
+                     fmt(on.get("no_fast_end")), fmt(on.get("fast_end")), fmt(on.get("connected")),
+                     fmt(d.get("delta_max_in_range"))])
+        for c in d.get("nonlinear_checks", []):
+            lin, non = c.get("growth_rate"), c.get("nonlinear_rate")
+            rel = abs(non - lin) / abs(lin) if lin and non is not None else None
+            nl.append([name, c.get("drive"), fmt(c.get("V")), fmt(c.get("delta")), fmt(lin),
+                       fmt(non), fmt(rel, 2), c.get("verdict")])
+    page.table(["scene", "folds", "delta decreasing with V on", "delta = 0 state ends at V",
+                "fast branch ends at V", "connected", "largest delta in range"], rows)
+    if nl:
+        page.add("Linear growth rate against the rate measured in a nonlinear (physical-time) "
+                 "run perturbed along the leading mode:\n")
+        page.table(["scene", "drive", "V", "delta", "linear rate", "nonlinear rate",
+                    "relative difference", "verdict"], nl)
+
+
+def _stability_figure(page: Page, p: Path, scenes: dict) -> None:
+    fig, axes = plt.subplots(len(scenes), 2, figsize=(10, 3.6 * len(scenes)), squeeze=False)
+    for row, (name, d) in zip(axes, scenes.items()):
+        for drive, mk in (("velocity", "o"), ("stress", "^")):
+            b = d.get(drive)
+            if not b:
+                continue
+            V = np.asarray(b["V"], float)
+            de = np.asarray(b["delta"], float)
+            st = np.asarray(b["stable"], float)
+            if drive == "velocity":
+                row[0].plot(V, de, "k-", lw=0.8)
+                row[0].plot(V[st == 1], de[st == 1], "o", color="C0", ms=4, label="stable (V driven)")
+                row[0].plot(V[st == 0], de[st == 0], "x", color="C3", ms=5, label="unstable (V driven)")
+            row[1].plot(V, np.asarray(b["growth_rate"], float), mk, ms=3, label=f"{drive}-driven wall")
+        row[0].set_xlabel(r"$V$")
+        row[0].set_ylabel(r"$\delta$")
+        row[0].set_title(f"{name}: branch and verdicts")
+        row[0].legend(fontsize=7)
+        row[1].axhline(0, color="0.5", lw=0.6)
+        row[1].set_yscale("symlog", linthresh=1.0)
+        row[1].set_xlabel(r"$V$")
+        row[1].set_ylabel("growth rate")
+        row[1].set_title(f"{name}: leading growth rate")
+        row[1].legend(fontsize=7)
+    fig.tight_layout()
+    page.save(fig, "stability_study.png", f"From {p.name}: the traced branches with their "
+              "stability verdicts (left) and the leading growth rate under velocity and stress "
+              "driving (right)")
+
+
+def stability(page: Page, p: Path) -> bool:
+    """The study of examples/stability_decreasing_branch.py; False if the layout is unknown."""
+    try:
+        data = json.loads(p.read_text())
+        scenes = data["scenes"]
+    except (OSError, KeyError, json.JSONDecodeError):
+        return False
+    page.add(f"### Stability study (from `validation/results/{p.name}`, written {written(p)}; "
+             f"{fmt(data.get('seconds'), 3)} s; V in {data.get('V_range')})\n")
+    try:
+        verdict = data.get("verdict") or []
+        if verdict:
+            page.add("Verdict of the study:\n\n" + "\n".join(
+                ("    - " if v.startswith(" ") else "- ") + v.strip() for v in verdict) + "\n")
+        _stability_tables(page, scenes)
+        var = data.get("variants") or {}
+        if var:
+            page.add("Does any variant produce the paper's maximum of delta(V) (annular, h = 50)?\n")
+            page.table(["variant", "largest delta", "at V", "largest S", "at V", "interior maximum",
+                        "decreasing segments above V = 1"],
+                       [[k, fmt(v.get("delta_max")), fmt(v.get("V_of_delta_max")),
+                         fmt(v.get("S_max")), fmt(v.get("V_of_S_max")),
+                         fmt(v.get("interior_maximum")),
+                         fmt(len(v.get("decreasing_segments_above_V1") or []))]
+                        for k, v in var.items()])
+        _stability_figure(page, p, scenes)
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        page.add(f"(part of `{p.name}` has an unexpected layout: {type(exc).__name__}: {exc})\n")
+    return True
+
+
+def _read(page: Page, p: Path):
+    """The JSON of a results file, or None (with a note on the page) if it cannot be read."""
+    try:
+        return json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        page.add(f"`{p.name}` could not be read ({exc}).\n")
+        return None
+
+
+def stress(page: Page, p: Path) -> None:
+    """The stress test (validation/stress_test.py)."""
+    data = _read(page, p)
+    if data is None:
+        return
+    page.add(f"From `validation/results/{p.name}` (written {written(p)}; {data.get('n', '?')} random "
+             f"points, seed {data.get('seed', '?')}, methods {', '.join(data.get('methods', []))}). "
+             "'converged' is the fraction solved, 'failed' the fraction that ended with "
+             "success=False and a reason, 'invalid' the fraction of successful results that "
+             "broke an invariant.\n")
+    summ = data.get("summary")
+    if isinstance(summ, dict):
+        page.table(["method", "region", "n", "converged", "failed", "invalid", "max s"],
+                   [[method, region, fmt(v.get("n")), fmt(v.get("converged"), 3),
+                     fmt(v.get("failed"), 3), fmt(v.get("invalid"), 3), fmt(v.get("max_seconds"), 3)]
+                    for method, by in summ.items() for region, v in by.items()])
+    else:
+        generic(page, p)
+    fails = data.get("failures") or []
+    if fails:
+        keys = [k for k in fails[0] if k != "violations"]
+        page.add(f"First {min(len(fails), 10)} failures:\n")
+        page.table(keys, [[fmt(f.get(k), 3) for k in keys] for f in fails[:10]])
+
+
+def generic(page: Page, p: Path) -> None:
+    """Scalar entries as a table, lists of records as tables (with a figure where they fit)."""
+    data = _read(page, p)
+    if data is None:
+        return
+    page.add(f"### From `validation/results/{p.name}` (written {written(p)})\n")
+
+    def walk(obj, prefix, depth):
+        if isinstance(obj, dict):
+            scal = [(k, v) for k, v in obj.items() if not isinstance(v, (dict, list))]
+            if scal:
+                page.table(["key", "value"], [[prefix + str(k), fmt(v)] for k, v in scal])
+            for k, v in obj.items():
+                if isinstance(v, (dict, list)) and depth < 3:
+                    walk(v, f"{prefix}{k}.", depth + 1)
+        elif isinstance(obj, list) and obj and all(isinstance(x, dict) for x in obj):
+            keys = []
+            for x in obj:
+                keys += [k for k, v in x.items() if not isinstance(v, (dict, list)) and k not in keys]
+            page.add(f"`{prefix.rstrip('.')}` ({len(obj)} rows{', first 40' if len(obj) > 40 else ''}):\n")
+            page.table(keys, [[fmt(x.get(k)) for k in keys] for x in obj[:40]])
+            _plot_records(page, obj, keys, p.stem + "_" + prefix.strip(".").replace(".", "_"))
+        elif isinstance(obj, list) and obj and len(obj) <= 40:
+            page.add(f"`{prefix.rstrip('.')}` = {', '.join(fmt(x) for x in obj)}\n")
+    walk(data, "", 0)
+
+
+def _plot_records(page: Page, recs, keys, stem) -> None:
+    """Error against time (work-precision) or against resolution (convergence), if present."""
+    err = [k for k in keys if "err" in k.lower()]
+    tkey = next((k for k in keys if k.lower() in ("seconds", "time", "wall_time", "t")), None)
+    nkey = next((k for k in keys if k.lower() in ("n", "cells", "n_cells", "resolution", "nodes",
+                                                   "ncells", "nx")), None)
+    mkey = next((k for k in keys if k.lower() == "method"), None)
+    xkey = tkey or nkey
+    if "V" in keys and "delta" in keys and not err and len(recs) >= 5:
+        _plot_branch(page, recs, keys, stem)
+        return
+    if not err or xkey is None:
+        return
+    fig, ax = plt.subplots(figsize=(5.6, 4))
+    groups = {}
+    for r in recs:
+        groups.setdefault(r.get(mkey, "") if mkey else "", []).append(r)
+    drew = False
+    for gname, rs in groups.items():
+        for e in err:
+            pts = [(float(x), float(y)) for x, y in ((r.get(xkey), r.get(e)) for r in rs)
+                   if isinstance(x, (int, float)) and isinstance(y, (int, float)) and x > 0 and y > 0]
+            if len(pts) >= 2:
+                ax.loglog(*zip(*sorted(pts)), "o-", label=f"{gname} {e}".strip())
+                drew = True
+    if not drew:
+        plt.close(fig)
+        return
+    ax.set_xlabel("run time [s]" if tkey else "resolution")
+    ax.set_ylabel("error")
+    ax.legend(fontsize=7)
+    page.save(fig, f"{stem}.png", f"{stem}: error against {'run time' if tkey else 'resolution'}")
+
+
+def _plot_branch(page: Page, recs, keys, stem) -> None:
+    """delta(V) and S(V) of branch records, stable and unstable points marked if known."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, k in zip(axes, ("delta", "S")):
+        if k not in keys:
+            continue
+        groups = {}
+        for r in recs:
+            st = r.get("stable")
+            lab = "stable" if st is True else "unstable" if st is False else "verdict n/a"
+            try:
+                groups.setdefault(lab, []).append((float(r["V"]), float(r[k])))
+            except (TypeError, ValueError, KeyError):
+                continue
+        for lab, pts in groups.items():
+            ax.plot(*zip(*pts), {"stable": "o", "unstable": "x"}.get(lab, "."), ms=4, label=lab)
+        ax.set_xlabel(r"$V$")
+        ax.set_ylabel(r"$\delta$" if k == "delta" else r"$S$")
+        ax.legend(fontsize=8)
+    page.save(fig, f"{stem}.png", f"{stem}: delta and S against V (from the results file)")
