@@ -114,10 +114,16 @@ def test_run_annular_compute(monkeypatch, tmp_path):
     assert np.all(np.diff(res.u) >= -1e-12 * scene.V)
     assert 0 < res.u_slip < scene.V
     assert abs(res.u[-1] + res.u_slip - scene.V) < 1e-6 * scene.V
-    # the table reports the difference it claims
-    y = np.linspace(0, scene.h, 4001)
-    du = np.max(np.abs(np.interp(y, res.y, res.u) - np.interp(y, ref.y, ref.u))) / scene.V
-    assert r["du"] == pytest.approx(du, rel=1e-12, abs=1e-15)
+    # the table's max du/V (sampled on a uniform grid) against the exact largest difference
+    # of the two piecewise-linear profiles, which lies on a node of one of them: it cannot
+    # exceed it, and falls short by at most half a grid step times the slope of the difference
+    nodes = np.union1d(np.union1d(res.y, ref.y), [0.0, scene.h])
+    nodes = nodes[(nodes >= 0) & (nodes <= scene.h)]
+    d = (np.interp(nodes, res.y, res.u) - np.interp(nodes, ref.y, ref.u)) / scene.V
+    exact = np.max(np.abs(d))
+    slack = 0.5 * np.max(np.abs(np.diff(d) / np.diff(nodes))) * scene.h / 4000
+    assert 0 < slack < 0.5 * exact
+    assert exact - slack <= r["du"] <= exact + 1e-15
     assert ns["rows"] and f"{res.delta:8.4f}" in ns["rows"][0]
 
 
