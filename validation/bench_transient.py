@@ -16,9 +16,10 @@ validation/results/transient_benchmark.json; a table is printed.
    resolutions and for the BVP at several tolerances, and the transient/BVP time
    ratio at equal accuracy.
 4. Speed at the default resolution: from rest, warm-started from the solution at
-   a neighbouring V (V - 0.1), and what the skips save (fast closures only in
-   fast cells; coloured Jacobian against a column-by-column one; Jacobian
-   reuse between steps; warm start), and the FiPy-term residual for comparison.
+   a neighbouring V (V - 0.1), the residual and its share of fast cells, and
+   what the skips save (coloured Jacobian against a column-by-column one;
+   Jacobian reuse between steps; warm start), and the FiPy-term residual for
+   comparison.
 5. Physical mode from rest against pseudo mode.
 """
 
@@ -230,11 +231,6 @@ def run_skips():
         return (time.perf_counter() - t0) / k
 
     t_skip = per_call(m)
-    m._fast_everywhere = True
-    t_all = per_call(m)
-    R_all = m.residual(x)
-    m._fast_everywhere = False
-    same = bool(np.array_equal(R_all, m.residual(x)))
     frac_fast = float(np.mean(m.evaluate(x)["fast_frac"] > 0))
     # coloured Jacobian against one residual per column
     _, t_col = timed(lambda: stepping.jacobian(m, x), repeat=3)
@@ -270,8 +266,7 @@ def run_skips():
                 jacobian_lagged_s=lag[3][0], jacobian_lagged_steps=lag[3][1],
                 jacobian_lagged_residual_calls=lag[3][2],
                 jacobian_lag_same_S=abs(lag[1][3] / lag[3][3] - 1.0),
-                residual_fast_cells_only_ms=t_skip * 1e3, residual_fast_closures_everywhere_ms=t_all * 1e3,
-                fast_cell_fraction=frac_fast, same_residual=same, n_cells=m.n,
+                residual_fast_cells_only_ms=t_skip * 1e3, fast_cell_fraction=frac_fast, n_cells=m.n,
                 jacobian_coloured_ms=t_col * 1e3, jacobian_column_by_column_ms=t_dense * 1e3,
                 jacobian_max_relative_difference=jac_diff, fipy_terms_residual_ms=t_fipy * 1e3,
                 annular_gravity="p(y), r(y) and ln T_switch(y) are computed once per model, so "
@@ -345,8 +340,7 @@ def report(out):
               f"({s['steps_warm_bvp']} steps), BVP {s['bvp_s']:.3f}s")
     k = out["skips"]
     print(f"\nSkips: residual {k['residual_fast_cells_only_ms']:.3f} ms with fast closures only in "
-          f"fast cells ({100 * k['fast_cell_fraction']:.0f}% of {k['n_cells']}) vs "
-          f"{k['residual_fast_closures_everywhere_ms']:.3f} ms everywhere; Jacobian coloured "
+          f"fast cells ({100 * k['fast_cell_fraction']:.0f}% of {k['n_cells']}); Jacobian coloured "
           f"{k['jacobian_coloured_ms']:.1f} ms vs column by column {k['jacobian_column_by_column_ms']:.0f} ms "
           f"(max rel. difference {k['jacobian_max_relative_difference']:.1e}); the same residual through "
           f"FiPy terms {k['fipy_terms_residual_ms']:.1f} ms")
