@@ -127,7 +127,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="coarse sweeps (the test subset)")
     ap.add_argument("--all", action="store_true",
                     help="first rerun the benchmark, stress-test and stability scripts whose "
-                         "results the report reads (about 4-8 minutes on 2 cores)")
+                         "results the report reads (a few minutes on 2 cores)")
     ap.add_argument("--out-dir", default=str(HERE), help="where report.md and figures/ go")
     args = ap.parse_args(argv)
     failed = run_producers() if args.all else []

@@ -60,6 +60,11 @@ class FastBranch:
         k = int(np.argmin(self.V))
         return float(self.V[k]), float(self.delta[k])
 
+    def fold(self):
+        """The fold of the fast branch with the smallest V (a ``granflow.Fold``), or None."""
+        folds = [f for f in self.traced.fold_points if f.branch == 1]
+        return min(folds, key=lambda f: f.V) if folds else None
+
     def S_minimum(self) -> int:
         """Index of the smallest S along the branch (the refined S_min point when there is one)."""
         return int(np.argmin(self.S))
@@ -172,9 +177,14 @@ class VSweep:
         """The sentences on the fold and on where the fast branch meets the delta = 0 state."""
         V_fold, d_fold = self.fast.lowest()
         f = self.fast
+        fold = f.fold()
+        accuracy = ("" if fold is None else
+                    f"; V to within {fmt(fold.accuracy, 2)}"
+                    + ("" if fold.converged else ", short of the requested tolerance"))
         isolas = (f" The probes of `granflow.branch` found {f.others} further fast-flow "
                   "branch(es), not drawn." if f.others else "")
-        return (f"The fast-flow branch turns back at V = {fmt(V_fold)} (delta = {fmt(d_fold)}): "
+        return (f"The fast-flow branch turns back at V = {fmt(V_fold)} (delta = {fmt(d_fold)}"
+                f"{accuracy}): "
                 f"between the two values both states exist. At the smallest delta traced "
                 f"({fmt(f.delta[0])}) the fast branch has V = {fmt(f.V[0])} and S = {fmt(f.S[0])}; "
                 f"the delta = 0 state ends at V = {fmt(self.onset)} with S = {fmt(self.S0[-1])}: "
