@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from granflow.physics import boundary as bc
+from granflow.physics import coefficients
 from granflow.physics.material import (ANNULAR_PAPER, B_RICHMAN_LIKELY, B_RICHMAN_PRINTED,
                                        PLANAR_PAPER, Material, ModelOptions)
 
@@ -14,8 +15,6 @@ pytestmark = pytest.mark.usefixtures("fp_raise")   # NumPy floating-point errors
 SQPI = math.sqrt(math.pi)
 PL = PLANAR_PAPER
 AN = ANNULAR_PAPER
-J09 = 0.95 + math.pi * 3.61 * 1.7 / 91.96      # J(0.9) = 1.1596559
-J07 = 0.85 + math.pi * 2.89 * 1.1 / 83.64      # J(0.7) = 0.9694061
 M09 = 0.95 + 9 * math.pi * 3.61 * 0.8 / 122.4  # M(0.9) = 1.6171264
 M07 = 0.85 + 9 * math.pi * 2.89 * 0.4 / 111.2  # M(0.7) = 1.1439310
 
@@ -25,37 +24,34 @@ COS = math.sqrt(3) / 2
 DEN = (2 / 3) * 4 * (1 - COS) - COS
 
 
-def slip_by_hand(e, J, B):
-    # Eq. (11): (pi/2)^1/2 { [1 - 5(1+e)(1+B) sin^2 psi/(2^5/2 J)] / DEN + 5(1+e)/(2^3/2 J) }
-    num = 1 - 5 * (1 + e) * (1 + B) * 0.25 / (2 ** 2.5 * J)
-    return math.sqrt(math.pi / 2) * (num / DEN + 5 * (1 + e) / (2 ** 1.5 * J))
-
-
 def test_slip_denominator_by_hand():
-    assert DEN == pytest.approx(-0.5087598, rel=1e-7)
+    # with csc^2 psi (1 - cos psi) = 1/(1 + cos psi): 2/(3(1 + cos)) - cos, worked to 40 digits
+    assert DEN == pytest.approx(-0.5087598138762750, rel=1e-14)
+    assert coefficients.slip_denominator(math.pi / 6) == pytest.approx(-0.5087598138762750, rel=1e-14)
 
 
-@pytest.mark.parametrize("mat,e,J,B,value", [
-    # B likely, planar: num = 1 - 9.5*1.1851201*0.25/(5.6568542*1.1596559) = 0.5709362
-    #   -> 1.2533141 * (0.5709362/(-0.5087598) + 9.5/(2.8284271*1.1596559)) = 2.2235396
-    (PL, 0.9, J09, B_RICHMAN_LIKELY, 2.2235396),
-    (AN, 0.7, J07, B_RICHMAN_LIKELY, 2.5531887),
-    # B printed (26.657): num = 1 - 9.5*27.657298*0.25/6.5600 = -9.0131157 -> 25.833556
-    (PL, 0.9, J09, B_RICHMAN_PRINTED, 25.833556),
-    (AN, 0.7, J07, B_RICHMAN_PRINTED, 27.823758),
+@pytest.mark.parametrize("mat,B,value", [
+    # Eq. (11) at psi = pi/6 (sin^2 = 1/4, denominator 2/(3(1 + 3^1/2/2)) - 3^1/2/2), with
+    # 2^5/2 = 4 2^1/2 and 2^3/2 = 2 2^1/2, worked by hand in 40-digit decimal arithmetic.
+    # B likely, planar: J(0.9) = 1.15965587336973...; num = 0.57093...
+    (PL, B_RICHMAN_LIKELY, 2.223539574086165),
+    (AN, B_RICHMAN_LIKELY, 2.553188715949633),
+    # B printed (26.657): the numerator turns negative and the slip grows about twelvefold
+    (PL, B_RICHMAN_PRINTED, 25.83355647164420),
+    (AN, B_RICHMAN_PRINTED, 27.82375761296322),
 ])
-def test_slip_coefficient_eq11_both_B(mat, e, J, B, value):
+def test_slip_coefficient_eq11_both_B(mat, B, value):
     m = mat.replace(B=B)
-    assert slip_by_hand(e, J, B) == pytest.approx(value, rel=1e-7)
-    assert bc.slip_coefficient(m) == pytest.approx(slip_by_hand(e, J, B), rel=1e-13)
-    # u_B = c S T_h^1/2: S = 0.44, T_h = 0.04
-    assert bc.wall_slip(0.44, 0.04, m) == pytest.approx(value * 0.44 * 0.2, rel=1e-7)
+    assert bc.slip_coefficient(m) == pytest.approx(value, rel=1e-13)
+    # u_B = c (S/p) T_h^1/2: S = 0.44, T_h = 0.04, at the moving wall (p = 1) and under p = 2
+    assert bc.wall_slip(0.44, 0.04, m) == pytest.approx(value * 0.44 * 0.2, rel=1e-13)
+    assert bc.wall_slip(0.44, 0.04, m, p=2.0) == pytest.approx(value * 0.22 * 0.2, rel=1e-13)
 
 
 def test_printed_B_slips_an_order_of_magnitude_more():
     # the point of reading note 2: with the printed B the slip is ~12x larger
     ratio = bc.slip_coefficient(PL.replace(B=B_RICHMAN_PRINTED)) / bc.slip_coefficient(PL)
-    assert ratio == pytest.approx(25.833556 / 2.2235396, rel=1e-6)
+    assert ratio == pytest.approx(25.83355647164420 / 2.223539574086165, rel=1e-12)
 
 
 def test_slip_is_singular_near_1_0957_rad():
@@ -64,9 +60,7 @@ def test_slip_is_singular_near_1_0957_rad():
     from granflow.physics.material import PSI_SINGULAR
     near = bc.slip_coefficient(Material(psi=PSI_SINGULAR - 0.021))
     far = bc.slip_coefficient(Material(psi=PSI_SINGULAR - 0.3))
-    from types import SimpleNamespace
-    above_mat = SimpleNamespace(e=PL.e, psi=PSI_SINGULAR + 0.021, B=PL.B)
-    above = bc.slip_coefficient(above_mat)
+    above = coefficients.wall_slip_coefficient(PL.e, PSI_SINGULAR + 0.021, PL.B)
     assert near > 5 * far > 0
     assert above < 0
     # a bumpiness with a negative slip coefficient is rejected by Material
@@ -76,7 +70,7 @@ def test_slip_is_singular_near_1_0957_rad():
 
 def test_slip_vectorised():
     T = np.array([1e-4, 1e-2, 1.0])
-    assert bc.wall_slip(0.5, T, PL) == pytest.approx(2.2235396 * 0.5 * np.sqrt(T), rel=1e-7)
+    assert bc.wall_slip(0.5, T, PL) == pytest.approx(2.223539574086165 * 0.5 * np.sqrt(T), rel=1e-13)
 
 
 @pytest.mark.parametrize("mat,eps,cw", [
@@ -91,17 +85,19 @@ def test_wall_energy_flux_eq12_by_hand(mat, eps, cw):
     # Q_B = S u_B - c_w T_h^1/2 / L_h; S = 0.44, u_B = 0.2, T_h = 0.04, L_h = 2.5
     expected = 0.44 * 0.2 - expected_cw * 0.2 / 2.5
     assert bc.wall_energy_flux(0.44, 0.2, 0.04, 2.5, mat) == pytest.approx(expected, rel=1e-13)
+    # under a pressure p the wall dissipation scales with p (p = 1 is the printed form)
+    expected_p = 0.44 * 0.2 - expected_cw * 3.0 * 0.2 / 2.5
+    assert bc.wall_energy_flux(0.44, 0.2, 0.04, 2.5, mat, p=3.0) == pytest.approx(expected_p, rel=1e-13)
 
 
-@pytest.mark.parametrize("mat,M,eps", [(PL, M09, 0.7), (AN, M07, 0.5)])
-def test_bed_flux_coefficient_by_hand(mat, M, eps):
-    # 2 [3 M (1-eps) / (pi L)]^1/2 with L = 1.9516981 (Eq. 16, planar):
-    # planar: 2 * sqrt(3*1.6171264*0.3/(pi*1.9516981)) = 2 * sqrt(1.4554138/6.1314404) = 0.9744106
-    L = 1.9516981
-    assert bc.bed_flux_coefficient(L, mat) == pytest.approx(2 * math.sqrt(3 * M * (1 - eps) / (math.pi * L)),
-                                                            rel=1e-13)
-    if mat is PL:
-        assert bc.bed_flux_coefficient(L, mat) == pytest.approx(0.9744106, rel=1e-6)
+@pytest.mark.parametrize("mat,value", [
+    # 2 [3 M (1-eps) / (pi L)]^1/2 with L = 1.9516981, worked in 40-digit decimal arithmetic:
+    # planar M(0.9) = 1.6171264399681855, eps = 0.7; annular M(0.7) = 1.1439310248916206, eps = 0.5
+    (PL, 0.9744105631507852),
+    (AN, 1.0580210018127139),
+])
+def test_bed_flux_coefficient_by_hand(mat, value):
+    assert bc.bed_flux_coefficient(1.9516981, mat) == pytest.approx(value, rel=1e-13)
 
 
 def test_bed_energy_flux_eq13_planar_by_hand():

@@ -1,14 +1,23 @@
 """Boundary conditions: Richman's bumpy wall, Eqs. (11)-(12), and the erodible bed, (13)/(25).
 
-The pressure at the moving wall is the unit of stress, so the S of Eqs. (11)-(12)
-is also the wall stress ratio S/p.
+Eqs. (11)-(12) are printed for the moving wall, where the pressure is the unit
+of stress (p = 1). For a wall under another pressure p the slip takes the
+stress ratio S/p and the wall dissipation scales with p, which is what the
+optional argument ``p`` does; with p = 1 they are the printed forms.
+
+Signs: S is the shear stress s = eta u' at the wall and u_B the slip of the
+grains relative to the wall, of the sign of S; Q_B is the energy the wall
+supplies to the grains. Which way these act on the profiles depends on the
+side of the gap the wall is on; the boundary objects of
+:mod:`granflow.scenes.boundaries` apply them by their outward normal.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .closures import J_coefficient, M_coefficient
+from . import coefficients
+from .closures import M_coefficient, bed_correlation_length, correlation_length
 from .material import Material, ModelOptions
 
 __all__ = [
@@ -18,45 +27,41 @@ __all__ = [
     "wall_energy_flux",
     "bed_flux_coefficient",
     "bed_energy_flux",
+    "interface_correlation_length",
+    "bed_conductivity_for_flux",
 ]
 
 
 def slip_coefficient(mat: Material) -> float:
-    """The factor c with u_B = c S T_h^1/2 in Eq. (11).
+    """The factor c with u_B = c (S/p) T_h^1/2 in Eq. (11).
 
     c = (pi/2)^1/2 { [1 - 5(1+e)(1+B) sin^2 psi / (2^5/2 J)]
                      / [(2/3) csc^2 psi (1 - cos psi) - cos psi] + 5(1+e)/(2^3/2 J) }.
     """
-    e, psi, B = mat.e, mat.psi, mat.B
-    J = J_coefficient(e)
-    s2 = np.sin(psi) ** 2
-    num = 1.0 - 5.0 * (1 + e) * (1 + B) * s2 / (2 ** 2.5 * J)
-    den = (2.0 / 3.0) * (1.0 - np.cos(psi)) / s2 - np.cos(psi)
-    return float(np.sqrt(np.pi / 2.0) * (num / den + 5.0 * (1 + e) / (2 ** 1.5 * J)))
+    return coefficients.wall_slip_coefficient(mat.e, mat.psi, mat.B)
 
 
-def wall_slip(S, T_h, mat: Material):
-    """Slip velocity at the moving wall, Eq. (11): u_B = c S T_h^1/2."""
-    return slip_coefficient(mat) * S * np.sqrt(T_h)
+def wall_slip(S, T_h, mat: Material, p=1.0):
+    """Slip velocity at a bumpy wall, Eq. (11): u_B = c (S/p) T_h^1/2."""
+    return slip_coefficient(mat) * (S / p) * np.sqrt(T_h)
 
 
 def wall_dissipation_coefficient(mat: Material) -> float:
-    """The factor c_w of the wall dissipation c_w T_h^1/2 / L_h in Eq. (12).
+    """The factor c_w of the wall dissipation c_w p T_h^1/2 / L_h in Eq. (12).
 
     c_w = 2^3/2 (1 - cos psi) csc^2 psi (1 - eps) / pi^1/2.
     """
-    psi = mat.psi
-    return float(2 ** 1.5 * (1 - np.cos(psi)) / np.sin(psi) ** 2 * (1 - mat.eps) / np.sqrt(np.pi))
+    return coefficients.wall_dissipation_coefficient(mat.eps, mat.psi)
 
 
-def wall_energy_flux(S, u_B, T_h, L_h, mat: Material):
-    """Energy supplied to the flow by the moving wall, Eq. (12).
+def wall_energy_flux(S, u_B, T_h, L_h, mat: Material, p=1.0):
+    """Energy supplied to the flow by a bumpy wall, Eq. (12).
 
-    Q_B = S u_B - 2^3/2 (1 - cos psi) csc^2 psi (1 - eps) T_h^1/2 / (pi^1/2 L_h).
-    The condition at y = h is Q(h) = -Q_B (Q points from the fixed wall to
-    the moving one).
+    Q_B = S u_B - 2^3/2 (1 - cos psi) csc^2 psi (1 - eps) p T_h^1/2 / (pi^1/2 L_h).
+    At the moving wall y = h the condition is Q(h) = -Q_B (Q points from the
+    fixed wall to the moving one).
     """
-    return S * u_B - wall_dissipation_coefficient(mat) * np.sqrt(T_h) / L_h
+    return S * u_B - wall_dissipation_coefficient(mat) * p * np.sqrt(T_h) / L_h
 
 
 def bed_flux_coefficient(L, mat: Material):
@@ -69,7 +74,8 @@ def bed_energy_flux(p_E, T_E, L, mat: Material, options: ModelOptions | None = N
     """Energy flux at the erodible bed, Eqs. (13) (planar) and (25) (annular).
 
     Q_E = -2 p_E [3 M (1-eps) / (pi L)]^1/2 T_E^1/2, with p_E = 1 + 0.6 g delta
-    in the planar scene (13) and p_E = 1 in the annular one (25). With
+    in the planar scene (13) and p_E = 1 in the annular one (25): the flux
+    toward a bed that lies below the fast flow. With
     ``options.bed_flux == "continuous"`` it is divided by (1 + e): the flux of
     a bed whose conductivity is that of Eq. (5) at nu_E (see
     :func:`granflow.physics.closures.bed_conductivity`).
@@ -78,3 +84,27 @@ def bed_energy_flux(p_E, T_E, L, mat: Material, options: ModelOptions | None = N
     if options is not None and options.bed_flux == "continuous":
         Q = Q / (1 + mat.e)
     return Q
+
+
+def interface_correlation_length(nu, T, du, mat: Material, options: ModelOptions | None = None):
+    """The correlation length L_{h-delta} that enters the bed flux (13)/(25).
+
+    ``options.interface_L == "fast"`` (default): Eq. (7) with the fast-flow
+    state at the interface (volume fraction nu, temperature T, shear rate du);
+    ``"bed"``: L of Eq. (16), the value behind the decay length (15). Where
+    the bed reaches the moving wall (no fast flow) the same rule applies with
+    the wall state, the delta -> 0 limit of the fast-flow conditions.
+    """
+    if options is not None and options.interface_L == "bed":
+        return bed_correlation_length(mat)
+    return correlation_length(nu, T, du, mat, options)
+
+
+def bed_conductivity_for_flux(Q_E, T_E, lam):
+    """The uniform bed conductivity kappa_b that draws Q_E under Eq. (17).
+
+    In a bed with T = T_E exp(-(y_E - y)/lambda) the flux -kappa_b T' at the
+    interface is -kappa_b T_E / lambda; it equals Q_E when
+    kappa_b = -Q_E lambda / T_E.
+    """
+    return -Q_E * lam / T_E

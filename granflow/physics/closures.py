@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .coefficients import J_coefficient, M_coefficient
 from .material import Material, ModelOptions
 
 SQRT_PI = np.sqrt(np.pi)
@@ -45,17 +46,6 @@ __all__ = [
     "bed_conductivity",
     "nu_gradient",
 ]
-
-
-def J_coefficient(e):
-    """J(e) of Eq. (3): (1+e)/2 + pi(1+e)^2(3e-1)/[96 - 24(1-e)^2 - 20(1-e^2)]."""
-    return (1 + e) / 2 + np.pi * (1 + e) ** 2 * (3 * e - 1) / (
-        96 - 24 * (1 - e) ** 2 - 20 * (1 - e ** 2))
-
-
-def M_coefficient(e):
-    """M(e) of Eq. (5): (1+e)/2 + 9 pi (1+e)^2 (2e-1)/[128 - 56(1-e)]."""
-    return (1 + e) / 2 + 9 * np.pi * (1 + e) ** 2 * (2 * e - 1) / (128 - 56 * (1 - e))
 
 
 def radial_distribution(nu, nu_c, dnu=None):

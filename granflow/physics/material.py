@@ -13,6 +13,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
+
+from .coefficients import PSI_SINGULAR, wall_slip_coefficient
 
 __all__ = [
     "Material",
@@ -23,6 +26,11 @@ __all__ = [
     "B_RICHMAN_PRINTED",
     "CITATION",
     "check_range",
+    "format_range",
+    "Range",
+    "MATERIAL_RANGES",
+    "PSI_SINGULAR",
+    "PSI_SINGULAR_BAND",
 ]
 
 CITATION = (
@@ -35,19 +43,15 @@ B_RICHMAN_PRINTED = 12.0 * math.pi / math.sqrt(2.0)
 #: The likely intended value pi/(12*sqrt(2)) (about 0.185); granflow's default.
 B_RICHMAN_LIKELY = math.pi / (12.0 * math.sqrt(2.0))
 
-def _psi_singular() -> float:
-    """Root of (2/3) csc^2 psi (1 - cos psi) - cos psi on (0, pi/2).
-
-    With c = cos psi, csc^2 psi (1 - c) = 1/(1 + c), so the condition is
-    2/(3(1 + c)) = c, i.e. 3c^2 + 3c - 2 = 0, c = (-3 + sqrt(33))/6.
-    """
-    return math.acos((-3.0 + math.sqrt(33.0)) / 6.0)
-
-
-#: Bumpiness at which the denominator of Eq. (11) vanishes (about 1.0957 rad).
-PSI_SINGULAR = _psi_singular()
 #: Half-width of the excluded band of psi around the singularity of Eq. (11).
 PSI_SINGULAR_BAND = 0.02
+
+
+def format_range(low: float, high: float, low_open: bool = True, high_open: bool = True) -> str:
+    """An interval as the messages and the help texts write it, e.g. ``(0, 1]``."""
+    lb = "(" if low_open else "["
+    rb = ")" if high_open else "]"
+    return f"{lb}{low:g}, {high:g}{rb}"
 
 
 def check_range(name: str, value: float, low: float, high: float,
@@ -73,12 +77,38 @@ def check_range(name: str, value: float, low: float, high: float,
     if ok:
         ok = (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
     if not ok:
-        lb = "(" if low_open else "["
-        rb = ")" if high_open else "]"
         raise ValueError(
-            f"{name} = {value!r} is out of range: allowed {lb}{low:g}, {high:g}{rb}"
+            f"{name} = {value!r} is out of range: allowed {format_range(low, high, low_open, high_open)}"
         )
     return v
+
+
+class Range(NamedTuple):
+    """An allowed interval of a parameter (ends excluded unless said otherwise)."""
+
+    low: float
+    high: float
+    low_open: bool = True
+    high_open: bool = True
+
+    def check(self, name: str, value) -> float:
+        """``float(value)``, or a ValueError naming ``name`` and this range."""
+        return check_range(name, value, self.low, self.high, self.low_open, self.high_open)
+
+    def __str__(self) -> str:
+        return format_range(self.low, self.high, self.low_open, self.high_open)
+
+
+#: Allowed values of the material parameters. nu_E must also stay below nu_c
+#: (checked against the material's own nu_c), and psi away from PSI_SINGULAR.
+MATERIAL_RANGES = {
+    "e": Range(0.0, 1.0),
+    "eps": Range(0.0, 1.0),
+    "nu_c": Range(0.49, 0.64),
+    "nu_E": Range(0.49, 0.64),
+    "psi": Range(0.0, math.pi / 2.0, high_open=False),
+    "B": Range(0.0, 1e6),
+}
 
 
 @dataclass(frozen=True)
@@ -156,14 +186,11 @@ class Material:
     name: str = field(default="custom", compare=False)
 
     def __post_init__(self) -> None:
-        checked = dict(
-            e=check_range("e", self.e, 0.0, 1.0),
-            eps=check_range("eps", self.eps, 0.0, 1.0),
-            nu_c=check_range("nu_c", self.nu_c, 0.49, 0.64),
-        )
-        checked["nu_E"] = check_range("nu_E", self.nu_E, 0.49, checked["nu_c"])
-        checked["psi"] = check_range("psi", self.psi, 0.0, math.pi / 2.0, high_open=False)
-        checked["B"] = check_range("B", self.B, 0.0, 1e6)
+        checked = {}
+        for name, allowed in MATERIAL_RANGES.items():
+            if name == "nu_E":             # below the critical fraction of this material
+                allowed = allowed._replace(high=checked["nu_c"])
+            checked[name] = allowed.check(name, getattr(self, name))
         for name, value in checked.items():   # store floats, whatever was passed
             object.__setattr__(self, name, value)
         if abs(self.psi - PSI_SINGULAR) < PSI_SINGULAR_BAND:
@@ -172,8 +199,7 @@ class Material:
                 "wall slip (11) is singular: allowed (0, pi/2] outside "
                 f"({PSI_SINGULAR - PSI_SINGULAR_BAND:.3f}, {PSI_SINGULAR + PSI_SINGULAR_BAND:.3f})"
             )
-        from .boundary import slip_coefficient
-        c = slip_coefficient(self)
+        c = wall_slip_coefficient(self.e, self.psi, self.B)
         if not c > 0:
             raise ValueError(
                 f"psi = {self.psi!r} gives a non-positive wall-slip coefficient of Eq. (11) "
