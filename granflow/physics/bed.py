@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import exp1
 
-from .closures import J_coefficient
+from .coefficients import J_coefficient
 from .material import Material
 
 __all__ = [
@@ -24,6 +24,7 @@ __all__ = [
     "scaled_exp1_complement",
     "bed_temperature",
     "bed_velocity_prefactor",
+    "bed_velocity",
     "planar_bed_shape",
     "annular_bed_shape",
     "planar_bed_velocity",
@@ -92,6 +93,11 @@ def bed_velocity_prefactor(mat: Material) -> float:
     return float(5.0 * np.sqrt(np.pi) * (1 + mat.e) / (4.0 * J_coefficient(mat.e)))
 
 
+def bed_velocity(S, T_E, shape, mat: Material):
+    """Bed velocity u = C S T_E^1/2 shape, Eqs. (18)/(28), with the scene's bracket ``shape``."""
+    return bed_velocity_prefactor(mat) * S * np.sqrt(T_E) * shape
+
+
 def planar_bed_shape(y, delta, h, g, lam):
     """Bracket of Eq. (18): u = C S T_E^1/2 * shape(y) in the planar bed.
 
@@ -129,12 +135,12 @@ def annular_bed_shape(y, delta, h, lam):
 
 def planar_bed_velocity(y, S, T_E, delta, h, g, lam, mat: Material):
     """Bed velocity of the planar scene, Eq. (18); Eq. (19) at y = h - delta."""
-    return bed_velocity_prefactor(mat) * S * np.sqrt(T_E) * planar_bed_shape(y, delta, h, g, lam)
+    return bed_velocity(S, T_E, planar_bed_shape(y, delta, h, g, lam), mat)
 
 
 def annular_bed_velocity(y, S, T_E, delta, h, lam, mat: Material):
     """Bed velocity of the annular scene, Eq. (28); Eq. (29) at y = h - delta."""
-    return bed_velocity_prefactor(mat) * S * np.sqrt(T_E) * annular_bed_shape(y, delta, h, lam)
+    return bed_velocity(S, T_E, annular_bed_shape(y, delta, h, lam), mat)
 
 
 def planar_scaled_bed_profile(y, delta, h, g, lam):

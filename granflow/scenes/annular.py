@@ -48,12 +48,8 @@ class Annular(Scene):
         """p' = 0."""
         return np.zeros_like(self._as_array(y))
 
-    def stress_shape(self, y):
-        """s/S = (h / (2h - y))^2, Eq. (21)."""
-        return (self.h / self.radius(y)) ** 2
-
     def radius(self, y):
-        """Distance from the axis, r = 2h - y."""
+        """Distance from the axis, r = 2h - y; it makes s/S = (h/r)^2, Eq. (21)."""
         return 2.0 * self.h - self._as_array(y)
 
     def bed_shape(self, y, delta):

@@ -1,19 +1,37 @@
-"""What every scene provides to the solvers."""
+"""What every scene provides to the solvers.
+
+A scene is one flow configuration: a gap y in [0, h] between two boundaries,
+with the distributions of pressure and shear stress that the normal and
+tangential momentum balances give, its boundaries as objects
+(:mod:`granflow.scenes.boundaries`) and its analytic bed. The solvers ask the
+scene for all of these and write none of them themselves.
+
+Units and signs (as in the paper): lengths in grain diameters d, velocities
+in (P/rho_p)^1/2, stresses in the pressure P at the moving wall (so
+p(h) = 1), energy flux in (P^3/rho_p)^1/2. y points from the fixed wall
+(y = 0) to the moving wall (y = h); u is the velocity along the moving wall,
+s = eta u' the shear stress (positive when u grows with y) and Q the flux of
+fluctuation energy, positive toward +y.
+"""
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from functools import cached_property
 
 import numpy as np
 
 from ..physics import closures
 from ..physics.material import Material, ModelOptions, check_range
+from .boundaries import Boundary, ErodibleBed, FixedBumpyWall, MovingBumpyWall
 
-__all__ = ["Scene", "Units"]
+__all__ = ["Scene", "Units", "H_RANGE", "V_RANGE"]
 
+#: Allowed gap h (both ends included).
 H_RANGE = (1.0, 1.0e4)
+#: Allowed wall velocity V (ends excluded).
 V_RANGE = (0.0, 1.0e3)
 
 
@@ -48,14 +66,39 @@ class Units:
 
 
 class Scene(ABC):
-    """Base of the scenes: a gap [0, h] sheared by the wall at y = h moving at V.
+    """Base of the scenes: a gap [0, h] sheared by a bumpy wall at y = h moving at V.
 
-    Subclasses define :meth:`pressure`, :meth:`stress_shape` (s/S),
-    :meth:`radius` (the momentum weight r of r^-2 (r^2 s)' = 0) and
-    :meth:`bed_shape` (the analytic bed velocity divided by C S T_E^1/2).
+    A subclass states, for heights ``y`` (a float or an array, in grain
+    diameters; every method returns an array of the shape of ``y``):
+
+    * :meth:`pressure` p(y) and :meth:`pressure_gradient` p'(y), from the
+      normal momentum balance (p = 1 at the moving wall);
+    * :meth:`radius` r(y), the weight of the tangential momentum balance
+      r^-2 (r^2 s)' + f = 0 (1 in a planar gap, the distance from the axis
+      in an annular one); the stress distribution :meth:`stress_shape`
+      follows from it;
+    * :meth:`bed_shape`, the analytic bed velocity divided by C S T_E^1/2;
+    * :meth:`_args`, its constructor arguments (for :meth:`replace`).
+
+    It may override :meth:`body_force` (default zero) and its boundaries
+    :attr:`top`, :attr:`bottom` and :attr:`interface` (default: the paper's
+    moving bumpy wall at y = h, fixed bumpy wall at y = 0 and erodible bed).
+
+    Parameters
+    ----------
+    h : float
+        Gap in grain diameters, in :data:`H_RANGE`.
+    V : float
+        Velocity of the moving wall, in :data:`V_RANGE`.
+    material : Material
+        Grain and wall properties.
+    options : ModelOptions or None
+        Choices left open by the paper (None: the printed equations).
     """
 
+    #: Name of the scene (the CLI's scene argument).
     kind = "scene"
+    #: Whether the scene takes a gravity g (a constructor argument).
     has_gravity = False
 
     def __init__(self, h: float, V: float, material: Material, options: ModelOptions | None):
@@ -72,25 +115,83 @@ class Scene(ABC):
     # -- what a subclass must state ------------------------------------------------
     @abstractmethod
     def pressure(self, y):
-        """Stated by each scene."""
+        """Pressure p(y), in units of the pressure at the moving wall (p(h) = 1)."""
 
     @abstractmethod
     def pressure_gradient(self, y):
-        """Stated by each scene."""
-
-    @abstractmethod
-    def stress_shape(self, y):
-        """Stated by each scene."""
+        """dp/dy at y (negative under gravity: p grows with depth)."""
 
     @abstractmethod
     def radius(self, y):
-        """Stated by each scene."""
+        """Weight r(y) of the tangential momentum balance r^-2 d(r^2 s)/dy + f = 0.
+
+        1 in a planar gap; the distance from the axis in an annular one.
+        """
 
     @abstractmethod
     def bed_shape(self, y, delta):
-        """Stated by each scene."""
+        """The analytic bed velocity u(y) / (C S T_E^1/2) for a fast flow of thickness delta.
 
-    # -- shared derived quantities ------------------------------------------------
+        C = 5 pi^1/2 (1+e) / (4J) and T_E the temperature at the interface
+        y_E = h - delta; zero at the fixed wall y = 0. Defined for y <= y_E
+        (dimensionless, a length: u' / (C S T_E^1/2) = (s/S) p^-1 (T/T_E)^1/2).
+        """
+
+    @abstractmethod
+    def _args(self) -> dict:
+        """Constructor arguments of the scene, by name."""
+
+    # -- stated by default; a scene may override ----------------------------------
+    def body_force(self, y):
+        """Body force along the flow per unit volume, f(y) (zero: no body force).
+
+        The finite-volume momentum balance adds it; the BVP, whose stress
+        distribution and analytic bed assume f = 0, refuses a scene that has one.
+        """
+        return np.zeros_like(self._as_array(y))
+
+    @property
+    def has_body_force(self) -> bool:
+        """Whether the scene overrides :meth:`body_force`."""
+        return type(self).body_force is not Scene.body_force
+
+    @cached_property
+    def top(self) -> Boundary:
+        """The boundary at y = h: the bumpy wall moving at V."""
+        return MovingBumpyWall(self.h, self.V, self.material, self.options)
+
+    @cached_property
+    def bottom(self) -> Boundary:
+        """The boundary at y = 0: the fixed bumpy wall below the bed."""
+        return FixedBumpyWall(self.material, self.options)
+
+    @cached_property
+    def interface(self) -> Boundary:
+        """The interface between the fast flow and the bed (nu = nu_E)."""
+        return ErodibleBed(self.material, self.options)
+
+    # -- derived from what the scene states ----------------------------------------
+    def stress_shape(self, y):
+        """s/S = (r(h)/r(y))^2, from r^-2 (r^2 s)' = 0 with s(h) = S (no body force)."""
+        return (self._radius_at_wall / self.radius(y)) ** 2
+
+    @cached_property
+    def _radius_at_wall(self) -> float:
+        return float(self.radius(self.h))
+
+    def shear_stress(self, y, S):
+        """Shear stress s(y) for the stress S at the moving wall: S (r(h)/r(y))^2.
+
+        Raises
+        ------
+        ValueError
+            For a scene with a body force, whose stress is not known in advance.
+        """
+        if self.has_body_force:
+            raise ValueError(f"the {self.kind} scene has a body force: its shear stress "
+                             "is not S (r(h)/r(y))^2 and follows from the momentum balance")
+        return S * self.stress_shape(y)
+
     @property
     def decay_length(self) -> float:
         """lambda of Eq. (15)."""
@@ -103,8 +204,7 @@ class Scene(ABC):
 
     def switch_temperature(self, y):
         """Temperature at which nu = nu_E under the local pressure p(y)."""
-        m = self.material
-        return closures.temperature_at(m.nu_E, self.pressure(y), m, dnu=m.nu_c - m.nu_E)
+        return self.interface.temperature(self.pressure(y))
 
     def with_V(self, V: float) -> "Scene":
         """The same scene with another wall velocity."""
@@ -118,18 +218,13 @@ class Scene(ABC):
         new.units = self.units
         return new
 
-    @abstractmethod
-    def _args(self) -> dict:
-        """Constructor arguments of the scene."""
-
     def describe(self) -> dict:
         """Control parameters as a plain dict (used in JSON and CSV headers)."""
         d = dict(scene=self.kind, **{k: v for k, v in self._args().items()
                                       if k not in ("material", "options")})
         m = self.material
-        d.update(e=m.e, eps=m.eps, nu_c=m.nu_c, nu_E=m.nu_E, psi=m.psi, B=m.B)
-        d.update(correlation_length=self.options.correlation_length,
-                 interface_L=self.options.interface_L, bed_flux=self.options.bed_flux)
+        d.update({f.name: getattr(m, f.name) for f in fields(m) if f.compare})
+        d.update({f.name: getattr(self.options, f.name) for f in fields(self.options)})
         return d
 
     def __repr__(self) -> str:

@@ -10,6 +10,7 @@ from .base import Scene
 
 __all__ = ["Planar"]
 
+#: Allowed gravity g (both ends included).
 G_RANGE = (0.0, 100.0)
 #: Depth-averaged volume fraction of Eq. (1).
 NU_MEAN = 0.6
@@ -54,12 +55,8 @@ class Planar(Scene):
         """p' = -0.6 g."""
         return np.full_like(self._as_array(y), -NU_MEAN * self.g)
 
-    def stress_shape(self, y):
-        """s/S = 1: the shear stress is uniform (section 2)."""
-        return np.ones_like(self._as_array(y))
-
     def radius(self, y):
-        """r = 1: no curvature."""
+        """r = 1: no curvature, so the shear stress is uniform, s = S (section 2)."""
         return np.ones_like(self._as_array(y))
 
     def bed_shape(self, y, delta):

@@ -1,14 +1,45 @@
-"""Solvers: the paper's BVP (reference) and the finite-volume transient solver."""
+"""Solvers: the paper's BVP (reference) and the finite-volume transient solver.
+
+:data:`METHODS` maps each method name to its solver function and its options
+class (as :func:`scipy.integrate.solve_ivp` looks up its methods); adding a
+method means one entry here.
+"""
 
 from __future__ import annotations
 
+from typing import Callable, NamedTuple
+
 from ..scenes.base import Scene
-from .result import SteadyState
 from .bvp import solve_bvp
+from .options import BVPOptions, SolverOptions, TransientOptions
+from .result import SteadyState
 
-__all__ = ["solve", "solve_bvp", "SteadyState", "METHODS"]
+__all__ = ["solve", "solve_bvp", "SteadyState", "METHODS", "Method", "BVPOptions",
+           "TransientOptions"]
 
-METHODS = ("bvp", "transient")
+
+class Method(NamedTuple):
+    """A solution method: its solver function, its options class and what it is."""
+
+    solver: Callable[..., SteadyState]
+    options: type[SolverOptions]
+    summary: str
+
+
+def _solve_transient(scene: Scene, **options) -> SteadyState:
+    """:func:`granflow.solve_transient`, imported on first use (FiPy takes about a second to load)."""
+    from .transient import solve_transient
+    return solve_transient(scene, **options)
+
+
+#: Method name -> (solver function, options class, summary).
+METHODS: dict[str, Method] = {
+    "bvp": Method(solve_bvp, BVPOptions,
+                  "the paper's method: the fast flow as a boundary-value problem matched to "
+                  "the analytic bed"),
+    "transient": Method(_solve_transient, TransientOptions,
+                        "finite volumes over the whole gap relaxing to steady state"),
+}
 
 
 def solve(scene: Scene, method: str = "bvp", **options) -> SteadyState:
@@ -17,22 +48,23 @@ def solve(scene: Scene, method: str = "bvp", **options) -> SteadyState:
     Parameters
     ----------
     scene : Scene
-        A :class:`~granflow.Planar` or :class:`~granflow.Annular` scene.
+        A scene, e.g. :class:`~granflow.Planar` or :class:`~granflow.Annular`.
     method : {"bvp", "transient"}
-        ``"bvp"``: the paper's method, the fast flow as a boundary-value
-        problem matched to the analytic bed (:func:`granflow.solve_bvp`).
-        ``"transient"``: granflow's finite-volume solver relaxing to steady
-        state (:func:`granflow.solve_transient`).
+        A name of :data:`METHODS`. ``"bvp"``: the paper's method, the fast
+        flow as a boundary-value problem matched to the analytic bed
+        (:func:`granflow.solve_bvp`). ``"transient"``: granflow's
+        finite-volume solver relaxing to steady state
+        (:func:`granflow.solve_transient`).
     **options
-        Passed to the chosen solver.
+        Passed to the chosen solver; see its options class
+        (``METHODS[method].options``).
 
     Returns
     -------
     SteadyState
     """
-    if method == "bvp":
-        return solve_bvp(scene, **options)
-    if method == "transient":
-        from .transient import solve_transient
-        return solve_transient(scene, **options)
-    raise ValueError(f"method = {method!r} is not allowed: choose one of {', '.join(map(repr, METHODS))}")
+    entry = METHODS.get(method) if isinstance(method, str) else None
+    if entry is None:
+        raise ValueError(f"method = {method!r} is not allowed: choose one of "
+                         f"{', '.join(map(repr, METHODS))}")
+    return entry.solver(scene, **options)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from ..physics import boundary, closures
+from ..physics import closures
 from ..physics.bed import bed_temperature, bed_velocity_prefactor
 from ..scenes.base import Scene
 
@@ -24,10 +24,14 @@ def bed_profiles(scene: Scene, y, delta, S, T_E, Q_E):
     m = scene.material
     y = np.asarray(y, dtype=float)
     T = bed_temperature(y, T_E, scene.h - delta, scene.decay_length)
-    u = bed_velocity_prefactor(m) * S * math.sqrt(T_E) * scene.bed_shape(y, delta)
+    u = scene.interface.velocity(S, T_E, scene.bed_shape(y, delta))
     nu, _ = closures.nu_from_pressure(scene.pressure(y), T, m)
     Q = Q_E * T / T_E
     return u, nu, T, Q
+
+
+def _wall_pressure(scene: Scene) -> float:
+    return float(scene.pressure(scene.top.position))
 
 
 def _wall_lengths(scene: Scene, S: float, T_h: float) -> tuple[float, float]:
@@ -35,33 +39,35 @@ def _wall_lengths(scene: Scene, S: float, T_h: float) -> tuple[float, float]:
 
     The state without fast flow is the delta -> 0 limit of the fast-flow
     conditions: the wall condition (12) takes Eq. (7) at the wall, here with
-    the bed shear rate of (14), u' = C S T^1/2 at p = 1, and the wall volume
-    fraction; the bed flux (13)/(25) takes the same L with
-    ``options.interface_L == "fast"`` and L of Eq. (16) with ``"bed"``.
+    the bed shear rate of (14), u' = C (S/p) T^1/2, and the wall volume
+    fraction; the bed flux (13)/(25) takes L by the interface rule
+    (:func:`granflow.physics.boundary.interface_correlation_length`).
     """
     m = scene.material
-    nu_h, _ = closures.nu_from_pressure(1.0, T_h, m)
-    du = bed_velocity_prefactor(m) * S * math.sqrt(T_h)
+    p_h = _wall_pressure(scene)
+    nu_h, _ = closures.nu_from_pressure(p_h, T_h, m)
+    du = bed_velocity_prefactor(m) * (S / p_h) * math.sqrt(T_h)
     L_h = float(closures.correlation_length(nu_h, T_h, du, m, scene.options))
-    L_E = scene.bed_L if scene.options.interface_L == "bed" else L_h
+    L_E = float(scene.interface.correlation_length(nu_h, T_h, du))
     return L_h, L_E
 
 
 def _wall_residual(scene: Scene, S: float, T_h: float) -> float:
-    """Q_E + Q_B at the moving wall, divided by T_h^1/2: zero when (12) meets (13)/(25)."""
-    m = scene.material
+    """Q(h) from the bed (13)/(25) less Q(h) from the wall (12), divided by T_h^1/2."""
+    wall, bed = scene.top, scene.interface
+    p_h = _wall_pressure(scene)
     L_h, L_E = _wall_lengths(scene, S, T_h)
-    u_B = float(boundary.wall_slip(S, T_h, m))
-    Q_E = float(boundary.bed_energy_flux(1.0, T_h, L_E, m, scene.options))  # Q(h) from the bed
-    Q_B = float(boundary.wall_energy_flux(S, u_B, T_h, L_h, m))            # Q(h) = -Q_B
-    return (Q_E + Q_B) / math.sqrt(T_h)
+    u_B = float(wall.slip(S, T_h, p_h))
+    Q_E = float(bed.energy_flux(p_h, T_h, L_E))                              # Q(h) from the bed
+    Q_w = float(wall.energy_flux(wall.energy_supply(S, u_B, T_h, L_h, p_h)))  # Q(h) = -Q_B
+    return (Q_E - Q_w) / math.sqrt(T_h)
 
 
 def _wall_velocity_factor(scene: Scene, S: float) -> float:
-    """V / T_h^1/2 in the state without fast flow: S (C bed_shape(h) + c_slip)."""
+    """V / T_h^1/2 in the state without fast flow: S (C bed_shape(h) + c_slip / p)."""
     m = scene.material
     return S * (bed_velocity_prefactor(m) * float(scene.bed_shape(scene.h, 0.0))
-                + boundary.slip_coefficient(m))
+                + scene.top.slip_coefficient / _wall_pressure(scene))
 
 
 def _root_in_S(f) -> float:
@@ -98,16 +104,16 @@ def no_fast_flow_state(scene: Scene, y):
     -------
     dict with S, T_h, u_slip, valid (nu(h) >= nu_E) and profiles u, nu, T, Q on y.
     """
-    m = scene.material
+    p_h = _wall_pressure(scene)
 
     def T_of(S):
-        return (scene.V / _wall_velocity_factor(scene, S)) ** 2
+        return (scene.top.velocity / _wall_velocity_factor(scene, S)) ** 2
 
     S = _root_in_S(lambda S: _wall_residual(scene, S, T_of(S)))
     T_h = T_of(S)
     _, L_E = _wall_lengths(scene, S, T_h)
-    Q_h = float(boundary.bed_energy_flux(1.0, T_h, L_E, m, scene.options))
+    Q_h = float(scene.interface.energy_flux(p_h, T_h, L_E))
     u, nu, T, Q = bed_profiles(scene, y, 0.0, S, T_h, Q_h)
     valid = T_h <= float(scene.switch_temperature(scene.h))
-    return dict(S=S, T_h=T_h, u_slip=float(boundary.wall_slip(S, T_h, m)), valid=valid,
+    return dict(S=S, T_h=T_h, u_slip=float(scene.top.slip(S, T_h, p_h)), valid=valid,
                 u=u, nu=nu, T=T, Q=Q)

@@ -29,8 +29,10 @@ from scipy.integrate import solve_bvp as _scipy_solve_bvp, solve_ivp
 
 from ..physics.material import check_range
 from ..scenes.base import Scene
+from ..scenes.boundaries import S_RANGE, check_layout
 from .bed_profiles import bed_profiles, no_fast_flow_state, onset_velocity
 from .fast_layer import FastLayer
+from .options import BVPOptions
 from .result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 
 log = logging.getLogger(__name__)
@@ -42,73 +44,65 @@ _MAX_SECANT = 40         # bound on the secant iterations in delta
 _GUESS_NODES = 41
 
 
-class BVPOptions(dict):
-    """Options of the BVP solver (validated).
-
-    tol : residual tolerance of solve_bvp (default 1e-6: delta and S then agree
-        with tol = 1e-10 to ~2e-9), in (1e-13, 1e-2).
-    max_nodes : node budget of solve_bvp (default 20000), in [50, 1e6].
-    bed_points : number of output points in the bed (default 400), in [2, 1e6].
-    """
-
-    DEFAULTS = dict(tol=1e-6, max_nodes=20000, bed_points=400)
-
-    def __init__(self, **kw):
-        unknown = set(kw) - set(self.DEFAULTS)
-        if unknown:
-            raise ValueError(f"unknown BVP option(s) {sorted(unknown)}: allowed {sorted(self.DEFAULTS)}")
-        super().__init__(self.DEFAULTS, **kw)
-        check_range("tol", self["tol"], 1e-13, 1e-2)
-        self["max_nodes"] = int(check_range("max_nodes", self["max_nodes"], 50, 1e6, False, False))
-        self["bed_points"] = int(check_range("bed_points", self["bed_points"], 2, 1e6, False, False))
-
-
 class _Problem:
-    """The fast-layer BVP of one scene, in the mapped coordinate x."""
+    """The fast-layer BVP of one scene, in the mapped coordinate x.
+
+    The layer runs from the scene's erodible bed (x = 0, y = y_w - delta) to
+    its moving wall (x = 1, y = y_w). Of the two parameters delta and S, either
+    may be prescribed; the conditions are then the five of the module
+    docstring, or four without the wall velocity (V is an outcome).
+    """
 
     def __init__(self, scene: Scene):
         self.scene = scene
         self.fl = FastLayer(scene)
         self.h = scene.h
+        self.y_w = self.fl.wall.position
 
     def y_of(self, x, delta):
-        return self.h - delta * (1.0 - x)
+        return self.y_w - delta * (1.0 - x)
 
-    # prescribed V: parameters (delta, S)
-    def fun_V(self, x, Y, p):
-        delta, S = p
-        return delta * self.fl.rhs(self.y_of(x, delta), Y, S)
-
-    def bc_V(self, Ya, Yb, p):
-        delta, S = p
+    def conditions(self, Ya, Yb, delta, S, with_velocity: bool):
+        """Residuals of the interface conditions and the wall conditions (u only ``with_velocity``)."""
         T_E, u_E, Q_E = self.fl.interface_values(delta, S)
-        u_B, Q_B = self.fl.wall_values(Yb[0], S)
-        return np.array([Ya[0] - math.log(T_E), Ya[1] - u_E, Ya[2] - Q_E,
-                         Yb[1] - (self.scene.V - u_B), Yb[2] + Q_B])
+        u_h, Q_h, _ = self.fl.wall_values(Yb[0], S)
+        if with_velocity:
+            return np.array([Ya[0] - math.log(T_E), Ya[1] - u_E, Ya[2] - Q_E,
+                             Yb[1] - u_h, Yb[2] - Q_h])
+        return np.array([Ya[0] - math.log(T_E), Ya[1] - u_E, Ya[2] - Q_E, Yb[2] - Q_h])
 
-    # prescribed delta: parameter S
-    def fun_d(self, delta):
-        return lambda x, Y, p: delta * self.fl.rhs(self.y_of(x, delta), Y, p[0])
+    def system(self, delta: float | None = None, S: float | None = None):
+        """``(fun, bc)`` for solve_bvp; the unknown parameters are those not prescribed.
 
-    def bc_d(self, delta):
-        def bc(Ya, Yb, p):
-            S = p[0]
-            T_E, u_E, Q_E = self.fl.interface_values(delta, S)
-            u_B, Q_B = self.fl.wall_values(Yb[0], S)
-            return np.array([Ya[0] - math.log(T_E), Ya[1] - u_E, Ya[2] - Q_E, Yb[2] + Q_B])
-        return bc
+        Nothing prescribed: p = (delta, S), five conditions. ``delta`` given:
+        p = (S,); ``S`` given: p = (delta,); four conditions each.
+        """
+        rhs, y_of, cond = self.fl.rhs, self.y_of, self.conditions
+        if delta is None and S is None:
+            return (lambda x, Y, p: p[0] * rhs(y_of(x, p[0]), Y, p[1]),
+                    lambda Ya, Yb, p: cond(Ya, Yb, p[0], p[1], True))
+        if S is None:
+            return (lambda x, Y, p: delta * rhs(y_of(x, delta), Y, p[0]),
+                    lambda Ya, Yb, p: cond(Ya, Yb, delta, p[0], False))
+        if delta is None:
+            return (lambda x, Y, p: p[0] * rhs(y_of(x, p[0]), Y, S),
+                    lambda Ya, Yb, p: cond(Ya, Yb, p[0], S, False))
+        raise ValueError("prescribe at most one of delta and S")
 
     def wall_velocity(self, Yb, S):
-        u_B, _ = self.fl.wall_values(Yb[0], S)
-        return float(Yb[1] + u_B)
+        """V that goes with the wall state Yb: u(h) + u_B."""
+        _, _, u_B = self.fl.wall_values(Yb[0], S)
+        return float(self.fl.wall.velocity_for(Yb[1], u_B))
 
     def shoot(self, delta, S, x):
         """Integrate upward from the interface; None if T runs away."""
         T_E, u_E, Q_E = self.fl.interface_values(delta, S)
         z0 = math.log(T_E)
 
+        fun = self.system(delta=delta)[0]
+
         def f(xx, Y):
-            return self.fun_d(delta)(np.atleast_1d(xx), Y.reshape(3, -1), [S]).ravel()
+            return fun(np.atleast_1d(xx), Y.reshape(3, -1), [S]).ravel()
 
         def runaway(xx, Y):
             return Y[0] - _Z_BLOWUP
@@ -132,8 +126,8 @@ def _guess_S(scene: Scene) -> float:
 
 def _wall_energy_residual(prob: _Problem, Y, S) -> float:
     """Q(h) + Q_B: the wall energy condition (12) left unsatisfied by a shot profile."""
-    _, Q_B = prob.fl.wall_values(Y[0, -1], S)
-    return float(Y[2, -1] + Q_B)
+    _, Q_h, _ = prob.fl.wall_values(Y[0, -1], S)
+    return float(Y[2, -1] - Q_h)
 
 
 def _initial_guess(prob: _Problem, delta0: float, S0: float):
@@ -189,11 +183,11 @@ _SEARCH_NODES = 3000
 
 def _solve_delta(prob: _Problem, delta, x, Y, S, opts, tol=None):
     """Prescribed-delta solve; with ``tol`` given, an intermediate search step."""
+    fun, bc = prob.system(delta=delta)
     if tol is None:
-        return _scipy_solve_bvp(prob.fun_d(delta), prob.bc_d(delta), x, Y, p=[S],
-                                tol=opts["tol"], max_nodes=opts["max_nodes"])
-    return _scipy_solve_bvp(prob.fun_d(delta), prob.bc_d(delta), x, Y, p=[S], tol=tol,
-                            max_nodes=min(opts["max_nodes"], _SEARCH_NODES))
+        return _scipy_solve_bvp(fun, bc, x, Y, p=[S], tol=opts.tol, max_nodes=opts.max_nodes)
+    return _scipy_solve_bvp(fun, bc, x, Y, p=[S], tol=tol,
+                            max_nodes=min(opts.max_nodes, _SEARCH_NODES))
 
 
 def _assemble(prob: _Problem, sol, delta, S, opts, method_info, t0, status, message):
@@ -201,13 +195,13 @@ def _assemble(prob: _Problem, sol, delta, S, opts, method_info, t0, status, mess
     sc = prob.scene
     fl = prob.fl
     T_E, u_E, Q_E = fl.interface_values(delta, S)
-    yb = np.linspace(0.0, sc.h - delta, opts["bed_points"], endpoint=False)
+    yb = np.linspace(0.0, sc.h - delta, opts.bed_points, endpoint=False)
     ub, nub, Tb, Qb = bed_profiles(sc, yb, delta, S, T_E, Q_E)
     xf = sol.x
     yf = prob.y_of(xf, delta)
     z, uf, Qf = sol.y
     st = fl.state(yf, z, S)
-    u_B, _ = fl.wall_values(z[-1], S)
+    _, _, u_B = fl.wall_values(z[-1], S)
     y = np.concatenate((yb, yf))
     res = SteadyState(
         success=status == STATUS_SUCCESS, status=status, message=message, method="bvp",
@@ -224,7 +218,7 @@ def _assemble(prob: _Problem, sol, delta, S, opts, method_info, t0, status, mess
 
 
 def _no_fast_flow_result(scene: Scene, opts, t0, message) -> SteadyState:
-    y = np.linspace(0.0, scene.h, opts["bed_points"] + 1)
+    y = np.linspace(0.0, scene.h, opts.bed_points + 1)
     st = no_fast_flow_state(scene, y)
     return SteadyState(success=True, status=STATUS_SUCCESS, message=message, method="bvp",
                        scene=scene, delta=0.0, S=st["S"], u_slip=st["u_slip"], y=y, u=st["u"],
@@ -265,9 +259,14 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
         not converge; it never raises for non-convergence.
     """
     t0 = time.perf_counter()
-    opts = BVPOptions(**options)
+    opts = BVPOptions.from_kwargs(**options)
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
+    check_layout(scene, "bvp")
+    if scene.has_body_force:
+        raise ValueError(f"method 'bvp' cannot solve the {scene.kind} scene: it has a body force, "
+                         "and the BVP's stress distribution and analytic bed assume none "
+                         "(use method='transient')")
     prob = _Problem(scene)
     V_on = onset_velocity(scene)
     with np.errstate(all="ignore"):
@@ -277,7 +276,7 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
             check_range("delta", delta, 0.0, scene.h)
             return _solve_prescribed_delta(prob, float(delta), guess, opts, t0)
         if S is not None:
-            check_range("S", S, 0.0, 10.0)
+            check_range("S", S, *S_RANGE)
             return _solve_prescribed_S(prob, float(S), guess, opts, t0)
         if guess is None and math.isfinite(V_on) and scene.V <= V_on:
             return _no_fast_flow_result(
@@ -305,7 +304,7 @@ def _warm(prob: _Problem, guess: SteadyState):
 def _continue_in_delta(prob, delta_from, x, Y, S, delta_to, opts):
     """Prescribed-delta solutions stepped from delta_from to delta_to (bounded)."""
     d = delta_from
-    loose = max(opts["tol"], _SEARCH_TOL)
+    loose = max(opts.tol, _SEARCH_TOL)
     sol = _solve_delta(prob, d, x, Y, S, opts, tol=loose)
     if sol.status != 0:
         return sol, d
@@ -322,7 +321,7 @@ def _continue_in_delta(prob, delta_from, x, Y, S, delta_to, opts):
             step = 1.0 + 0.5 * (step - 1.0)
             if step < 1.001:
                 break
-    if sol.status == 0 and loose > opts["tol"]:
+    if sol.status == 0 and loose > opts.tol:
         sol = _solve_delta(prob, d, sol.x, sol.y, float(sol.p[0]), opts)
     return sol, d
 
@@ -371,7 +370,7 @@ def _secant_in_delta(prob: _Problem, opts, start, history):
     else:
         delta, x, Y, S = start
     pts = []
-    search_tol = max(opts["tol"], _SEARCH_TOL)
+    search_tol = max(opts.tol, _SEARCH_TOL)
     for _ in range(_MAX_SECANT):
         sol = _solve_delta(prob, delta, x, Y, S, opts, tol=search_tol)
         if sol.status != 0:
@@ -432,8 +431,8 @@ def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
     if warm is not None:
         # Direct solve from the neighbouring solution; on failure, search in delta from it.
         delta, x, Y, S = warm
-        sol = _scipy_solve_bvp(prob.fun_V, prob.bc_V, x, Y, p=[delta, S], tol=opts["tol"],
-                               max_nodes=opts["max_nodes"])
+        sol = _scipy_solve_bvp(*prob.system(), x, Y, p=[delta, S], tol=opts.tol,
+                               max_nodes=opts.max_nodes)
         if sol.status == 0 and 0.0 < sol.p[0] < sc.h and sol.p[1] > 0:
             delta, S = (float(v) for v in sol.p)
             return _assemble(prob, sol, delta, S, opts, dict(info, warm=True), t0,
@@ -446,8 +445,8 @@ def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
         status = STATUS_NOT_CONVERGED if found.startswith("secant") else STATUS_FAILED
         return _failure(sc, t0, status, found + _diagnose(prob, opts, V_on), history=history)
     delta, x, Y, S = found
-    sol = _scipy_solve_bvp(prob.fun_V, prob.bc_V, x, Y, p=[delta, S], tol=opts["tol"],
-                           max_nodes=opts["max_nodes"])
+    sol = _scipy_solve_bvp(*prob.system(), x, Y, p=[delta, S], tol=opts.tol,
+                           max_nodes=opts.max_nodes)
     if sol.status != 0:
         status = STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED
         return _failure(sc, t0, status, f"solve_bvp: {sol.message}", history=history)
@@ -478,7 +477,7 @@ def _solve_prescribed_S(prob: _Problem, S_target: float, guess, opts, t0) -> Ste
         else:
             new = delta * (1.05 if S < S_target else 0.95)
         new = float(min(max(new, 0.5 * delta), 2.0 * delta, 0.95 * sc.h))
-        sol = _solve_delta(prob, new, x, Y, S, opts, tol=max(opts["tol"], _SEARCH_TOL))
+        sol = _solve_delta(prob, new, x, Y, S, opts, tol=max(opts.tol, _SEARCH_TOL))
         if sol.status != 0:
             return _failure(sc, t0, STATUS_FAILED, f"prescribed-delta BVP failed at delta = {new:g} "
                             f"while searching for S = {S_target:g}: {sol.message}")
@@ -489,16 +488,8 @@ def _solve_prescribed_S(prob: _Problem, S_target: float, guess, opts, t0) -> Ste
     else:
         return _failure(sc, t0, STATUS_NOT_CONVERGED, f"secant iteration in delta did not reach "
                         f"S = {S_target:g} in {_MAX_SECANT} steps (last S = {S:g})")
-
-    def fun(xx, YY, p):
-        return p[0] * prob.fl.rhs(prob.y_of(xx, p[0]), YY, S_target)
-
-    def bc(Ya, Yb, p):
-        T_E, u_E, Q_E = prob.fl.interface_values(p[0], S_target)
-        _, Q_B = prob.fl.wall_values(Yb[0], S_target)
-        return np.array([Ya[0] - math.log(T_E), Ya[1] - u_E, Ya[2] - Q_E, Yb[2] + Q_B])
-
-    sol = _scipy_solve_bvp(fun, bc, x, Y, p=[delta], tol=opts["tol"], max_nodes=opts["max_nodes"])
+    sol = _scipy_solve_bvp(*prob.system(S=S_target), x, Y, p=[delta], tol=opts.tol,
+                           max_nodes=opts.max_nodes)
     if sol.status != 0 or not 0.0 < float(sol.p[0]) < sc.h:
         return _failure(sc, t0, STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED,
                         f"stress-driven BVP: {sol.message}")

@@ -10,21 +10,26 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..physics import boundary, closures
-from ..physics.bed import bed_velocity_prefactor
+from ..physics import closures
 from ..scenes.base import Scene
 
 __all__ = ["FastLayer"]
 
 
 class FastLayer:
-    """Fast-flow ODEs and boundary values of one scene."""
+    """Fast-flow ODEs of one scene and the values its boundaries impose.
+
+    The fast layer lies between the scene's erodible bed (``scene.interface``,
+    at y_E = h - delta) and its moving wall (``scene.top``, at y = h).
+    """
 
     def __init__(self, scene: Scene):
         self.scene = scene
         self.mat = scene.material
         self.opt = scene.options
-        self.C_bed = bed_velocity_prefactor(self.mat)
+        self.wall = scene.top
+        self.bed = scene.interface
+        self.p_wall = float(scene.pressure(self.wall.position))
 
     def state(self, y, z, S):
         """Local closures at height y for ln T = z and wall stress S.
@@ -36,7 +41,7 @@ class FastLayer:
         p = sc.pressure(y)
         nu, dnu = closures.nu_from_pressure(p, T, m)
         n2g = closures.nu2g0_from_pressure(p, T, m)
-        s = S * sc.stress_shape(y)
+        s = sc.shear_stress(y, S)
         du = s / closures.viscosity(p, T, m)                      # (9)/(23)
         k = closures.conductivity(n2g, T, m)                      # (5)
         L = closures.correlation_length(nu, T, du, m, self.opt)   # (7)
@@ -52,25 +57,23 @@ class FastLayer:
 
     # -- interface y = h - delta --------------------------------------------------
     def interface_values(self, delta, S):
-        """(T_E, u_E, Q_E) at y = h - delta: nu = nu_E, Eq. (19)/(29), Eq. (13)/(25)."""
-        sc, m = self.scene, self.mat
-        yE = sc.h - delta
-        T_E = float(sc.switch_temperature(yE))
+        """(T_E, u_E, Q_E) at y_E = h - delta: nu = nu_E, Eq. (19)/(29), Eq. (13)/(25)."""
+        sc, bed = self.scene, self.bed
+        yE = self.wall.position - delta
         p_E = float(sc.pressure(yE))
-        if self.opt.interface_L == "bed":
-            L = sc.bed_L
-        else:
-            st = self.state(yE, np.log(T_E), S)
-            L = float(st["L"])
-        Q_E = float(boundary.bed_energy_flux(p_E, T_E, L, m, self.opt))
-        u_E = self.C_bed * S * np.sqrt(T_E) * float(sc.bed_shape(yE, delta))
+        T_E = float(bed.temperature(p_E))
+        st = self.state(yE, np.log(T_E), S)
+        L = float(bed.correlation_length(st["nu"], st["T"], st["du"]))
+        Q_E = float(bed.energy_flux(p_E, T_E, L))
+        u_E = bed.velocity(S, T_E, float(sc.bed_shape(yE, delta)))
         return T_E, u_E, Q_E
 
     # -- moving wall y = h -----------------------------------------------------------
     def wall_values(self, z_h, S):
-        """(u_B, Q_B) at the moving wall: Eqs. (11) and (12), L_h from (7)."""
-        st = self.state(self.scene.h, z_h, S)
+        """(u_h, Q_h, u_B) at the moving wall: the grain velocity V - u_B with the slip
+        u_B of Eq. (11), the energy flux -Q_B of Eq. (12) (L_h from (7)) and u_B."""
+        st = self.state(self.wall.position, z_h, S)
         T_h = st["T"]
-        u_B = boundary.wall_slip(S, T_h, self.mat)                               # (11)
-        Q_B = boundary.wall_energy_flux(S, u_B, T_h, st["L"], self.mat)          # (12)
-        return u_B, Q_B
+        u_B = self.wall.slip(S, T_h, self.p_wall)                                    # (11)
+        Q_B = self.wall.energy_supply(S, u_B, T_h, st["L"], self.p_wall)             # (12)
+        return self.wall.grain_velocity(u_B), self.wall.energy_flux(Q_B), u_B
