@@ -239,7 +239,7 @@ def test_fipy_term_assembly_matches_the_model():
     x[m.n:] += 0.05 * rng.standard_normal(m.n)
     ev = m.evaluate(x)
     ru, rE = fipy_residuals(m, x)
-    mu, mE = ev["R_u"] * m.r_c2 * m.dx, ev["R_E"] * m.dx
+    mu, mE = ev.R_u * m.r_c2 * m.dx, ev.R_E * m.dx
     assert np.max(np.abs(ru - mu)) <= 1e-10 * np.max(np.abs(mu))
     assert np.max(np.abs(rE - mE)) <= 1e-10 * np.max(np.abs(mE))
 
@@ -250,7 +250,7 @@ def test_coloured_jacobian_equals_column_by_column():
     res = solve_transient(sc, dx_fine=0.25)
     m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.25))
     x = res.info["state"]
-    assert m.evaluate(x)["crossings"]                  # the non-local bed conductivity is involved
+    assert m.evaluate(x).crossings                  # the non-local bed conductivity is involved
     J = jacobian(m, x).toarray()
     R0 = m.residual(x)
     h = _fd_steps(m, x)

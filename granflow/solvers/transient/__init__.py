@@ -7,8 +7,10 @@ ln T as unknowns. Each cell uses the fast-flow closures where nu < nu_E and
 the bed equations where nu >= nu_E, blended in the cell that contains the
 crossing, so delta is an outcome. The equations, the switch, the flux that is
 conserved across it (the energy flux, equal to (13)/(25) at the interface)
-and the boundary conditions are documented in :mod:`.model`; the steppers in
-:mod:`.stepping`; the entry point is :func:`solve_transient`.
+and the boundary conditions are documented in :mod:`.model`, the sub-cell
+interface in :mod:`.interface`, the discrete helpers in :mod:`.discrete`; the
+steppers in :mod:`.stepping`; the entry point is :func:`solve_transient`, its
+options :class:`granflow.solvers.options.TransientOptions`.
 
 How FiPy is used, and why the Newton solve is our own
 -----------------------------------------------------
@@ -17,14 +19,11 @@ the finite-volume assembly: :mod:`.fipy_terms` writes the two balances with
 ``DiffusionTerm`` (face coefficients), boundary fluxes and sources, and the
 tests check that FiPy's ``justResidualVector`` equals the model's residual to
 round-off. The nonlinear solve does not use FiPy sweeps: evaluating the FiPy
-terms costs about 40 ms per residual at the default resolution against about
-0.5 ms for the vectorised NumPy residual (validation/bench_transient.py), a
-Newton step needs some fifteen residuals for its coloured finite-difference
-Jacobian, and sweeps would lag coefficients that vary by fifteen decades
-instead of converging quadratically. With our Newton steps a default
-resolution solve from rest takes about 0.2-0.9 s (V <= 3) and up to 2 s
-(V = 5, h = 200), a warm start 0.1-0.4 s, on this 2-core machine (see the
-benchmark for the measured table).
+terms costs far more per residual than the vectorised NumPy residual (the
+benchmark validation/bench_transient.py measures both), a Newton step needs some fifteen
+residuals for its coloured finite-difference Jacobian, and sweeps would lag
+coefficients that vary by fifteen decades instead of converging
+quadratically. The benchmark reports the solve times, as ratios to the BVP.
 
 FiPy is imported with ``FIPY_SOLVERS=scipy`` unless the environment already
 chooses a solver suite.
@@ -42,10 +41,14 @@ jacobian
     Sparse finite-difference Jacobian of ``TransientModel.residual`` (coloured).
 """
 
-from .mesh import TransientMesh, build_mesh
-from .model import BOTTOM_CONDITIONS, MODES, TransientModel, default_mesh
+from ..options import BOTTOM_CONDITIONS, MODES, TransientOptions
+from . import stepping
+from .evaluation import Evaluation
+from .mesh import TransientMesh, build_mesh, default_mesh
+from .model import TransientModel
 from .solve import solve_transient
 from .stepping import integrate, jacobian, pseudo_transient
 
-__all__ = ["solve_transient", "TransientModel", "TransientMesh", "build_mesh", "default_mesh",
-           "jacobian", "integrate", "pseudo_transient", "MODES", "BOTTOM_CONDITIONS"]
+__all__ = ["solve_transient", "TransientModel", "TransientMesh", "TransientOptions", "Evaluation",
+           "build_mesh", "default_mesh", "jacobian", "integrate", "pseudo_transient", "stepping",
+           "MODES", "BOTTOM_CONDITIONS"]

@@ -17,9 +17,8 @@ r^2 dx (momentum) and dx (energy), which the tests check; FiPy thereby fixes
 the finite-volume assembly.
 
 Why the Newton solve does not go through FiPy sweeps: building and evaluating
-these FiPy terms costs tens of milliseconds per residual at the default
-resolution (measured in validation/bench_transient.py), against about half a
-millisecond for the NumPy residual, and a coloured finite-difference Jacobian
+these FiPy terms costs far more per residual than the NumPy residual (both
+are measured in validation/bench_transient.py), and a coloured finite-difference Jacobian
 needs some fifteen residuals per step; FiPy sweeps would also lag the strongly
 nonlinear coefficients (T falls by fifteen decades into the bed) instead of
 converging quadratically.
@@ -51,7 +50,7 @@ def fipy_residuals(model, state):
     dyc = model.dyc
     # ---- momentum: face coefficients r^2 eta_eff from the model's face stresses
     du = np.diff(u_val)
-    F = ev["F"]
+    F = ev.F
     coef_u = np.zeros(n + 1)
     with np.errstate(divide="ignore", invalid="ignore"):
         coef_u[1:-1] = np.where(du != 0, F[1:-1] * dyc / du, 0.0)
@@ -63,7 +62,7 @@ def fipy_residuals(model, state):
     eq_u = DiffusionTerm(coeff=FaceVariable(mesh=mesh, value=coef_u)) + wall_u.divergence
     res_u = np.asarray(eq_u.justResidualVector(var=u), dtype=float)
     # ---- energy: conductances A_f with Q_f = -A_f dphi/dy, boundary fluxes, sources
-    Q = ev["Q"]
+    Q = ev.Q
     dphi = np.diff(phi_val)
     coef_E = np.zeros(n + 1)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -72,7 +71,7 @@ def fipy_residuals(model, state):
     bnd = FaceVariable(mesh=mesh, value=0.0, rank=1)   # the vector -Q on the two walls
     bnd.setValue(-Q[-1], where=mesh.facesRight)
     bnd.setValue(-Q[0], where=mesh.facesLeft)
-    source = CellVariable(mesh=mesh, value=ev["fast_frac"] * (ev["P"] - ev["G"]) - ev["sink"])
+    source = CellVariable(mesh=mesh, value=ev.fast_frac * (ev.P - ev.G) - ev.sink)
     eq_E = (DiffusionTerm(coeff=FaceVariable(mesh=mesh, value=coef_E)) + bnd.divergence
             + source)
     res_E = np.asarray(eq_E.justResidualVector(var=phi), dtype=float)

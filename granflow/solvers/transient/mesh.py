@@ -23,15 +23,17 @@ os.environ.setdefault("FIPY_SOLVERS", "scipy")
 from fipy import Grid1D  # noqa: E402  (after the solver choice)
 
 from ...physics.material import check_range  # noqa: E402
+from ..options import TransientOptions  # noqa: E402
 
-__all__ = ["TransientMesh", "build_mesh", "DEFAULT_DX_FINE", "DEFAULT_GROWTH"]
+__all__ = ["TransientMesh", "build_mesh", "default_mesh", "default_fine_depth",
+           "DEFAULT_DX_FINE", "DEFAULT_GROWTH"]
+
+_RANGES = TransientOptions.RANGES
 
 #: Default spacing of the fine zone, in grain diameters.
 DEFAULT_DX_FINE = 0.1
 #: Default ratio of neighbouring cell sizes in the coarse bed.
 DEFAULT_GROWTH = 1.12
-#: Largest bed cell, in decay lengths lambda.
-DEFAULT_DX_MAX_LAMBDA = 1.0
 
 
 class TransientMesh:
@@ -88,9 +90,8 @@ def build_mesh(h: float, fine_depth: float, dx_fine: float = DEFAULT_DX_FINE,
         Largest cell of the coarse zone, >= dx_fine.
     """
     check_range("h", h, 0.0, math.inf)
-    check_range("dx_fine", dx_fine, 0.0, 1.0, high_open=False)
-    check_range("growth", growth, 1.0, 2.0, low_open=False, high_open=False)
-    check_range("fine_depth", fine_depth, 0.0, math.inf)
+    for name, value in (("dx_fine", dx_fine), ("growth", growth), ("fine_depth", fine_depth)):
+        _RANGES[name].check(name, value)
     dx_max = max(float(dx_max), dx_fine)
     fine_depth = min(float(fine_depth), h)
     n_fine = max(int(math.ceil(fine_depth / dx_fine - 1e-9)), 2)
@@ -116,3 +117,29 @@ def build_mesh(h: float, fine_depth: float, dx_fine: float = DEFAULT_DX_FINE,
         coarse.append(rem)
     dx = np.concatenate((np.array(coarse[::-1]), np.full(n_fine, dx_fine)))
     return TransientMesh(dx, fine_depth, dx_fine)
+
+
+def default_fine_depth(scene) -> float:
+    """Depth of the fine zone when no estimate of delta is known (covers the paper's ranges)."""
+    return float(min(scene.h, max(8.0, 4.0 * scene.V + 6.0)))
+
+
+def default_mesh(scene, n_cells: int | None = None, fine_depth: float | None = None,
+                 dx_fine: float | None = None, growth: float = DEFAULT_GROWTH,
+                 dx_max: float | None = None) -> TransientMesh:
+    """The default mesh of a scene.
+
+    ``n_cells`` (if given) sets ``dx_fine`` so that the fine zone alone holds
+    about ``n_cells`` cells (the coarse bed adds a few dozen); ``dx_max``
+    defaults to the bed's decay length lambda.
+    """
+    depth = default_fine_depth(scene) if fine_depth is None else float(fine_depth)
+    depth = min(depth, scene.h)
+    if dx_fine is None:
+        if n_cells is not None:
+            n = int(_RANGES["n_cells"].check("n_cells", n_cells))
+            dx_fine = min(depth / n, 1.0)
+        else:
+            dx_fine = DEFAULT_DX_FINE
+    return build_mesh(scene.h, depth, dx_fine=dx_fine, growth=growth,
+                      dx_max=scene.decay_length if dx_max is None else dx_max)

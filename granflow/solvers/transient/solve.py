@@ -11,8 +11,9 @@ import numpy as np
 from ...physics.material import check_range
 from ...scenes.base import Scene
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
-from .mesh import DEFAULT_GROWTH
-from .model import BOTTOM_CONDITIONS, MODES, TransientModel, default_fine_depth, default_mesh
+from ..options import TransientOptions
+from .mesh import DEFAULT_GROWTH, default_fine_depth, default_mesh
+from .model import TransientModel
 from .stepping import integrate, pseudo_transient
 
 log = logging.getLogger(__name__)
@@ -22,22 +23,15 @@ __all__ = ["solve_transient"]
 _MAX_REMESH = 2
 
 
-def solve_transient(scene: Scene, *, mode: str = "pseudo", initial=None, perturbation=None,
-                    n_cells: int | None = None, tol: float = 1e-9, max_steps: int | None = None,
-                    callback=None, **opts) -> SteadyState:
+def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=None,
+                    **options) -> SteadyState:
     """Steady state of a scene by time stepping the finite-volume equations.
 
     Parameters
     ----------
     scene : Scene
-        Planar or annular scene.
-    mode : {"pseudo", "physical"}
-        ``"pseudo"``: pseudo-transient continuation with local time steps
-        (fastest). ``"physical"``: time-accurate implicit steps with the
-        physical mass rho nu, (3/2) rho nu (the true start-up, time in units
-        d (rho_p/P)^1/2) until the relative residual falls below
-        ``physical_until`` (default 1e-4), then Newton-like continuation
-        steps with the same mass. Both converge to the same discrete steady state.
+        A scene with a bumpy wall at y = h, the erodible bed and a fixed wall
+        at y = 0 (e.g. Planar or Annular).
     initial : SteadyState or ndarray, optional
         Warm start: a previous solution (BVP or transient), interpolated onto
         the mesh, or a state vector of the model. Default: grains at rest with
@@ -46,25 +40,23 @@ def solve_transient(scene: Scene, *, mode: str = "pseudo", initial=None, perturb
         Added to the initial state: an array of the state's length
         ``[u cells..., ln T cells...]``, or ``f(y) -> (du, dlnT)`` evaluated at
         the cell centres.
-    n_cells : int, optional
-        Number of cells of the fine zone (default: spacing 0.1).
-    tol : float
-        Convergence on the largest relative residual of the cell balances,
-        in (1e-14, 1e-2).
-    max_steps : int, optional
-        Budget of time steps, in [1, 1e6] (default 400 pseudo, 3000 physical).
     callback : callable, optional
         Called after each step with a dict (step, dt, residual, delta, S).
-    **opts
-        ``bottom`` ("bed" or "adiabatic"); ``drive`` ("velocity", default,
-        or "stress" with ``S`` the prescribed wall stress: the result's
-        ``scene.V`` is then the wall velocity reached); mesh: ``fine_depth``, ``dx_fine``
-        (default 0.1), ``growth`` (default 1.12), ``dx_max`` (largest bed
-        cell, default lambda); ``dt0`` (first pseudo step, default 10 from
-        rest, 1e3 warm); ``remesh`` (bool, default True: if the interface
-        leaves the fine zone the mesh is rebuilt around it and the solve
-        continues); physical mode also ``rtol`` (local error per step,
-        default 1e-2), ``physical_until`` and ``t_end`` (default 1e6).
+    **options
+        The fields of :class:`granflow.solvers.options.TransientOptions`, with
+        their defaults and ranges there: ``mode`` ("pseudo": pseudo-transient
+        continuation with local time steps, the fastest; "physical":
+        time-accurate implicit steps with the physical mass rho nu,
+        (3/2) rho nu, the true start-up in units d (rho_p/P)^1/2, until the
+        relative residual falls below ``physical_until``, then continuation
+        steps with the same mass; both converge to the same discrete steady
+        state), ``tol`` (on the largest relative residual of the cell
+        balances), ``max_steps``, ``bottom``, ``drive`` and ``S`` (with
+        ``drive="stress"`` the result's ``scene.V`` is the wall velocity
+        reached), the mesh (``n_cells``, ``fine_depth``, ``dx_fine``,
+        ``growth``, ``dx_max``), ``dt0``, ``remesh`` (if the interface leaves
+        the fine zone the mesh is rebuilt around it and the solve continues),
+        and for the physical mode ``rtol``, ``physical_until`` and ``t_end``.
 
     Notes
     -----
@@ -83,29 +75,13 @@ def solve_transient(scene: Scene, *, mode: str = "pseudo", initial=None, perturb
     t0 = time.perf_counter()
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
-    if mode not in MODES:
-        raise ValueError(f"mode = {mode!r} is not allowed: choose one of {MODES}")
-    check_range("tol", tol, 1e-14, 1e-2)
-    if max_steps is None:
-        max_steps = 400 if mode == "pseudo" else 3000
-    max_steps = int(check_range("max_steps", max_steps, 1, 1e6, low_open=False, high_open=False))
-    bottom = opts.pop("bottom", "bed")
-    drive = opts.pop("drive", "velocity")
-    S_drive = opts.pop("S", None)
-    if bottom not in BOTTOM_CONDITIONS:
-        raise ValueError(f"bottom = {bottom!r} is not allowed: choose one of {BOTTOM_CONDITIONS}")
-    fine_depth = opts.pop("fine_depth", None)
-    dx_fine = opts.pop("dx_fine", None)
-    growth = opts.pop("growth", None)
-    dx_max = opts.pop("dx_max", None)
-    dt0 = opts.pop("dt0", None)
-    remesh = bool(opts.pop("remesh", True))
-    rtol = check_range("rtol", opts.pop("rtol", 1e-2), 0.0, 1.0)
-    physical_until = check_range("physical_until", opts.pop("physical_until", 1e-4), 0.0, 1.0)
-    t_end = check_range("t_end", opts.pop("t_end", 1e6), 0.0, math.inf)
-    if opts:
-        raise ValueError(f"unknown transient option(s) {sorted(opts)}: allowed bottom, fine_depth, "
-                         "dx_fine, growth, dx_max, dt0, remesh, rtol, physical_until, t_end")
+    opts = TransientOptions.from_kwargs(**options)
+    mode, tol, max_steps, n_cells = opts.mode, opts.tol, opts.max_steps, opts.n_cells
+    bottom = scene.bottom.thermal if opts.bottom is None else opts.bottom
+    drive, S_drive = opts.drive, opts.S
+    fine_depth, dx_fine, growth, dx_max, dt0 = (opts.fine_depth, opts.dx_fine, opts.growth,
+                                                opts.dx_max, opts.dt0)
+    remesh, rtol, physical_until, t_end = opts.remesh, opts.rtol, opts.physical_until, opts.t_end
     same_mesh = (isinstance(initial, SteadyState) and initial.method == "transient"
                  and "fine_depth" in initial.info and initial.scene.h == scene.h
                  and n_cells is None and growth is None and dx_max is None)

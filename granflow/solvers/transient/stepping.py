@@ -25,12 +25,13 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
-from ...physics.material import check_range
+from ..options import TransientOptions
 
 log = logging.getLogger(__name__)
 
 __all__ = ["jacobian", "pseudo_transient", "integrate", "StepReport"]
 
+_RANGES = TransientOptions.RANGES
 _FD_REL = 1e-7
 _MAX_DPHI = 1.5           # largest change of ln T in one step (damping)
 
@@ -55,7 +56,7 @@ def jacobian(model, x, R0=None, ev0=None):
     if ev0 is None:
         ev0 = model.evaluate(x)
     if R0 is None:
-        R0 = np.concatenate((ev0["R_u"], ev0["R_E"]))
+        R0 = ev0.residual
     hstep = _fd_steps(model, x)
     special = model.kappa_columns(ev0)
     is_special = np.zeros(n, dtype=bool)
@@ -119,11 +120,6 @@ class _StepMatrix:
         return self.cs * self.lu.solve(self.rs * R)
 
 
-def _solve_step(model, x, R, mass, dt, J):
-    """Solve (M/dt - J) dx = R with row and column equilibration."""
-    return _StepMatrix(J, mass, dt).solve(R)
-
-
 def _limit(model, dx):
     """Scale a step so that ln T changes by at most _MAX_DPHI."""
     dphi = np.max(np.abs(dx[model.n:])) if dx.size else 0.0
@@ -147,7 +143,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
         dt0 = 10.0 if model.mode == "pseudo" else 1.0
     dt = dt0
     ev = model.evaluate(x, full=True)
-    R = np.concatenate((ev["R_u"], ev["R_E"]))
+    R = ev.residual
     rel = R / model.residual_scale(x, ev)
     if not np.all(np.isfinite(rel)):
         return dict(x=x, converged=False, steps=0, residual=math.inf, history=[], rejected=0,
@@ -171,7 +167,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
         accepted = False
         for _ in range(max_retries):
             try:
-                dx = _solve_step(model, x, R, mass, dt, J)
+                dx = _StepMatrix(J, mass, dt).solve(R)
             except (RuntimeError, ValueError) as exc:    # singular matrix
                 log.debug("linear solve failed (%s); dt %g -> %g", exc, dt, dt / 4)
                 dt /= 4.0
@@ -185,7 +181,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
             xn = x + dx
             with np.errstate(all="ignore"):
                 evn = model.evaluate(xn, full=True)
-                Rn = np.concatenate((evn["R_u"], evn["R_E"]))
+                Rn = evn.residual
                 reln = Rn / model.residual_scale(xn, evn)
             if not np.all(np.isfinite(reln)):
                 dt /= 4.0
@@ -197,7 +193,6 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
                 J = jacobian(model, x, R, ev)
                 age = 1
                 continue
-            fn = _norm(reln)
             if fn > 50.0 * fnorm and fnorm > tol:
                 dt /= 4.0
                 rejected += 1
@@ -214,9 +209,8 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
         rmax = float(np.max(np.abs(rel)))
         history.append((steps, dt, rmax))
         if callback is not None:
-            yE = _top(ev, model.h)
             callback(StepReport(step=steps, t=math.nan, dt=dt, residual=rmax,
-                                delta=model.h - yE, S=float(ev["S"])))
+                                delta=model.h - ev.interface_height(model.h), S=float(ev.S)))
         log.debug("pseudo step %d: dt %.3g, residual %.3g", steps, dt, rmax)
     converged = rmax < tol
     if converged:
@@ -225,11 +219,6 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
         message = f"not converged: relative residual {rmax:.2e} after {steps} steps (max_steps)"
     return dict(x=x, converged=converged, steps=steps, residual=rmax, history=history,
                 message=message, rejected=rejected, ev=ev)
-
-
-def _top(ev, h):
-    ups = [c["yE"] for c in ev["crossings"] if c["up"]]
-    return max(ups) if ups else h
 
 
 def _newton_implicit_euler(model, x_old, M, dt, x_guess, tol_newton, max_iter, J=None):
@@ -311,10 +300,9 @@ def integrate(model, t_end, state0, *, dt0=1e-3, rtol=1e-3, max_steps=2000, dt_m
     info : dict
         steps, status ("t_end", "steady", "budget" or "failed"), message, t, residual.
     """
-    check_range("t_end", t_end, 0.0, math.inf)
-    check_range("dt0", dt0, 0.0, math.inf)
-    check_range("rtol", rtol, 0.0, 1.0)
-    max_steps = int(check_range("max_steps", max_steps, 1, 1e7, low_open=False, high_open=False))
+    for name, value in (("t_end", t_end), ("dt0", dt0), ("rtol", rtol), ("max_steps", max_steps)):
+        _RANGES[name].check(name, value)
+    max_steps = int(max_steps)
     x = np.asarray(state0, dtype=float).copy()
     if x.shape != (model.size,) or not np.all(np.isfinite(x)):
         raise ValueError(f"state0 must be a finite state vector of length {model.size}, got shape {x.shape}")

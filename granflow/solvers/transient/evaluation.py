@@ -1,0 +1,84 @@
+"""What one evaluation of the finite-volume model yields: :class:`Evaluation`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .interface import Crossing, top_interface
+
+__all__ = ["Evaluation"]
+
+
+@dataclass(slots=True)
+class Evaluation:
+    """The discrete quantities of :meth:`TransientModel.evaluate` at one state.
+
+    Arrays are per cell (n) or per face (n + 1, from y = 0 up to y = h).
+
+    Attributes
+    ----------
+    R_u, R_E : ndarray (n)
+        Steady residuals of the momentum and energy balances per unit volume.
+    F : ndarray (n + 1)
+        Momentum fluxes r^2 s at the faces.
+    Q : ndarray (n + 1)
+        Energy fluxes at the faces (positive toward the moving wall).
+    S : float
+        Shear stress at the moving wall.
+    u_h, u_B : float
+        Grain velocity at the moving wall and its slip (11).
+    T_h, phi_h, nu_h : float
+        Temperature, ln T and volume fraction at the moving wall.
+    Q_B, L_h : float
+        Energy supplied by the moving wall (12) and the correlation length there.
+    crossings : list of Crossing
+        The interfaces between bed and fast flow, from the bottom up.
+    kappa : ndarray (n)
+        Bed conductivity of each cell's bed region.
+    kappa_wall : float or None
+        Bed conductivity of a bed that reaches the moving wall (None if none does).
+    fast_frac : ndarray (n)
+        Fast fraction of each cell.
+    T, P, G, sink : ndarray (n)
+        Cell temperature, production s u', dissipation Gamma (fast cells) and
+        the bed sink kappa_b T / lambda^2 per unit volume.
+    T0 : float
+        Temperature at the fixed wall.
+    scale_u, scale_E : ndarray (n) or None
+        Magnitude of the terms of each balance (with ``full=True`` only).
+    """
+
+    R_u: np.ndarray
+    R_E: np.ndarray
+    F: np.ndarray
+    Q: np.ndarray
+    S: float
+    u_h: float
+    u_B: float
+    T_h: float
+    phi_h: float
+    nu_h: float
+    Q_B: float
+    L_h: float
+    crossings: list[Crossing]
+    kappa: np.ndarray
+    kappa_wall: float | None
+    fast_frac: np.ndarray
+    T: np.ndarray
+    P: np.ndarray
+    G: np.ndarray
+    sink: np.ndarray
+    T0: float
+    scale_u: np.ndarray | None = None
+    scale_E: np.ndarray | None = None
+
+    @property
+    def residual(self) -> np.ndarray:
+        """The state's residual [R_u, R_E]."""
+        return np.concatenate((self.R_u, self.R_E))
+
+    def interface_height(self, h: float) -> float:
+        """y_E of the interface nearest the moving wall at y = h (h when the wall is in the bed)."""
+        return top_interface(self.crossings, self.fast_frac, h)
