@@ -267,12 +267,26 @@ def test_unknown_command_and_no_command(capsys):
 
 
 # --------------------------------------------------------------------------- transient method
-def test_transient_unavailable_is_exit_2(capsys, monkeypatch):
-    """If the transient solver cannot be imported the CLI says so (no fake result)."""
+def test_broken_installation_is_an_internal_error(capsys, monkeypatch):
+    """FiPy is a hard dependency: a transient solver that cannot be imported is a bug (exit 3,
+    one line), never a fake result or a usage error."""
     monkeypatch.setitem(sys.modules, "granflow.solvers.transient", None)
     code, out, err = run_cli(capsys, "solve", "annular", "--method", "transient", "--json")
-    assert code == 2 and out == ""
-    assert "transient" in err and err.count("\n") == 1
+    assert code == 3 and out == ""
+    assert "internal error" in err and err.count("\n") == 1
+
+
+def test_solve_help_defaults_come_from_the_options_classes(capsys):
+    from granflow.solvers import BVPOptions, TransientOptions
+    code, out, _ = run_cli(capsys, "solve", "--help")
+    assert code == 0
+    text = " ".join(out.split())
+    assert f"bvp default {BVPOptions().tol:g}; transient default {TransientOptions().tol:g}" in text
+    assert f"bvp default {BVPOptions().tol:g}" == "bvp default 1e-06"
+    assert f"(default {BVPOptions().max_nodes})" in text
+    steps = TransientOptions.MAX_STEPS
+    assert f"(default {steps['pseudo']} pseudo, {steps['physical']} physical)" in text
+    assert "--mode {pseudo,physical}" in out
 
 
 def _stub_transient(monkeypatch, calls_back=False):

@@ -10,6 +10,7 @@ itself raise :class:`UsageError`; :func:`granflow.cli.main` turns it, like any
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import math
 import os
@@ -17,8 +18,9 @@ import re
 import sys
 from typing import Any, Iterable
 
-from ..physics.material import ModelOptions
-from ..scenes import Annular, Planar, Scene
+from ..physics.material import MATERIAL_RANGES, ModelOptions
+from ..scenes import SCENES, Scene
+from ..solvers.result import _num
 
 __all__ = [
     "EXIT_OK", "EXIT_NOT_CONVERGED", "EXIT_USAGE", "EXIT_INTERNAL",
@@ -37,15 +39,17 @@ EXIT_USAGE = 2
 #: An unexpected error inside granflow (a bug: please report it).
 EXIT_INTERNAL = 3
 
-#: Scene name on the command line -> scene class.
-SCENES: dict[str, type[Scene]] = {"planar": Planar, "annular": Annular}
+def _in(name: str) -> str:
+    """'in (low, high)' for a material parameter, from the material's table of ranges."""
+    return f"in {MATERIAL_RANGES[name]}"
+
 
 #: Material flags: (flag, attribute of Material, help).
 MATERIAL_FLAGS = (
-    ("--e", "e", "coefficient of normal restitution, in (0, 1)"),
-    ("--eps", "eps", "effective coefficient of restitution (friction included), in (0, 1)"),
-    ("--nu-c", "nu_c", "critical volume fraction, in (0.49, 0.64)"),
-    ("--nu-E", "nu_E", "volume fraction at the fast-flow/bed interface, in (0.49, nu_c)"),
+    ("--e", "e", f"coefficient of normal restitution, {_in('e')}"),
+    ("--eps", "eps", f"effective coefficient of restitution (friction included), {_in('eps')}"),
+    ("--nu-c", "nu_c", f"critical volume fraction, {_in('nu_c')}"),
+    ("--nu-E", "nu_E", f"volume fraction at the fast-flow/bed interface, in ({MATERIAL_RANGES['nu_E'].low:g}, nu_c)"),
     ("--psi", "psi", "bumpiness of the walls in radians, in (0, pi/2]; accepts e.g. pi/6"),
     ("--B", "B", "Richman's constant of Eq. (11); default pi/(12 sqrt 2), printed 12 pi/sqrt 2"),
 )
@@ -133,17 +137,17 @@ def add_scene_arguments(parser: argparse.ArgumentParser, *, with_V: bool = True)
     :func:`scene_from_args` fills them in.
     """
     parser.add_argument("scene", choices=tuple(SCENES),
-                        help="planar: shearing under gravity (paper sec. 2); "
-                             "annular: coaxial cylinders, no gravity (sec. 3)")
+                        help="; ".join(f"{name}: {cls.summary}" for name, cls in SCENES.items()))
     geo = parser.add_argument_group("geometry and driving (default: the paper's values)")
     geo.add_argument("--h", type=number, metavar="H",
-                     help="gap in grain diameters (planar 70, annular 50)")
+                     help=f"gap in grain diameters ({scene_defaults('h')})")
     if with_V:
         geo.add_argument("--V", type=number, metavar="V",
                          help="velocity of the moving wall in units of (P/rho_p)^1/2 "
-                              "(planar 2, annular 2.5)")
+                              f"({scene_defaults('V')})")
     geo.add_argument("--g", type=number, metavar="G",
-                     help="gravity in units of P/(rho_p d), planar only (0.05)")
+                     help=f"gravity in units of P/(rho_p d) ({scene_defaults('g')}; the other "
+                          "scenes have no gravity)")
     mat = parser.add_argument_group(
         "material (default: the paper's set of the scene, planar sec. 2.3, annular sec. 3.3)")
     for flag, dest, text in MATERIAL_FLAGS:
@@ -153,6 +157,16 @@ def add_scene_arguments(parser: argparse.ArgumentParser, *, with_V: bool = True)
         allowed = ModelOptions._ALLOWED[dest]
         opt.add_argument(flag, dest=dest, choices=allowed, default=None,
                          help=f"{text} (default {allowed[0]})")
+
+
+def scene_defaults(name: str) -> str:
+    """The default of a constructor argument in every scene that takes it, e.g. 'planar 70, annular 50'."""
+    out = []
+    for kind, cls in SCENES.items():
+        param = inspect.signature(cls).parameters.get(name)
+        if param is not None and param.default is not inspect.Parameter.empty:
+            out.append(f"{kind} {param.default:g}")
+    return ", ".join(out)
 
 
 def scene_from_args(args: argparse.Namespace, **overrides) -> Scene:
@@ -235,7 +249,7 @@ def jsonable(value: Any) -> Any:
     if isinstance(value, int):
         return value
     if isinstance(value, float):
-        return value if math.isfinite(value) else None
+        return _num(value)
     return None
 
 

@@ -18,8 +18,10 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from dataclasses import fields
 
 from .. import __version__, solvers
+from ..solvers.options import DEFAULT_DX_FINE, TransientOptions
 from ..solvers.result import SteadyState
 from .common import (EXIT_NOT_CONVERGED, EXIT_OK, UsageError, add_output_arguments,
                      add_scene_arguments, check_output_path, number, positive_int, print_json,
@@ -29,38 +31,55 @@ __all__ = ["add_parser", "run"]
 
 log = logging.getLogger(__name__)
 
-#: Advanced solver flags: (flag, solver option, type, methods it applies to, help).
+#: Advanced solver flags: (flag, solver option, type, help). The methods a flag
+#: applies to, its choices and its defaults come from the options classes of
+#: :data:`granflow.solvers.METHODS`.
 SOLVER_FLAGS = (
-    ("--tol", "tol", number, ("bvp", "transient"),
-     "convergence tolerance: residual of solve_bvp (default 1e-8) or largest relative "
-     "residual of the cell balances (transient, default 1e-9)"),
-    ("--max-nodes", "max_nodes", positive_int, ("bvp",),
-     "bvp: node budget of solve_bvp (default 20000)"),
-    ("--bed-points", "bed_points", positive_int, ("bvp",),
-     "bvp: number of output points in the bed (default 400)"),
-    ("--max-steps", "max_steps", positive_int, ("transient",),
-     "transient: budget of time steps (default 400)"),
-    ("--n-cells", "n_cells", positive_int, ("transient",),
-     "transient: number of cells of the fine zone (default: spacing 0.1)"),
-    ("--mode", "mode", str, ("transient",),
-     "transient: pseudo (pseudo-transient continuation, default) or physical (true "
-     "start-up dynamics first)"),
+    ("--tol", "tol", number,
+     "convergence tolerance: residual of solve_bvp (bvp) or largest relative residual of "
+     "the cell balances (transient)"),
+    ("--max-nodes", "max_nodes", positive_int, "node budget of solve_bvp"),
+    ("--bed-points", "bed_points", positive_int, "number of output points in the bed"),
+    ("--max-steps", "max_steps", positive_int, "budget of time steps"),
+    ("--n-cells", "n_cells", positive_int, "number of cells of the fine zone"),
+    ("--mode", "mode", str,
+     "pseudo (pseudo-transient continuation) or physical (true start-up dynamics first)"),
 )
+
+#: Default of an option that its class leaves to the solver, in words.
+_SOLVER_CHOICE = {"max_steps": ", ".join(f"{n} {m}" for m, n in TransientOptions.MAX_STEPS.items()),
+                  "n_cells": f"spacing {DEFAULT_DX_FINE:g}"}
+
+
+def _methods_of(dest: str) -> tuple[str, ...]:
+    """The methods whose options class has the option ``dest``."""
+    return tuple(name for name, m in solvers.METHODS.items() if dest in m.options.names())
+
+
+def _flag_help(dest: str, text: str) -> str:
+    """The help of a solver flag: the methods it applies to and their defaults."""
+    methods = _methods_of(dest)
+    shown = []
+    for name in methods:
+        default = solvers.METHODS[name].options.defaults()[dest]
+        value = _SOLVER_CHOICE.get(dest, "") if default is None else (
+            f"{default:g}" if isinstance(default, float) else str(default))
+        shown.append(f"{name} default {value}" if len(methods) > 1 else f"default {value}")
+    return f"{' or '.join(methods)}: {text} ({'; '.join(shown)})"
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``solve`` command."""
     p = subparsers.add_parser(
-        "solve", help="steady state of the planar or annular scene",
+        "solve", help="steady state of one scene",
         description="Steady state (profiles u, nu, T, Q; delta; S) of one scene. Every "
                     "parameter defaults to the paper's value for the scene.",
         epilog="Exit codes: 0 converged, 1 not converged (the output says why), "
                "2 bad input.")
     add_scene_arguments(p)
-    p.add_argument("--method", choices=solvers.METHODS, default="bvp",
-                   help="bvp: the paper's method (fast flow as a boundary-value problem "
-                        "matched to the analytic bed); transient: finite volumes relaxing "
-                        "to steady state (default bvp)")
+    p.add_argument("--method", choices=tuple(solvers.METHODS), default="bvp",
+                   help="; ".join(f"{name}: {m.summary}" for name, m in solvers.METHODS.items())
+                        + " (default bvp)")
     add_output_arguments(p)
     p.add_argument("--profile", metavar="FILE.csv",
                    help="write the profiles y, u, nu, T, Q over [0, h] to this CSV file "
@@ -69,14 +88,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="show the progress of a transient run on stderr (default: when "
                         "stderr is a terminal)")
     adv = p.add_argument_group("advanced solver options (each names the methods it applies to)")
-    for flag, dest, typ, _, text in SOLVER_FLAGS:
-        kw = dict(choices=("pseudo", "physical")) if dest == "mode" else {}
-        adv.add_argument(flag, dest=dest, type=typ, default=None, help=text, **kw)
+    for flag, dest, typ, text in SOLVER_FLAGS:
+        choices = {m.options.CHOICES[dest] for m in solvers.METHODS.values()
+                   if dest in m.options.CHOICES}
+        kw = dict(choices=choices.pop()) if choices else {}
+        adv.add_argument(flag, dest=dest, type=typ, default=None, help=_flag_help(dest, text), **kw)
     return p
 
 
 def _solver_options(args: argparse.Namespace) -> dict:
-    given = [(flag, dest, methods) for flag, dest, _, methods, _ in SOLVER_FLAGS
+    given = [(flag, dest, _methods_of(dest)) for flag, dest, _, _ in SOLVER_FLAGS
              if getattr(args, dest, None) is not None]
     wrong = [f"{flag} applies to --method {' or '.join(methods)} only"
              for flag, _, methods in given if args.method not in methods]
@@ -123,9 +144,6 @@ def run(args: argparse.Namespace) -> int:
     log.info("solving %r with method %s", scene, args.method)
     try:
         result = solvers.solve(scene, method=args.method, **options)
-    except ImportError as exc:
-        raise UsageError(f"--method {args.method} is not available in this installation "
-                         f"({type(exc).__name__}: {exc})") from None
     finally:
         if progress is not None:
             progress.close()
@@ -163,8 +181,7 @@ def format_table(result: SteadyState, profile: str | None = None) -> str:
         ("scene", f"{sc.kind}: {geometry}"),
         ("material", f"e = {m.e:g}, eps = {m.eps:g}, nu_c = {m.nu_c:g}, nu_E = {m.nu_E:g}, "
                      f"psi = {m.psi:.6g}, B = {m.B:.6g}"),
-        ("options", f"correlation_length = {s['correlation_length']}, "
-                    f"interface_L = {s['interface_L']}, bed_flux = {s['bed_flux']}"),
+        ("options", ", ".join(f"{f.name} = {s[f.name]}" for f in fields(sc.options))),
         ("method", result.method),
         ("outcome", outcome),
     ]

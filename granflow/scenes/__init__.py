@@ -1,7 +1,16 @@
-"""Scenes: the two flow configurations of the paper."""
+"""Scenes: the two flow configurations of the paper, and the boundaries scenes are made of.
+
+:data:`SCENES` maps a scene's ``kind`` to its class (the command line's scene
+argument); a new scene is a module of this package and one entry there.
+"""
 
 from .base import Scene, Units
+from .boundaries import Boundary, BumpyWall, ErodibleBed, FixedBumpyWall, MovingBumpyWall
 from .planar import Planar
 from .annular import Annular
 
-__all__ = ["Scene", "Units", "Planar", "Annular"]
+#: Scene name -> scene class.
+SCENES = {cls.kind: cls for cls in (Planar, Annular)}
+
+__all__ = ["Scene", "Units", "Planar", "Annular", "SCENES", "Boundary", "BumpyWall",
+           "MovingBumpyWall", "FixedBumpyWall", "ErodibleBed"]

@@ -31,6 +31,7 @@ class Annular(Scene):
     """
 
     kind = "annular"
+    summary = "coaxial cylinders, no gravity (sec. 3)"
     has_gravity = False
 
     def __init__(self, h: float = 50.0, V: float = 2.5,

@@ -98,6 +98,8 @@ class Scene(ABC):
 
     #: Name of the scene (the CLI's scene argument).
     kind = "scene"
+    #: One line on what the scene is (the CLI's help).
+    summary = ""
     #: Whether the scene takes a gravity g (a constructor argument).
     has_gravity = False
 

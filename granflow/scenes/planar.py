@@ -37,6 +37,7 @@ class Planar(Scene):
     """
 
     kind = "planar"
+    summary = "shearing under gravity (paper sec. 2)"
     has_gravity = True
 
     def __init__(self, h: float = 70.0, V: float = 2.0, g: float = 0.05,

@@ -121,7 +121,7 @@ def energy_budget(res: SteadyState) -> dict:
         p = sc.pressure(yy)
         nu, _ = closures.nu_from_pressure(p, TT, m)
         n2g = closures.nu2g0_from_pressure(p, TT, m)
-        s = res.S * sc.stress_shape(yy)
+        s = sc.shear_stress(yy, res.S)
         du = s / closures.viscosity(p, TT, m)
         return nu, n2g, s, du
 
@@ -141,7 +141,7 @@ def energy_budget(res: SteadyState) -> dict:
         _, _, s, du = local(yb, ub, Tb)
         # Bed dissipation of Eq. (15) with the uniform conductivity that carries the
         # interface flux: kappa_b T / lambda^2, kappa_b = -Q_E lambda / T_E.
-        kappa = -Q_bed * lam / T_E
+        kappa = sc.interface.conductivity(Q_bed, T_E, lam)
         diss_bed = kappa / lam ** 2 * integrate_positive(Tb, yb)
         production_bed = integrate_positive(s * du, yb)
     else:
@@ -184,8 +184,9 @@ def check_invariants(res: SteadyState, energy_tol: float | None = None) -> list[
     if not (np.all(np.isfinite(res.u)) and np.all(np.isfinite(res.T))
             and np.all(np.isfinite(res.nu)) and np.all(np.isfinite(res.Q))):
         return ["non-finite profile values"]
-    if abs(res.u[0]) > 1e-8 * sc.V:
-        bad.append(f"u(0) = {res.u[0]:.3g} is not 0")
+    u_0 = sc.bottom.velocity
+    if abs(res.u[0] - u_0) > 1e-8 * sc.V:
+        bad.append(f"u(0) = {res.u[0]:.3g} is not the fixed wall's {u_0:g}")
     if np.any(np.diff(res.u) < -1e-12 * sc.V):
         bad.append("u does not rise monotonically")
     if abs(res.u[-1] - (sc.V - res.u_slip)) > 1e-6 * sc.V:

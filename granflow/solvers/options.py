@@ -19,12 +19,17 @@ from typing import Any, ClassVar
 from ..physics.material import Range
 from ..scenes.boundaries import DRIVES, S_RANGE, THERMAL_CONDITIONS
 
-__all__ = ["SolverOptions", "BVPOptions", "TransientOptions", "MODES", "BOTTOM_CONDITIONS"]
+__all__ = ["SolverOptions", "BVPOptions", "TransientOptions", "MODES", "BOTTOM_CONDITIONS",
+           "DEFAULT_DX_FINE", "DEFAULT_GROWTH"]
 
 #: Time-stepping modes of the transient solver.
 MODES = ("pseudo", "physical")
 #: Conditions on T at the fixed wall where the bed reaches it.
 BOTTOM_CONDITIONS = THERMAL_CONDITIONS
+#: Default spacing of the fine zone of the transient mesh, in grain diameters.
+DEFAULT_DX_FINE = 0.1
+#: Default ratio of neighbouring cell sizes in the coarse bed of the transient mesh.
+DEFAULT_GROWTH = 1.12
 
 
 @dataclass(frozen=True)

@@ -23,17 +23,13 @@ os.environ.setdefault("FIPY_SOLVERS", "scipy")
 from fipy import Grid1D  # noqa: E402  (after the solver choice)
 
 from ...physics.material import check_range  # noqa: E402
-from ..options import TransientOptions  # noqa: E402
+from ..options import DEFAULT_DX_FINE, DEFAULT_GROWTH, TransientOptions  # noqa: E402
 
 __all__ = ["TransientMesh", "build_mesh", "default_mesh", "default_fine_depth",
            "DEFAULT_DX_FINE", "DEFAULT_GROWTH"]
 
 _RANGES = TransientOptions.RANGES
 
-#: Default spacing of the fine zone, in grain diameters.
-DEFAULT_DX_FINE = 0.1
-#: Default ratio of neighbouring cell sizes in the coarse bed.
-DEFAULT_GROWTH = 1.12
 
 
 class TransientMesh:
