@@ -145,3 +145,54 @@ def test_boundary_functions_are_fp_clean():
         bc.wall_slip(0.5, T, PL)
         bc.wall_energy_flux(0.5, 0.1, T, 1.5, PL)
         bc.bed_energy_flux(1.0, T, 1.9, PL)
+
+
+# --------------------------------------------------------------------------- boundary objects
+def test_bumpy_walls_act_by_their_outward_normal():
+    from granflow.scenes.boundaries import BumpyWall, FixedBumpyWall, MovingBumpyWall
+    c = 2.223539574086165                      # slip coefficient of the planar set (above)
+    top = MovingBumpyWall(70.0, 2.0, PL)
+    bottom = BumpyWall(0.0, -1, 0.0, PL)       # a bumpy wall below a fast flow
+    s, T, p = 0.44, 0.04, 1.0
+    u_B = top.slip(s, T, p)
+    assert u_B == pytest.approx(c * 0.44 * 0.2, rel=1e-13)
+    # top: u(h) = V - u_B, Q(h) = -Q_B; bottom: u(0) = u_B, Q(0) = +Q_B
+    assert top.grain_velocity(u_B) == pytest.approx(2.0 - c * 0.088, rel=1e-13)
+    assert bottom.grain_velocity(bottom.slip(s, T, p)) == pytest.approx(c * 0.088, rel=1e-13)
+    assert top.energy_flux(0.3) == -0.3 and bottom.energy_flux(0.3) == 0.3
+    assert top.velocity_for(top.grain_velocity(u_B), u_B) == pytest.approx(2.0, rel=1e-15)
+    # the Robin form u + n l u' = V_w of the slip, with s = eta u'
+    eta, du = 1.7, 0.25
+    for wall in (top, bottom):
+        ell = wall.slip_length(T, eta, p=2.0)
+        u_w = wall.grain_velocity(wall.slip(eta * du, T, p=2.0))
+        assert u_w + wall.normal * ell * du == pytest.approx(wall.velocity, abs=1e-15)
+    # a fixed wall that the bed reaches: T'(0) = T(0)/lambda, or no flux
+    fixed = FixedBumpyWall(PL)
+    assert (fixed.position, fixed.normal, fixed.velocity, fixed.thermal) == (0.0, -1, 0.0, "bed")
+    assert fixed.log_temperature_slope(2.5) == 0.4
+    assert fixed.log_temperature_slope(2.5, "adiabatic") == 0.0
+    with pytest.raises(ValueError, match="^bottom "):
+        fixed.log_temperature_slope(2.5, "warm")
+    with pytest.raises(ValueError, match="^normal "):
+        BumpyWall(0.0, 0, 0.0, PL)
+
+
+def test_erodible_bed_by_its_normal():
+    from granflow.physics import closures as cl
+    from granflow.scenes.boundaries import ErodibleBed
+    below, above = ErodibleBed(PL), ErodibleBed(PL, normal=1)
+    Q13 = bc.bed_energy_flux(1.222, 2.74e-3, 1.9516981, PL)
+    assert Q13 < 0
+    assert below.energy_flux(1.222, 2.74e-3, 1.9516981) == Q13      # into a bed below: downward
+    assert above.energy_flux(1.222, 2.74e-3, 1.9516981) == -Q13     # into a bed above: upward
+    # nu = nu_E at T_E: the switch temperature of the scenes' tests, 0.007/(3.8 * 2 * 0.58^2)
+    assert below.temperature(1.0) == pytest.approx(0.007 / (3.8 * 2 * 0.58 ** 2), rel=1e-12)
+    # the interface L: Eq. (7) at the interface state, or (16) with interface_L = "bed"
+    assert below.correlation_length(0.58, 2.74e-3, 3.0) == pytest.approx(
+        cl.correlation_length(0.58, 2.74e-3, 3.0, PL), rel=1e-15)
+    bed_L = ErodibleBed(PL, ModelOptions(interface_L="bed")).correlation_length(0.58, 2.74e-3, 3.0)
+    assert bed_L == pytest.approx(1 + 0.52 * 0.097 / 0.053, rel=1e-14)
+    # the conductivity that draws Q_E under (17): -kappa T_E / lambda = Q_E
+    kappa = below.conductivity(Q13, 2.74e-3, 1.38)
+    assert -kappa * 2.74e-3 / 1.38 == pytest.approx(Q13, rel=1e-15)
