@@ -10,7 +10,7 @@ Quick use::
 from .physics.material import (ANNULAR_PAPER, B_RICHMAN_LIKELY, B_RICHMAN_PRINTED, CITATION,
                                PLANAR_PAPER, Material, ModelOptions)
 from .scenes import Annular, Planar, Scene, Units
-from .solvers import METHODS, SteadyState, solve, solve_bvp
+from .solvers import METHODS, BVPOptions, SteadyState, TransientOptions, solve, solve_bvp
 from .solvers.bed_profiles import onset_velocity
 from .studies import Branch, branch, point_stability, state_stability, states_at, sweep
 
@@ -30,6 +30,6 @@ def __getattr__(name):
 
 __all__ = ["Material", "ModelOptions", "PLANAR_PAPER", "ANNULAR_PAPER", "B_RICHMAN_LIKELY",
            "B_RICHMAN_PRINTED", "CITATION", "Scene", "Units", "Planar", "Annular", "solve",
-           "solve_bvp", "SteadyState", "METHODS", "onset_velocity", "solve_transient",
+           "solve_bvp", "SteadyState", "METHODS", "BVPOptions", "TransientOptions", "onset_velocity", "solve_transient",
            "TransientModel", "branch", "Branch", "states_at", "point_stability",
            "state_stability", "sweep", "__version__"]
