@@ -11,11 +11,15 @@ parameters (delta, S), with the five conditions of sections 2.1/3.1:
 velocity V that produces it (four conditions, unknown S), the mode used to
 trace branches through folds.
 
-The initial guess is built without user input: the ODEs are integrated upward
-from the interface (where three of the five conditions fix the state) for a
-trial delta, which gives a guess that satisfies the ODEs and the interface
-conditions exactly; a secant iteration in delta on the prescribed-delta
-problem then brings V close to its target before the full problem is solved.
+``solve_bvp(scene, S=s)`` prescribes the wall stress (four conditions, unknown
+delta) and returns the V it reaches.
+
+The problem itself and its initial guess are in :mod:`.bvp_problem`: the ODEs
+are integrated upward from the interface (where three of the five conditions
+fix the state) for a trial delta, which gives a guess that satisfies the ODEs
+and the interface conditions exactly; here a secant iteration in delta on the
+prescribed-delta problem then brings V close to its target before the full
+problem is solved.
 """
 
 from __future__ import annotations
@@ -25,13 +29,13 @@ import math
 import time
 
 import numpy as np
-from scipy.integrate import solve_bvp as _scipy_solve_bvp, solve_ivp
+from scipy.integrate import solve_bvp as _scipy_solve_bvp
 
 from ..physics.material import check_range
 from ..scenes.base import Scene
 from ..scenes.boundaries import S_RANGE, check_layout
 from .bed_profiles import bed_profiles, no_fast_flow_state, onset_velocity
-from .fast_layer import FastLayer
+from .bvp_problem import FastLayerProblem, guess_S, initial_guess
 from .options import BVPOptions
 from .result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 
@@ -39,138 +43,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["solve_bvp", "BVPOptions"]
 
-_Z_BLOWUP = 8.0          # ln T beyond which an upward integration is abandoned
 _MAX_SECANT = 40         # bound on the secant iterations in delta
-_GUESS_NODES = 41
-
-
-class _Problem:
-    """The fast-layer BVP of one scene, in the mapped coordinate x.
-
-    The layer runs from the scene's erodible bed (x = 0, y = y_w - delta) to
-    its moving wall (x = 1, y = y_w). Of the two parameters delta and S, either
-    may be prescribed; the conditions are then the five of the module
-    docstring, or four without the wall velocity (V is an outcome).
-    """
-
-    def __init__(self, scene: Scene):
-        self.scene = scene
-        self.fl = FastLayer(scene)
-        self.h = scene.h
-        self.y_w = self.fl.wall.position
-
-    def y_of(self, x, delta):
-        return self.y_w - delta * (1.0 - x)
-
-    def conditions(self, Ya, Yb, delta, S, with_velocity: bool):
-        """Residuals of the interface conditions and the wall conditions (u only ``with_velocity``)."""
-        T_E, u_E, Q_E = self.fl.interface_values(delta, S)
-        u_h, Q_h, _ = self.fl.wall_values(Yb[0], S)
-        if with_velocity:
-            return np.array([Ya[0] - math.log(T_E), Ya[1] - u_E, Ya[2] - Q_E,
-                             Yb[1] - u_h, Yb[2] - Q_h])
-        return np.array([Ya[0] - math.log(T_E), Ya[1] - u_E, Ya[2] - Q_E, Yb[2] - Q_h])
-
-    def system(self, delta: float | None = None, S: float | None = None):
-        """``(fun, bc)`` for solve_bvp; the unknown parameters are those not prescribed.
-
-        Nothing prescribed: p = (delta, S), five conditions. ``delta`` given:
-        p = (S,); ``S`` given: p = (delta,); four conditions each.
-        """
-        rhs, y_of, cond = self.fl.rhs, self.y_of, self.conditions
-        if delta is None and S is None:
-            return (lambda x, Y, p: p[0] * rhs(y_of(x, p[0]), Y, p[1]),
-                    lambda Ya, Yb, p: cond(Ya, Yb, p[0], p[1], True))
-        if S is None:
-            return (lambda x, Y, p: delta * rhs(y_of(x, delta), Y, p[0]),
-                    lambda Ya, Yb, p: cond(Ya, Yb, delta, p[0], False))
-        if delta is None:
-            return (lambda x, Y, p: p[0] * rhs(y_of(x, p[0]), Y, S),
-                    lambda Ya, Yb, p: cond(Ya, Yb, p[0], S, False))
-        raise ValueError("prescribe at most one of delta and S")
-
-    def wall_velocity(self, Yb, S):
-        """V that goes with the wall state Yb: u(h) + u_B."""
-        _, _, u_B = self.fl.wall_values(Yb[0], S)
-        return float(self.fl.wall.velocity_for(Yb[1], u_B))
-
-    def shoot(self, delta, S, x):
-        """Integrate upward from the interface; None if T runs away."""
-        T_E, u_E, Q_E = self.fl.interface_values(delta, S)
-        z0 = math.log(T_E)
-
-        fun = self.system(delta=delta)[0]
-
-        def f(xx, Y):
-            return fun(np.atleast_1d(xx), Y.reshape(3, -1), [S]).ravel()
-
-        def runaway(xx, Y):
-            return Y[0] - _Z_BLOWUP
-        runaway.terminal = True
-
-        def collapse(xx, Y):
-            return Y[0] - (z0 - 5.0)
-        collapse.terminal = True
-        sol = solve_ivp(f, (0.0, 1.0), [z0, u_E, Q_E], t_eval=x, rtol=1e-6, atol=1e-9,
-                        events=(runaway, collapse))
-        if sol.status != 0 or sol.y.shape[1] != x.size or not np.all(np.isfinite(sol.y)):
-            return None
-        return sol.y
-
-
-def _guess_S(scene: Scene) -> float:
-    """Centre of the scan for S: the stress of the state without fast flow."""
-    S = no_fast_flow_state(scene, np.array([scene.h]))["S"]
-    return S if math.isfinite(S) and S > 0 else 0.4
-
-
-def _wall_energy_residual(prob: _Problem, Y, S) -> float:
-    """Q(h) + Q_B: the wall energy condition (12) left unsatisfied by a shot profile."""
-    _, Q_h, _ = prob.fl.wall_values(Y[0, -1], S)
-    return float(Y[2, -1] - Q_h)
-
-
-def _initial_guess(prob: _Problem, delta0: float, S0: float):
-    """Mesh, profiles and S for a trial delta, by shooting from the interface.
-
-    For each trial delta (shrunk until integrations survive) S is scanned on a
-    geometric grid; where the wall energy residual changes sign the root is
-    bracketed and refined, so the guess satisfies the ODEs, the three interface
-    conditions and (nearly) the wall energy condition. Returns
-    (delta, x, Y, S) or None.
-    """
-    x = np.linspace(0.0, 1.0, _GUESS_NODES)
-    delta = delta0
-    grid = S0 * np.geomspace(0.25, 2.5, 12)
-    for _ in range(30):
-        shots = []
-        for S in grid:
-            Y = prob.shoot(delta, S, x)
-            shots.append((S, Y, _wall_energy_residual(prob, Y, S) if Y is not None else math.nan))
-        ok = [(S, Y, R) for S, Y, R in shots if Y is not None and math.isfinite(R)]
-        if ok:
-            for (Sa, Ya, Ra), (Sb, Yb, Rb) in zip(shots[:-1], shots[1:]):
-                if Ya is not None and Yb is not None and math.isfinite(Ra) and math.isfinite(Rb) \
-                        and np.sign(Ra) != np.sign(Rb):
-                    for _ in range(30):             # bisection, bounded
-                        Sm = 0.5 * (Sa + Sb)
-                        Ym = prob.shoot(delta, Sm, x)
-                        Rm = _wall_energy_residual(prob, Ym, Sm) if Ym is not None else math.nan
-                        if not math.isfinite(Rm):
-                            break
-                        if np.sign(Rm) == np.sign(Ra):
-                            Sa, Ya, Ra = Sm, Ym, Rm
-                        else:
-                            Sb, Yb, Rb = Sm, Ym, Rm
-                        if abs(Sb - Sa) < 1e-4 * Sa:
-                            break
-                    S, Y, _ = min(((Sa, Ya, Ra), (Sb, Yb, Rb)), key=lambda t: abs(t[2]))
-                    return delta, x, Y, S
-            S, Y, _ = min(ok, key=lambda t: abs(t[2]))
-            return delta, x, Y, S
-        delta *= 0.7
-    return None
-
 
 #: Tolerance of the intermediate prescribed-delta solves of a search (the final
 #: solve uses the user's tol); they only have to locate delta.
@@ -181,7 +54,7 @@ _SEARCH_TOL = 1e-5
 _SEARCH_NODES = 3000
 
 
-def _solve_delta(prob: _Problem, delta, x, Y, S, opts, tol=None):
+def _solve_delta(prob: FastLayerProblem, delta, x, Y, S, opts, tol=None):
     """Prescribed-delta solve; with ``tol`` given, an intermediate search step."""
     fun, bc = prob.system(delta=delta)
     if tol is None:
@@ -190,7 +63,7 @@ def _solve_delta(prob: _Problem, delta, x, Y, S, opts, tol=None):
                             max_nodes=min(opts.max_nodes, _SEARCH_NODES))
 
 
-def _assemble(prob: _Problem, sol, delta, S, opts, method_info, t0, status, message):
+def _assemble(prob: FastLayerProblem, sol, delta, S, opts, method_info, t0, status, message):
     """Profiles over [0, h] from a fast-layer solution and the analytic bed."""
     sc = prob.scene
     fl = prob.fl
@@ -267,7 +140,7 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
         raise ValueError(f"method 'bvp' cannot solve the {scene.kind} scene: it has a body force, "
                          "and the BVP's stress distribution and analytic bed assume none "
                          "(use method='transient')")
-    prob = _Problem(scene)
+    prob = FastLayerProblem(scene)
     V_on = onset_velocity(scene)
     with np.errstate(all="ignore"):
         if delta is not None and S is not None:
@@ -289,7 +162,7 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
 _WARM_NODES = 201
 
 
-def _warm(prob: _Problem, guess: SteadyState):
+def _warm(prob: FastLayerProblem, guess: SteadyState):
     fl = guess.info.get("fast_layer") if guess is not None else None
     if not fl or guess.method != "bvp" or not guess.success or guess.delta <= 0:
         return None
@@ -332,7 +205,7 @@ def _solve_prescribed_delta(prob, delta, guess, opts, t0):
     if warm is not None:
         d0, x, Y, S = warm
     else:
-        g = _initial_guess(prob, delta, _guess_S(sc))
+        g = initial_guess(prob, delta, guess_S(sc))
         if g is None:
             return _failure(sc, t0, STATUS_FAILED, "could not build an initial guess for "
                             f"delta = {delta:g}: the upward integration ran away")
@@ -347,12 +220,12 @@ def _solve_prescribed_delta(prob, delta, guess, opts, t0):
     if status == STATUS_SUCCESS and not (math.isfinite(V) and V > 0):
         return _failure(sc, t0, STATUS_FAILED, f"delta = {delta:g} gives a non-positive wall velocity")
     new_scene = sc.with_V(V) if status == STATUS_SUCCESS else sc
-    prob2 = _Problem(new_scene)
+    prob2 = FastLayerProblem(new_scene)
     return _assemble(prob2, sol, delta, S, opts, dict(mode="prescribed delta", V=V), t0, status,
                      "converged (delta prescribed)" if sol.status == 0 else f"solve_bvp: {sol.message}")
 
 
-def _secant_in_delta(prob: _Problem, opts, start, history):
+def _secant_in_delta(prob: FastLayerProblem, opts, start, history):
     """Secant iteration on delta with the prescribed-delta problem until V(delta) ~ V.
 
     ``start`` is (delta, x, Y, S) of a warm start, or None for the cold guess.
@@ -360,9 +233,9 @@ def _secant_in_delta(prob: _Problem, opts, start, history):
     """
     sc = prob.scene
     V = sc.V
-    S0 = _guess_S(sc)
+    S0 = guess_S(sc)
     if start is None:
-        g = _initial_guess(prob, min(max(2.0 * V, 1.0), 0.5 * sc.h), S0)
+        g = initial_guess(prob, min(max(2.0 * V, 1.0), 0.5 * sc.h), S0)
         if g is None:
             return "could not build an initial guess: the upward integration from the " \
                    "interface ran away for every trial delta"
@@ -380,7 +253,7 @@ def _secant_in_delta(prob: _Problem, opts, start, history):
                 x, Y, S = pts[-1][2], pts[-1][3], pts[-1][4]
                 continue
             delta *= 0.7
-            gg = _initial_guess(prob, delta, S0)
+            gg = initial_guess(prob, delta, S0)
             if gg is None:
                 break
             delta, x, Y, S = gg
@@ -404,7 +277,7 @@ def _secant_in_delta(prob: _Problem, opts, start, history):
     return f"secant iteration in delta did not reach V = {V:g} in {_MAX_SECANT} steps"
 
 
-def _diagnose(prob: _Problem, opts, V_on) -> str:
+def _diagnose(prob: FastLayerProblem, opts, V_on) -> str:
     """Why no fast-flow state was found: compare V with the range of V(delta) on a coarse sample."""
     sc = prob.scene
     Vs = []
@@ -423,7 +296,7 @@ def _diagnose(prob: _Problem, opts, V_on) -> str:
     return f"; sampled fast-flow branch covers V in [{lo:.4g}, {hi:.4g}] for delta in (0, h)"
 
 
-def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
+def _solve_prescribed_V(prob: FastLayerProblem, guess, opts, t0, V_on) -> SteadyState:
     sc = prob.scene
     history: list = []
     info = dict(mode="prescribed V", history=history, onset_velocity=V_on, fast_flow=True)
@@ -458,7 +331,7 @@ def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
     return _assemble(prob, sol, delta, S, opts, info, t0, STATUS_SUCCESS, "converged")
 
 
-def _solve_prescribed_S(prob: _Problem, S_target: float, guess, opts, t0) -> SteadyState:
+def _solve_prescribed_S(prob: FastLayerProblem, S_target: float, guess, opts, t0) -> SteadyState:
     """Stress-driven wall: secant in delta on S(delta), then the BVP with unknown delta."""
     sc = prob.scene
     start = guess if _warm(prob, guess) is not None else _solve_prescribed_V(
@@ -495,6 +368,6 @@ def _solve_prescribed_S(prob: _Problem, S_target: float, guess, opts, t0) -> Ste
                         f"stress-driven BVP: {sol.message}")
     delta = float(sol.p[0])
     V = prob.wall_velocity(sol.y[:, -1], S_target)
-    prob2 = _Problem(sc.with_V(V))
+    prob2 = FastLayerProblem(sc.with_V(V))
     return _assemble(prob2, sol, delta, S_target, opts, dict(mode="prescribed S", V=V), t0,
                      STATUS_SUCCESS, "converged (S prescribed)")
