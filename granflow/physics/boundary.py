@@ -86,18 +86,20 @@ def bed_energy_flux(p_E, T_E, L, mat: Material, options: ModelOptions | None = N
     return Q
 
 
-def interface_correlation_length(nu, T, du, mat: Material, options: ModelOptions | None = None):
+def interface_correlation_length(nu, T, du, mat: Material, options: ModelOptions | None = None,
+                                 L_fast=None):
     """The correlation length L_{h-delta} that enters the bed flux (13)/(25).
 
     ``options.interface_L == "fast"`` (default): Eq. (7) with the fast-flow
-    state at the interface (volume fraction nu, temperature T, shear rate du);
+    state at the interface (volume fraction nu, temperature T, shear rate du),
+    or ``L_fast`` when the caller has already evaluated (7) there;
     ``"bed"``: L of Eq. (16), the value behind the decay length (15). Where
     the bed reaches the moving wall (no fast flow) the same rule applies with
     the wall state, the delta -> 0 limit of the fast-flow conditions.
     """
     if options is not None and options.interface_L == "bed":
         return bed_correlation_length(mat)
-    return correlation_length(nu, T, du, mat, options)
+    return correlation_length(nu, T, du, mat, options) if L_fast is None else L_fast
 
 
 def bed_conductivity_for_flux(Q_E, T_E, lam):

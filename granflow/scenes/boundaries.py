@@ -214,9 +214,12 @@ class ErodibleBed(Boundary):
         """T_E at which the pressure p holds nu = nu_E, Eq. (2)."""
         return closures.temperature_at(self.nu_E, p, self.material, dnu=self.dnu_E)
 
-    def correlation_length(self, nu, T, du):
-        """L of the bed flux (13)/(25), by ``options.interface_L`` (fast-flow state nu, T, du)."""
-        return boundary.interface_correlation_length(nu, T, du, self.material, self.options)
+    def correlation_length(self, nu, T, du, L_fast=None):
+        """L of the bed flux (13)/(25), by ``options.interface_L`` (fast-flow state nu, T, du).
+
+        ``L_fast``: Eq. (7) at that state, when already evaluated.
+        """
+        return boundary.interface_correlation_length(nu, T, du, self.material, self.options, L_fast)
 
     def energy_flux(self, p, T, L):
         """The flux Q (positive toward +y) the bed draws at the interface: (13)/(25) by the normal."""

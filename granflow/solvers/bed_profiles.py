@@ -48,7 +48,7 @@ def _wall_lengths(scene: Scene, S: float, T_h: float) -> tuple[float, float]:
     nu_h, _ = closures.nu_from_pressure(p_h, T_h, m)
     du = bed_velocity_prefactor(m) * (S / p_h) * math.sqrt(T_h)
     L_h = float(closures.correlation_length(nu_h, T_h, du, m, scene.options))
-    L_E = float(scene.interface.correlation_length(nu_h, T_h, du))
+    L_E = float(scene.interface.correlation_length(nu_h, T_h, du, L_fast=L_h))
     return L_h, L_E
 
 

@@ -63,7 +63,7 @@ class FastLayer:
         p_E = float(sc.pressure(yE))
         T_E = float(bed.temperature(p_E))
         st = self.state(yE, np.log(T_E), S)
-        L = float(bed.correlation_length(st["nu"], st["T"], st["du"]))
+        L = float(bed.correlation_length(st["nu"], st["T"], st["du"], L_fast=st["L"]))
         Q_E = float(bed.energy_flux(p_E, T_E, L))
         u_E = bed.velocity(S, T_E, float(sc.bed_shape(yE, delta)))
         return T_E, u_E, Q_E

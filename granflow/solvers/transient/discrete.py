@@ -11,9 +11,11 @@ STEEP = 3.0
 
 
 def sinhc(x):
-    """sinh(x)/x, accurate near 0."""
+    """sinh(x)/x, accurate near 0 (the series 1 + x^2/6 for |x| < 1e-4)."""
     x = np.asarray(x, dtype=float)
     small = np.abs(x) < 1e-4
+    if not small.any():
+        return np.sinh(x) / x
     xs = np.where(small, 1.0, x)
     return np.where(small, 1.0 + x * x / 6.0, np.sinh(xs) / xs)
 

@@ -232,9 +232,9 @@ class TransientModel:
         u_B = float(top.slip(S, T_h, self.p_wall))
         return phi_h, T_h, u_h, du_h, S, u_B
 
-    def _wall_kappa(self, nu_h, T_h, du_h) -> float:
+    def _wall_kappa(self, nu_h, T_h, du_h, L_h) -> float:
         """Bed conductivity when the bed reaches the moving wall: (13)/(25) with the wall's state."""
-        L_w = max(float(self.bed.correlation_length(nu_h, T_h, du_h)), L_MIN)
+        L_w = max(float(self.bed.correlation_length(nu_h, T_h, du_h, L_fast=L_h)), L_MIN)
         Q_w = float(self.bed.energy_flux(self.p_h, T_h, L_w))
         return self.bed.conductivity(Q_w, T_h, self.lam)
 
@@ -282,7 +282,7 @@ class TransientModel:
         s_c = 0.5 * (F[:-1] + F[1:]) / self.r_c2
         crossings = [locate_crossing(self, int(k), Dn, F, up=bool(fastn[k + 1])) for k in seg_cross]
         kappa_c, kappa_wall = bed_conductivities(self.yf[:-1], crossings,
-                                                 lambda: self._wall_kappa(nu_h, T_h, du_h))
+                                                 lambda: self._wall_kappa(nu_h, T_h, du_h, L_h))
         fast_frac = fast_fractions(self, fastn, crossings)
         # ---- energy fluxes at faces
         Q = np.empty(n + 1)
