@@ -83,6 +83,8 @@ class Scene(ABC):
     It may override :meth:`body_force` (default zero) and its boundaries
     :attr:`top`, :attr:`bottom` and :attr:`interface` (default: the paper's
     moving bumpy wall at y = h, fixed bumpy wall at y = 0 and erodible bed).
+    A scene is not changed after construction: :meth:`replace` and
+    :meth:`with_V` make validated copies.
 
     Parameters
     ----------

@@ -111,7 +111,9 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
     Parameters
     ----------
     scene : Scene
-        :class:`~granflow.Planar` or :class:`~granflow.Annular`.
+        A scene with a bumpy wall at y = h, the erodible bed and a fixed wall
+        at y = 0, and no body force (e.g. :class:`~granflow.Planar`,
+        :class:`~granflow.Annular`).
     delta : float, optional
         Prescribe the thickness of the fast flow, in (0, h); the wall velocity
         that produces it is then an outcome, returned as ``result.info["V"]``
@@ -123,7 +125,7 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
     guess : SteadyState, optional
         A previous BVP solution (warm start), e.g. at a neighbouring V.
     **options
-        See :class:`BVPOptions` (tol, max_nodes, bed_points).
+        The fields of :class:`BVPOptions` (tol, max_nodes, bed_points).
 
     Returns
     -------
