@@ -11,11 +11,15 @@ parameters (delta, S), with the five conditions of sections 2.1/3.1:
 velocity V that produces it (four conditions, unknown S), the mode used to
 trace branches through folds.
 
-The initial guess is built without user input: the ODEs are integrated upward
-from the interface (where three of the five conditions fix the state) for a
-trial delta, which gives a guess that satisfies the ODEs and the interface
-conditions exactly; a secant iteration in delta on the prescribed-delta
-problem then brings V close to its target before the full problem is solved.
+``solve_bvp(scene, S=s)`` prescribes the wall stress (four conditions, unknown
+delta) and returns the V it reaches.
+
+The problem itself and its initial guess are in :mod:`.bvp_problem`: the ODEs
+are integrated upward from the interface (where three of the five conditions
+fix the state) for a trial delta, which gives a guess that satisfies the ODEs
+and the interface conditions exactly; here a secant iteration in delta on the
+prescribed-delta problem then brings V close to its target before the full
+problem is solved.
 """
 
 from __future__ import annotations
@@ -25,158 +29,21 @@ import math
 import time
 
 import numpy as np
-from scipy.integrate import solve_bvp as _scipy_solve_bvp, solve_ivp
+from scipy.integrate import solve_bvp as _scipy_solve_bvp
 
 from ..physics.material import check_range
 from ..scenes.base import Scene
+from ..scenes.boundaries import S_RANGE, check_layout
 from .bed_profiles import bed_profiles, no_fast_flow_state, onset_velocity
-from .fast_layer import FastLayer
+from .bvp_problem import FastLayerProblem, guess_S, initial_guess
+from .options import BVPOptions
 from .result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 
 log = logging.getLogger(__name__)
 
 __all__ = ["solve_bvp", "BVPOptions"]
 
-_Z_BLOWUP = 8.0          # ln T beyond which an upward integration is abandoned
 _MAX_SECANT = 40         # bound on the secant iterations in delta
-_GUESS_NODES = 41
-
-
-class BVPOptions(dict):
-    """Options of the BVP solver (validated).
-
-    tol : residual tolerance of solve_bvp (default 1e-6: delta and S then agree
-        with tol = 1e-10 to ~2e-9), in (1e-13, 1e-2).
-    max_nodes : node budget of solve_bvp (default 20000), in [50, 1e6].
-    bed_points : number of output points in the bed (default 400), in [2, 1e6].
-    """
-
-    DEFAULTS = dict(tol=1e-6, max_nodes=20000, bed_points=400)
-
-    def __init__(self, **kw):
-        unknown = set(kw) - set(self.DEFAULTS)
-        if unknown:
-            raise ValueError(f"unknown BVP option(s) {sorted(unknown)}: allowed {sorted(self.DEFAULTS)}")
-        super().__init__(self.DEFAULTS, **kw)
-        check_range("tol", self["tol"], 1e-13, 1e-2)
-        self["max_nodes"] = int(check_range("max_nodes", self["max_nodes"], 50, 1e6, False, False))
-        self["bed_points"] = int(check_range("bed_points", self["bed_points"], 2, 1e6, False, False))
-
-
-class _Problem:
-    """The fast-layer BVP of one scene, in the mapped coordinate x."""
-
-    def __init__(self, scene: Scene):
-        self.scene = scene
-        self.fl = FastLayer(scene)
-        self.h = scene.h
-
-    def y_of(self, x, delta):
-        return self.h - delta * (1.0 - x)
-
-    # prescribed V: parameters (delta, S)
-    def fun_V(self, x, Y, p):
-        delta, S = p
-        return delta * self.fl.rhs(self.y_of(x, delta), Y, S)
-
-    def bc_V(self, Ya, Yb, p):
-        delta, S = p
-        T_E, u_E, Q_E = self.fl.interface_values(delta, S)
-        u_B, Q_B = self.fl.wall_values(Yb[0], S)
-        return np.array([Ya[0] - math.log(T_E), Ya[1] - u_E, Ya[2] - Q_E,
-                         Yb[1] - (self.scene.V - u_B), Yb[2] + Q_B])
-
-    # prescribed delta: parameter S
-    def fun_d(self, delta):
-        return lambda x, Y, p: delta * self.fl.rhs(self.y_of(x, delta), Y, p[0])
-
-    def bc_d(self, delta):
-        def bc(Ya, Yb, p):
-            S = p[0]
-            T_E, u_E, Q_E = self.fl.interface_values(delta, S)
-            u_B, Q_B = self.fl.wall_values(Yb[0], S)
-            return np.array([Ya[0] - math.log(T_E), Ya[1] - u_E, Ya[2] - Q_E, Yb[2] + Q_B])
-        return bc
-
-    def wall_velocity(self, Yb, S):
-        u_B, _ = self.fl.wall_values(Yb[0], S)
-        return float(Yb[1] + u_B)
-
-    def shoot(self, delta, S, x):
-        """Integrate upward from the interface; None if T runs away."""
-        T_E, u_E, Q_E = self.fl.interface_values(delta, S)
-        z0 = math.log(T_E)
-
-        def f(xx, Y):
-            return self.fun_d(delta)(np.atleast_1d(xx), Y.reshape(3, -1), [S]).ravel()
-
-        def runaway(xx, Y):
-            return Y[0] - _Z_BLOWUP
-        runaway.terminal = True
-
-        def collapse(xx, Y):
-            return Y[0] - (z0 - 5.0)
-        collapse.terminal = True
-        sol = solve_ivp(f, (0.0, 1.0), [z0, u_E, Q_E], t_eval=x, rtol=1e-6, atol=1e-9,
-                        events=(runaway, collapse))
-        if sol.status != 0 or sol.y.shape[1] != x.size or not np.all(np.isfinite(sol.y)):
-            return None
-        return sol.y
-
-
-def _guess_S(scene: Scene) -> float:
-    """Centre of the scan for S: the stress of the state without fast flow."""
-    S = no_fast_flow_state(scene, np.array([scene.h]))["S"]
-    return S if math.isfinite(S) and S > 0 else 0.4
-
-
-def _wall_energy_residual(prob: _Problem, Y, S) -> float:
-    """Q(h) + Q_B: the wall energy condition (12) left unsatisfied by a shot profile."""
-    _, Q_B = prob.fl.wall_values(Y[0, -1], S)
-    return float(Y[2, -1] + Q_B)
-
-
-def _initial_guess(prob: _Problem, delta0: float, S0: float):
-    """Mesh, profiles and S for a trial delta, by shooting from the interface.
-
-    For each trial delta (shrunk until integrations survive) S is scanned on a
-    geometric grid; where the wall energy residual changes sign the root is
-    bracketed and refined, so the guess satisfies the ODEs, the three interface
-    conditions and (nearly) the wall energy condition. Returns
-    (delta, x, Y, S) or None.
-    """
-    x = np.linspace(0.0, 1.0, _GUESS_NODES)
-    delta = delta0
-    grid = S0 * np.geomspace(0.25, 2.5, 12)
-    for _ in range(30):
-        shots = []
-        for S in grid:
-            Y = prob.shoot(delta, S, x)
-            shots.append((S, Y, _wall_energy_residual(prob, Y, S) if Y is not None else math.nan))
-        ok = [(S, Y, R) for S, Y, R in shots if Y is not None and math.isfinite(R)]
-        if ok:
-            for (Sa, Ya, Ra), (Sb, Yb, Rb) in zip(shots[:-1], shots[1:]):
-                if Ya is not None and Yb is not None and math.isfinite(Ra) and math.isfinite(Rb) \
-                        and np.sign(Ra) != np.sign(Rb):
-                    for _ in range(30):             # bisection, bounded
-                        Sm = 0.5 * (Sa + Sb)
-                        Ym = prob.shoot(delta, Sm, x)
-                        Rm = _wall_energy_residual(prob, Ym, Sm) if Ym is not None else math.nan
-                        if not math.isfinite(Rm):
-                            break
-                        if np.sign(Rm) == np.sign(Ra):
-                            Sa, Ya, Ra = Sm, Ym, Rm
-                        else:
-                            Sb, Yb, Rb = Sm, Ym, Rm
-                        if abs(Sb - Sa) < 1e-4 * Sa:
-                            break
-                    S, Y, _ = min(((Sa, Ya, Ra), (Sb, Yb, Rb)), key=lambda t: abs(t[2]))
-                    return delta, x, Y, S
-            S, Y, _ = min(ok, key=lambda t: abs(t[2]))
-            return delta, x, Y, S
-        delta *= 0.7
-    return None
-
 
 #: Tolerance of the intermediate prescribed-delta solves of a search (the final
 #: solve uses the user's tol); they only have to locate delta.
@@ -187,27 +54,27 @@ _SEARCH_TOL = 1e-5
 _SEARCH_NODES = 3000
 
 
-def _solve_delta(prob: _Problem, delta, x, Y, S, opts, tol=None):
+def _solve_delta(prob: FastLayerProblem, delta, x, Y, S, opts, tol=None):
     """Prescribed-delta solve; with ``tol`` given, an intermediate search step."""
+    fun, bc = prob.system(delta=delta)
     if tol is None:
-        return _scipy_solve_bvp(prob.fun_d(delta), prob.bc_d(delta), x, Y, p=[S],
-                                tol=opts["tol"], max_nodes=opts["max_nodes"])
-    return _scipy_solve_bvp(prob.fun_d(delta), prob.bc_d(delta), x, Y, p=[S], tol=tol,
-                            max_nodes=min(opts["max_nodes"], _SEARCH_NODES))
+        return _scipy_solve_bvp(fun, bc, x, Y, p=[S], tol=opts.tol, max_nodes=opts.max_nodes)
+    return _scipy_solve_bvp(fun, bc, x, Y, p=[S], tol=tol,
+                            max_nodes=min(opts.max_nodes, _SEARCH_NODES))
 
 
-def _assemble(prob: _Problem, sol, delta, S, opts, method_info, t0, status, message):
+def _assemble(prob: FastLayerProblem, sol, delta, S, opts, method_info, t0, status, message):
     """Profiles over [0, h] from a fast-layer solution and the analytic bed."""
     sc = prob.scene
     fl = prob.fl
     T_E, u_E, Q_E = fl.interface_values(delta, S)
-    yb = np.linspace(0.0, sc.h - delta, opts["bed_points"], endpoint=False)
+    yb = np.linspace(0.0, sc.h - delta, opts.bed_points, endpoint=False)
     ub, nub, Tb, Qb = bed_profiles(sc, yb, delta, S, T_E, Q_E)
     xf = sol.x
     yf = prob.y_of(xf, delta)
     z, uf, Qf = sol.y
     st = fl.state(yf, z, S)
-    u_B, _ = fl.wall_values(z[-1], S)
+    _, _, u_B = fl.wall_values(z[-1], S)
     y = np.concatenate((yb, yf))
     res = SteadyState(
         success=status == STATUS_SUCCESS, status=status, message=message, method="bvp",
@@ -224,7 +91,7 @@ def _assemble(prob: _Problem, sol, delta, S, opts, method_info, t0, status, mess
 
 
 def _no_fast_flow_result(scene: Scene, opts, t0, message) -> SteadyState:
-    y = np.linspace(0.0, scene.h, opts["bed_points"] + 1)
+    y = np.linspace(0.0, scene.h, opts.bed_points + 1)
     st = no_fast_flow_state(scene, y)
     return SteadyState(success=True, status=STATUS_SUCCESS, message=message, method="bvp",
                        scene=scene, delta=0.0, S=st["S"], u_slip=st["u_slip"], y=y, u=st["u"],
@@ -244,7 +111,9 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
     Parameters
     ----------
     scene : Scene
-        :class:`~granflow.Planar` or :class:`~granflow.Annular`.
+        A scene with a bumpy wall at y = h, the erodible bed and a fixed wall
+        at y = 0, and no body force (e.g. :class:`~granflow.Planar`,
+        :class:`~granflow.Annular`).
     delta : float, optional
         Prescribe the thickness of the fast flow, in (0, h); the wall velocity
         that produces it is then an outcome, returned as ``result.info["V"]``
@@ -256,7 +125,7 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
     guess : SteadyState, optional
         A previous BVP solution (warm start), e.g. at a neighbouring V.
     **options
-        See :class:`BVPOptions` (tol, max_nodes, bed_points).
+        The fields of :class:`BVPOptions` (tol, max_nodes, bed_points).
 
     Returns
     -------
@@ -265,10 +134,15 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
         not converge; it never raises for non-convergence.
     """
     t0 = time.perf_counter()
-    opts = BVPOptions(**options)
+    opts = BVPOptions.from_kwargs(**options)
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
-    prob = _Problem(scene)
+    check_layout(scene, "bvp")
+    if scene.has_body_force:
+        raise ValueError(f"method 'bvp' cannot solve the {scene.kind} scene: it has a body force, "
+                         "and the BVP's stress distribution and analytic bed assume none "
+                         "(use method='transient')")
+    prob = FastLayerProblem(scene)
     V_on = onset_velocity(scene)
     with np.errstate(all="ignore"):
         if delta is not None and S is not None:
@@ -277,7 +151,7 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
             check_range("delta", delta, 0.0, scene.h)
             return _solve_prescribed_delta(prob, float(delta), guess, opts, t0)
         if S is not None:
-            check_range("S", S, 0.0, 10.0)
+            check_range("S", S, *S_RANGE)
             return _solve_prescribed_S(prob, float(S), guess, opts, t0)
         if guess is None and math.isfinite(V_on) and scene.V <= V_on:
             return _no_fast_flow_result(
@@ -290,7 +164,7 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
 _WARM_NODES = 201
 
 
-def _warm(prob: _Problem, guess: SteadyState):
+def _warm(prob: FastLayerProblem, guess: SteadyState):
     fl = guess.info.get("fast_layer") if guess is not None else None
     if not fl or guess.method != "bvp" or not guess.success or guess.delta <= 0:
         return None
@@ -305,7 +179,7 @@ def _warm(prob: _Problem, guess: SteadyState):
 def _continue_in_delta(prob, delta_from, x, Y, S, delta_to, opts):
     """Prescribed-delta solutions stepped from delta_from to delta_to (bounded)."""
     d = delta_from
-    loose = max(opts["tol"], _SEARCH_TOL)
+    loose = max(opts.tol, _SEARCH_TOL)
     sol = _solve_delta(prob, d, x, Y, S, opts, tol=loose)
     if sol.status != 0:
         return sol, d
@@ -322,7 +196,7 @@ def _continue_in_delta(prob, delta_from, x, Y, S, delta_to, opts):
             step = 1.0 + 0.5 * (step - 1.0)
             if step < 1.001:
                 break
-    if sol.status == 0 and loose > opts["tol"]:
+    if sol.status == 0 and loose > opts.tol:
         sol = _solve_delta(prob, d, sol.x, sol.y, float(sol.p[0]), opts)
     return sol, d
 
@@ -333,7 +207,7 @@ def _solve_prescribed_delta(prob, delta, guess, opts, t0):
     if warm is not None:
         d0, x, Y, S = warm
     else:
-        g = _initial_guess(prob, delta, _guess_S(sc))
+        g = initial_guess(prob, delta, guess_S(sc))
         if g is None:
             return _failure(sc, t0, STATUS_FAILED, "could not build an initial guess for "
                             f"delta = {delta:g}: the upward integration ran away")
@@ -348,12 +222,12 @@ def _solve_prescribed_delta(prob, delta, guess, opts, t0):
     if status == STATUS_SUCCESS and not (math.isfinite(V) and V > 0):
         return _failure(sc, t0, STATUS_FAILED, f"delta = {delta:g} gives a non-positive wall velocity")
     new_scene = sc.with_V(V) if status == STATUS_SUCCESS else sc
-    prob2 = _Problem(new_scene)
+    prob2 = FastLayerProblem(new_scene)
     return _assemble(prob2, sol, delta, S, opts, dict(mode="prescribed delta", V=V), t0, status,
                      "converged (delta prescribed)" if sol.status == 0 else f"solve_bvp: {sol.message}")
 
 
-def _secant_in_delta(prob: _Problem, opts, start, history):
+def _secant_in_delta(prob: FastLayerProblem, opts, start, history):
     """Secant iteration on delta with the prescribed-delta problem until V(delta) ~ V.
 
     ``start`` is (delta, x, Y, S) of a warm start, or None for the cold guess.
@@ -361,9 +235,9 @@ def _secant_in_delta(prob: _Problem, opts, start, history):
     """
     sc = prob.scene
     V = sc.V
-    S0 = _guess_S(sc)
+    S0 = guess_S(sc)
     if start is None:
-        g = _initial_guess(prob, min(max(2.0 * V, 1.0), 0.5 * sc.h), S0)
+        g = initial_guess(prob, min(max(2.0 * V, 1.0), 0.5 * sc.h), S0)
         if g is None:
             return "could not build an initial guess: the upward integration from the " \
                    "interface ran away for every trial delta"
@@ -371,7 +245,7 @@ def _secant_in_delta(prob: _Problem, opts, start, history):
     else:
         delta, x, Y, S = start
     pts = []
-    search_tol = max(opts["tol"], _SEARCH_TOL)
+    search_tol = max(opts.tol, _SEARCH_TOL)
     for _ in range(_MAX_SECANT):
         sol = _solve_delta(prob, delta, x, Y, S, opts, tol=search_tol)
         if sol.status != 0:
@@ -381,7 +255,7 @@ def _secant_in_delta(prob: _Problem, opts, start, history):
                 x, Y, S = pts[-1][2], pts[-1][3], pts[-1][4]
                 continue
             delta *= 0.7
-            gg = _initial_guess(prob, delta, S0)
+            gg = initial_guess(prob, delta, S0)
             if gg is None:
                 break
             delta, x, Y, S = gg
@@ -405,7 +279,7 @@ def _secant_in_delta(prob: _Problem, opts, start, history):
     return f"secant iteration in delta did not reach V = {V:g} in {_MAX_SECANT} steps"
 
 
-def _diagnose(prob: _Problem, opts, V_on) -> str:
+def _diagnose(prob: FastLayerProblem, opts, V_on) -> str:
     """Why no fast-flow state was found: compare V with the range of V(delta) on a coarse sample."""
     sc = prob.scene
     Vs = []
@@ -424,7 +298,7 @@ def _diagnose(prob: _Problem, opts, V_on) -> str:
     return f"; sampled fast-flow branch covers V in [{lo:.4g}, {hi:.4g}] for delta in (0, h)"
 
 
-def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
+def _solve_prescribed_V(prob: FastLayerProblem, guess, opts, t0, V_on) -> SteadyState:
     sc = prob.scene
     history: list = []
     info = dict(mode="prescribed V", history=history, onset_velocity=V_on, fast_flow=True)
@@ -432,8 +306,8 @@ def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
     if warm is not None:
         # Direct solve from the neighbouring solution; on failure, search in delta from it.
         delta, x, Y, S = warm
-        sol = _scipy_solve_bvp(prob.fun_V, prob.bc_V, x, Y, p=[delta, S], tol=opts["tol"],
-                               max_nodes=opts["max_nodes"])
+        sol = _scipy_solve_bvp(*prob.system(), x, Y, p=[delta, S], tol=opts.tol,
+                               max_nodes=opts.max_nodes)
         if sol.status == 0 and 0.0 < sol.p[0] < sc.h and sol.p[1] > 0:
             delta, S = (float(v) for v in sol.p)
             return _assemble(prob, sol, delta, S, opts, dict(info, warm=True), t0,
@@ -446,8 +320,8 @@ def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
         status = STATUS_NOT_CONVERGED if found.startswith("secant") else STATUS_FAILED
         return _failure(sc, t0, status, found + _diagnose(prob, opts, V_on), history=history)
     delta, x, Y, S = found
-    sol = _scipy_solve_bvp(prob.fun_V, prob.bc_V, x, Y, p=[delta, S], tol=opts["tol"],
-                           max_nodes=opts["max_nodes"])
+    sol = _scipy_solve_bvp(*prob.system(), x, Y, p=[delta, S], tol=opts.tol,
+                           max_nodes=opts.max_nodes)
     if sol.status != 0:
         status = STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED
         return _failure(sc, t0, status, f"solve_bvp: {sol.message}", history=history)
@@ -459,7 +333,7 @@ def _solve_prescribed_V(prob: _Problem, guess, opts, t0, V_on) -> SteadyState:
     return _assemble(prob, sol, delta, S, opts, info, t0, STATUS_SUCCESS, "converged")
 
 
-def _solve_prescribed_S(prob: _Problem, S_target: float, guess, opts, t0) -> SteadyState:
+def _solve_prescribed_S(prob: FastLayerProblem, S_target: float, guess, opts, t0) -> SteadyState:
     """Stress-driven wall: secant in delta on S(delta), then the BVP with unknown delta."""
     sc = prob.scene
     start = guess if _warm(prob, guess) is not None else _solve_prescribed_V(
@@ -478,7 +352,7 @@ def _solve_prescribed_S(prob: _Problem, S_target: float, guess, opts, t0) -> Ste
         else:
             new = delta * (1.05 if S < S_target else 0.95)
         new = float(min(max(new, 0.5 * delta), 2.0 * delta, 0.95 * sc.h))
-        sol = _solve_delta(prob, new, x, Y, S, opts, tol=max(opts["tol"], _SEARCH_TOL))
+        sol = _solve_delta(prob, new, x, Y, S, opts, tol=max(opts.tol, _SEARCH_TOL))
         if sol.status != 0:
             return _failure(sc, t0, STATUS_FAILED, f"prescribed-delta BVP failed at delta = {new:g} "
                             f"while searching for S = {S_target:g}: {sol.message}")
@@ -489,21 +363,13 @@ def _solve_prescribed_S(prob: _Problem, S_target: float, guess, opts, t0) -> Ste
     else:
         return _failure(sc, t0, STATUS_NOT_CONVERGED, f"secant iteration in delta did not reach "
                         f"S = {S_target:g} in {_MAX_SECANT} steps (last S = {S:g})")
-
-    def fun(xx, YY, p):
-        return p[0] * prob.fl.rhs(prob.y_of(xx, p[0]), YY, S_target)
-
-    def bc(Ya, Yb, p):
-        T_E, u_E, Q_E = prob.fl.interface_values(p[0], S_target)
-        _, Q_B = prob.fl.wall_values(Yb[0], S_target)
-        return np.array([Ya[0] - math.log(T_E), Ya[1] - u_E, Ya[2] - Q_E, Yb[2] + Q_B])
-
-    sol = _scipy_solve_bvp(fun, bc, x, Y, p=[delta], tol=opts["tol"], max_nodes=opts["max_nodes"])
+    sol = _scipy_solve_bvp(*prob.system(S=S_target), x, Y, p=[delta], tol=opts.tol,
+                           max_nodes=opts.max_nodes)
     if sol.status != 0 or not 0.0 < float(sol.p[0]) < sc.h:
         return _failure(sc, t0, STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED,
                         f"stress-driven BVP: {sol.message}")
     delta = float(sol.p[0])
     V = prob.wall_velocity(sol.y[:, -1], S_target)
-    prob2 = _Problem(sc.with_V(V))
+    prob2 = FastLayerProblem(sc.with_V(V))
     return _assemble(prob2, sol, delta, S_target, opts, dict(mode="prescribed S", V=V), t0,
                      STATUS_SUCCESS, "converged (S prescribed)")
