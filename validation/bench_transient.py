@@ -231,7 +231,7 @@ def run_skips():
         return (time.perf_counter() - t0) / k
 
     t_skip = per_call(m)
-    frac_fast = float(np.mean(m.evaluate(x)["fast_frac"] > 0))
+    frac_fast = float(np.mean(m.evaluate(x).fast_frac > 0))
     # coloured Jacobian against one residual per column
     _, t_col = timed(lambda: stepping.jacobian(m, x), repeat=3)
     R0 = m.residual(x)

@@ -42,12 +42,12 @@ from scipy.optimize import brentq, minimize_scalar
 
 import granflow
 from granflow import solve_bvp
+from granflow.scenes.boundaries import DRIVES
 from granflow.solvers.sharp import linearise, sharp_stability
 from granflow.studies import point_stability
 from granflow.studies.eigen import rightmost_eigenvalues
 
 RESULTS = pathlib.Path(__file__).resolve().parent / "results" / "sharp_convergence.json"
-DRIVES = ("velocity", "stress")
 BVP_TOL = 1e-10
 ACCEPTANCE = {"planar": (0.42249, 0.42774, 0.43689), "annular": (0.37803, 0.38101)}
 # the two other lower-segment points and the upper-segment points of the table (delta or V)

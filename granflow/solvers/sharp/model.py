@@ -39,13 +39,13 @@ import numpy as np
 
 from ...physics import boundary, closures
 from ...scenes.base import Scene
-from ...scenes.boundaries import DRIVES
+from ...scenes.boundaries import DRIVES, THERMAL_CONDITIONS
 from .grid import Layout
 
 __all__ = ["SharpModel", "BOTTOM_CONDITIONS", "FREE"]
 
-#: Conditions at the fixed wall y = 0 (as in the finite-volume model).
-BOTTOM_CONDITIONS = ("bed", "adiabatic")
+#: Conditions at the fixed wall y = 0 (those of the scene's fixed wall).
+BOTTOM_CONDITIONS = THERMAL_CONDITIONS
 #: What the extra unknown is: the interface position, or V with y_I held.
 FREE = ("y_I", "V")
 
