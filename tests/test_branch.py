@@ -112,6 +112,28 @@ def test_decreasing_segment_is_the_lower_piece(traced):
     assert hi == pytest.approx(b.onset.fast_end, abs=2e-3)
 
 
+def test_segment_labels(traced):
+    """bed: delta = 0; lower: between the onset and the fold, below the fold's delta; upper: the rest."""
+    sc, b = traced
+    f = b.fold_points[0]
+    lab = np.array(b.segment_labels())
+    assert np.all((lab == "bed") == (b.branch == 0))
+    lower = lab == "lower"
+    assert lower.sum() >= 3
+    assert np.all(b.delta[lower] < f.delta) and np.all(b.V[lower] >= f.V)
+    assert np.all(b.V[lower] <= b.onset.fast_end + 1e-9)
+    upper = lab == "upper"
+    assert np.all(b.delta[upper] >= f.delta)
+    # the traced states at the same V on both sides of the fold get different labels
+    lo, hi = b.decreasing_segments()[0]
+    V = 0.5 * (lo + hi)
+    for part, pick in (("lower", min), ("upper", max)):
+        sel = (lab == part)
+        assert np.interp(V, *zip(*sorted(zip(b.V[sel], b.delta[sel])))) == pytest.approx(
+            pick(s.delta for s in gf.studies.states_at(sc.with_V(V)) if s.delta > 0), rel=0.05)
+    assert [p["segment_label"] for p in b.points()] == list(lab)
+
+
 def test_json_and_csv(traced, tmp_path):
     sc, b = traced
     d = b.to_dict()
@@ -198,12 +220,17 @@ def test_cli_json(tmp_path):
     d = json.loads(text)
     assert set(d) >= {"points", "folds", "onset"}
     pts = d["points"]
-    assert all(set(p) >= {"V", "delta", "S", "branch", "stable", "growth_rate"} for p in pts)
-    # a verdict wherever the finite-volume model could be linearised (all but the fold itself)
-    given = [p for p in pts if p["stable"] is not None]
-    assert len(given) >= len(pts) - 3
-    assert all((p["growth_rate"] < 0) == p["stable"] for p in given)
+    assert all(set(p) >= {"V", "delta", "S", "branch", "stable", "growth_rate", "method",
+                          "segment_label"} for p in pts)
+    # the sharp reference gives every point a verdict, the fold itself included
+    assert all(p["stable"] is not None and p["method"] == "sharp" for p in pts)
+    assert all((p["growth_rate"] < 0) == p["stable"] for p in pts)
     assert len(d["folds"]) == 1 and 0.37 < d["folds"][0]["V"] < 0.40
+    fold = next(p for p in pts if p["delta"] == d["folds"][0]["delta"])
+    # at the fold one real eigenvalue is zero; the other unstable one is not
+    assert fold["verdict"] == "unstable" and 0 < fold["growth_rate"] < 1
+    assert {p["segment_label"] for p in pts} == {"bed", "lower", "upper"}
+    assert all(p["verdict"] == "unstable" for p in pts if p["segment_label"] == "lower")
     assert out.exists()
 
 
@@ -271,6 +298,29 @@ def test_cli_stability_lists_states():
     assert [s["delta"] > 0 for s in d["states"]] == [False, True, True]
     # the S-shaped branch: the piece between the fold and the onset is the unstable one
     assert [s["verdict"] for s in d["states"]] == ["stable", "unstable", "stable"]
+    assert [s["segment"] for s in d["states"]] == ["bed", "lower", "upper"]
+    for s in d["states"]:
+        assert set(s) >= {"growth_rate", "delta", "S", "verdict", "method", "segment"}
+        assert s["method"] == "sharp" and s["rate_error"] < 1e-4 * abs(s["growth_rate"])
+
+
+def test_cli_stability_fv_and_resolution():
+    """--method fv at the default and at a finer spacing: the rates agree within 5 %."""
+    rc, text = _cli(["stability", "annular", "--V", "0.38101", "--method", "fv", "--json",
+                     "--check-resolution"])
+    assert rc == 0
+    states = json.loads(text)["states"]
+    low = next(s for s in states if s["segment"] == "lower")
+    assert low["method"] == "fv" and low["dx_fine"] <= low["delta"] / 8
+    assert low["resolution_converged"] is True
+    assert low["rate_difference"] <= 0.1 * abs(low["growth_rate"])
+    rc, text = _cli(["stability", "annular", "--V", "0.38101", "--method", "fv", "--json",
+                     "--dx-fine", "0.0025"])
+    fine = next(s for s in json.loads(text)["states"] if s["segment"] == "lower")
+    assert fine["dx_fine"] <= 0.0025 < low["dx_fine"]
+    assert fine["growth_rate"] == pytest.approx(low["growth_rate"], rel=0.05)
+    with pytest.raises(ValueError, match="--dx-fine applies to --method fv"):
+        _cli(["stability", "annular", "--V", "0.38101", "--dx-fine", "0.01"])
 
 
 def test_verdicts_agree_with_a_nonlinear_run():
@@ -278,8 +328,9 @@ def test_verdicts_agree_with_a_nonlinear_run():
     from granflow.solvers.transient import solve_transient
     from granflow.studies import point_stability
     for st in states_at_043():
-        v = point_stability(st)
+        v = point_stability(st, method="fv")
         assert v["verdict"] in ("stable", "unstable")
+        assert point_stability(st)["verdict"] == v["verdict"]      # the sharp reference agrees
         ends = []
         for sign in (+1.0, -1.0):
             tr = solve_transient(st.scene, mode="physical", initial=st,

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import scipy.sparse as sp
+import scipy.sparse.linalg  # noqa: F401  (sp.linalg)
 
 from granflow.studies.eigen import blas_threads, rightmost_eigenvalues
 from granflow.studies.stability import linear_stability
@@ -80,10 +81,12 @@ def test_sparse_finds_the_rightmost_eigenvalues_of_a_large_stiff_model(big):
     assert np.linalg.norm(r) < 1e-6 * np.linalg.norm(J @ v)
 
 
-def test_shift_invert_at_zero_misses_what_the_ladder_finds(big):
+def test_linear_stability_finds_the_rightmost_rate_above_the_dense_limit(big):
+    """Shift-invert at 0 finds the slow cluster at -1; linear_stability finds the rightmost."""
     J, m, ev, res = big
     dyn = m > 0
     Jd, md = J[dyn][:, dyn], m[dyn]     # the same model without its algebraic unknowns
+    assert md.size > 2500
 
     class Linear:                        # a model in the form linear_stability takes
         def residual(self, x):
@@ -95,10 +98,15 @@ def test_shift_invert_at_zero_misses_what_the_ladder_finds(big):
         def jacobian(self, x):
             return Jd
 
-    old = linear_stability(Linear(), np.zeros(md.size), n_eigs=4)
-    assert old.info["method"] == "shift-invert Arnoldi"
-    assert old.growth_rate == pytest.approx(-1.0, abs=1e-6)     # the slow cluster, "stable"
-    assert res.success and res.growth_rate == pytest.approx(_rightmost(ev, 1)[0].real, rel=1e-10)
+    A = sp.diags(1.0 / md) @ Jd
+    near_zero = sp.linalg.eigs(A.tocsc(), k=4, sigma=0.0, which="LM", return_eigenvectors=False)
+    assert np.max(near_zero.real) == pytest.approx(-1.0, abs=1e-6)     # the slow cluster
+    lin = linear_stability(Linear(), np.zeros(md.size), n_eigs=4)
+    assert lin.info["eigen_method"] == "sparse" and lin.success, lin.message
+    assert lin.verdict == "unstable"
+    assert lin.growth_rate == pytest.approx(_rightmost(ev, 1)[0].real, rel=1e-10)
+    assert np.allclose(np.sort_complex(lin.eigenvalues), np.sort_complex(_rightmost(ev, 4)),
+                       rtol=1e-9)
 
 
 def test_dense_and_sparse_agree_with_singular_mass():

@@ -10,16 +10,21 @@ Examples
 
 With ``--json`` the object holds ``points`` (each with ``V``, ``delta``, ``S``,
 ``branch``: 0 the state without fast flow, 1, 2, ... the fast-flow branches,
-``segment``, ``stable``, ``growth_rate`` and ``verdict``), ``folds`` (each with
+``segment`` (the index of the monotone piece), ``segment_label`` ("bed",
+"lower": between the onset and the fold, delta below the fold's, or "upper"),
+``stable``, ``growth_rate``, ``verdict`` and ``method``), ``folds`` (each with
 ``V``, ``delta``, ``S``), ``onset``, ``decreasing_segments`` and
-``stability_ranges``. The verdicts are the linear stability of the
-finite-volume model with the velocity-driven wall; ``stable`` is null where no
-verdict could be given (at a fold the discrete model is degenerate) or with
-``--no-stability``.
+``stability_ranges``. The verdicts are the linear stability under the
+velocity-driven wall (``--drive stress``: a wall held at the state's S), by
+the sharp-interface reference (``--method sharp``, the default: converged to
+about 1e-6 and regular at folds) or the finite-volume model of the transient
+solver (``--method fv``, on a mesh whose fine zone follows delta; ``--dx-fine``
+bounds its spacing); ``stable`` is null where no verdict could be given or
+with ``--no-stability``.
 
 ``granflow stability planar --V 0.43`` lists every steady state at one V
 (here three: delta = 0 and two fast-flow states on both sides of the fold),
-each with its verdict and growth rate.
+each with its segment, verdict and growth rate.
 
 With ``--out`` each point goes to the file as it is found, and a rerun of the
 same command after an interruption (Ctrl-C, kill -9) resumes from it: the
@@ -40,6 +45,8 @@ import sys
 
 from .. import __version__
 from ..solvers.result import STATUS_SUCCESS
+from ..studies.stability import METHODS as STABILITY_METHODS
+from ..studies.stability import SHARP_N
 from .common import (EXIT_NOT_CONVERGED, EXIT_OK, UsageError, add_output_arguments,
                      add_scene_arguments, number, positive_int, print_json, scene_from_args)
 
@@ -78,8 +85,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "terminal)")
     p.add_argument("--no-stability", dest="stability", action="store_false",
                    help="skip the linear stability verdicts (stable and growth_rate are then null)")
-    p.add_argument("--check-resolution", action="store_true",
-                   help="repeat each verdict at twice the resolution and report whether it holds")
+    _add_stability_arguments(p)
     adv = p.add_argument_group("advanced")
     adv.add_argument("--max-step", dest="max_step", type=number, default=None,
                      help="largest arclength step in (delta, V) (default 0.25)")
@@ -96,10 +102,46 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     q.add_argument("--drive", choices=("velocity", "stress"), default="velocity",
                    help="how the wall is driven in the stability analysis: at the state's V "
                         "(default) or at its wall stress S")
-    q.add_argument("--check-resolution", action="store_true",
-                   help="repeat each verdict at twice the resolution and report whether it holds")
+    _add_stability_arguments(q)
     add_output_arguments(q)
     return p
+
+
+def _add_stability_arguments(parser) -> None:
+    """``--method``, ``--check-resolution``, ``--dx-fine``, ``--fine-depth``, ``--n``."""
+    g = parser.add_argument_group("stability analysis")
+    g.add_argument("--method", choices=STABILITY_METHODS, default="sharp",
+                   help="sharp: the sharp-interface reference (default; Chebyshev collocation "
+                        "about the BVP state, converged to about 1e-6, regular at folds); fv: "
+                        "the finite-volume model of the transient solver, on a mesh whose fine "
+                        "zone follows delta")
+    g.add_argument("--check-resolution", action="store_true",
+                   help="repeat each verdict at twice the resolution (fv: half the spacing, "
+                        "sharp: twice the degree) and report whether the rates agree within 10 %%")
+    g.add_argument("--dx-fine", dest="dx_fine", type=number, default=None, metavar="DX",
+                   help="fv: largest fine-zone spacing, in (0, 1] (default min(0.1, max(delta/8, "
+                        "0.002)); the spacing is fitted so that the interface lies 3/4 down its "
+                        "cell)")
+    g.add_argument("--fine-depth", dest="fine_depth", type=number, default=None, metavar="D",
+                   help="fv: depth of the fine zone below the moving wall (default delta + 24 "
+                        "spacings)")
+    g.add_argument("--n", dest="n", type=positive_int, default=None, metavar="N",
+                   help=f"sharp: Chebyshev degree of each subdomain, in [8, 120] (default "
+                        f"{SHARP_N}; the convergence check uses 1.5 N)")
+
+
+def _stability_options(args) -> dict:
+    """The options of point_stability from the flags (UsageError for a flag of the other method)."""
+    opts = {}
+    for flag, name, method in (("--dx-fine", "dx_fine", "fv"), ("--fine-depth", "fine_depth", "fv"),
+                               ("--n", "n", "sharp")):
+        value = getattr(args, name, None)
+        if value is None:
+            continue
+        if args.method != method:
+            raise UsageError(f"{flag} applies to --method {method}, not to --method {args.method}")
+        opts[name] = value
+    return opts
 
 
 def run(args: argparse.Namespace) -> int:
@@ -110,14 +152,16 @@ def run(args: argparse.Namespace) -> int:
 
     scene = scene_from_args(args)
     check_writable("--out", args.out)
+    opts = _stability_options(args)
     kw = {k: getattr(args, k) for k in ("max_step", "max_points") if getattr(args, k) is not None}
     show = args.progress if args.progress is not None else sys.stderr.isatty()
     progress = _Progress(sys.stderr) if show else None
     log.info("tracing %r over V in [%g, %g]", scene, args.V_min, args.V_max)
     try:
-        res = branch(scene, args.V_min, args.V_max, parameter="V", stability=args.stability,
-                     check_resolution=args.check_resolution, drive=args.drive, out=args.out,
-                     callback=progress, **kw)
+        res = branch(scene, args.V_min, args.V_max, parameter="V",
+                     stability=args.method if args.stability else False,
+                     check_resolution=args.check_resolution, drive=args.drive,
+                     stability_options=opts, out=args.out, callback=progress, **kw)
     finally:
         if progress is not None:
             progress.close()
@@ -126,8 +170,8 @@ def run(args: argparse.Namespace) -> int:
         out["version"] = __version__
         out["out"] = args.out
         out["read_back"] = int(res.info.get("replayed", 0))
-        out["stability"] = (f"linear stability of the finite-volume model ({args.drive}-driven wall)"
-                            if args.stability else "not computed (--no-stability)")
+        out["stability"] = (_describe(args) if args.stability else "not computed (--no-stability)")
+        out["method"] = args.method if args.stability else None
         print_json(out)
     else:
         print(format_table(res, args.out))
@@ -184,13 +228,14 @@ def format_table(res, out: str | None = None) -> str:
              f"outcome  {'traced' if res.success else 'STOPPED EARLY'}: {res.message}",
              f"points   {len(res)} ({res.info.get('solves', 0)} BVP solves, {res.seconds:.3g} s)",
              "", f"{'V':>10} {'delta':>10} {'S':>10} {'branch':>6} {'segment':>7} "
-                 f"{'verdict':>9} {'growth':>10}"]
+                 f"{'part':>5} {'verdict':>9} {'growth':>10}"]
     verdicts = res.info.get("stability") or [{}] * len(res)
+    labels = res.segment_labels()
     for i in range(len(res)):
         v = verdicts[i].get("verdict") or ("-" if not verdicts[i] else "none")
         g = res.growth_rate[i]
         lines.append(f"{res.V[i]:10.5g} {res.delta[i]:10.5g} {res.S[i]:10.5g} "
-                     f"{res.branch[i]:6d} {res.segment[i]:7d} {v:>9} "
+                     f"{res.branch[i]:6d} {res.segment[i]:7d} {labels[i]:>5} {v:>9} "
                      + (f"{g:10.4g}" if g == g else f"{'-':>10}"))
     lines.append("")
     for f in res.fold_points:
@@ -213,6 +258,7 @@ def format_table(res, out: str | None = None) -> str:
     if res.info.get("stability") is None:
         lines.append("stability: not computed (--no-stability)")
     else:
+        lines.append(f"stability: method {res.info.get('stability_method')}")
         for r in res.stability_ranges():
             lines.append(f"branch {r['branch']}: {r['verdict'] or 'no verdict'} for V in "
                          f"[{r['from']:.5g}, {r['to']:.5g}] ({r['points']} points)")
@@ -221,38 +267,51 @@ def format_table(res, out: str | None = None) -> str:
     return "\n".join(lines)
 
 
+def _describe(args) -> str:
+    what = ("the sharp-interface reference" if args.method == "sharp"
+            else "the finite-volume model of the transient solver")
+    return f"linear stability by {what} ({args.drive}-driven wall)"
+
+
 def run_stability(args: argparse.Namespace) -> int:
-    """``granflow stability``: every steady state at one V."""
+    """``granflow stability``: every steady state at one V, with its segment and verdict."""
     from ..studies.branch import states_at
     from ..studies.stability import point_stability
 
     scene = scene_from_args(args)
+    opts = _stability_options(args)
     states = states_at(scene)
     rows = []
     for r in states:
-        v = point_stability(r, check_resolution=args.check_resolution, drive=args.drive)
-        row = dict(V=r.scene.V, delta=r.delta, S=r.S, fast_flow=bool(r.delta > 0),
-                   u_slip=r.u_slip, T_wall=r.T_wall, stable=v.get("stable"),
-                   growth_rate=v.get("growth_rate"), verdict=v.get("verdict"),
-                   eigenvalues=v.get("eigenvalues"), note=v.get("message"))
+        v = point_stability(r, method=args.method, check_resolution=args.check_resolution,
+                            drive=args.drive, **opts)
+        row = dict(V=r.scene.V, delta=r.delta, S=r.S, segment=r.info.get("segment"),
+                   fast_flow=bool(r.delta > 0), u_slip=r.u_slip, T_wall=r.T_wall,
+                   stable=v.get("stable"), growth_rate=v.get("growth_rate"),
+                   verdict=v.get("verdict"), method=v.get("method"), drive=v.get("drive"),
+                   rate_error=v.get("rate_error"), eigenvalues=v.get("eigenvalues"),
+                   seconds=v.get("seconds"), note=v.get("message"))
+        if args.method == "fv":
+            row.update({k: v.get(k) for k in ("delta_discrete", "S_discrete", "n", "dx_fine",
+                                              "fine_depth", "eigen_method")})
         if args.check_resolution:
-            row.update(growth_rate_2x=v.get("growth_rate_2x"),
-                       resolution_converged=v.get("resolution_converged"))
+            row.update({k: v.get(k) for k in ("growth_rate_2x", "verdict_2x", "rate_difference",
+                                              "resolution_converged")})
         rows.append(row)
     if args.json:
-        print_json(dict(scene=scene.describe(), version=__version__, states=rows,
-                        stability="linear stability of the finite-volume model "
-                                  f"({args.drive}-driven wall)"))
+        print_json(dict(scene=scene.describe(), version=__version__, method=args.method,
+                        drive=args.drive, states=rows, stability=_describe(args)))
     else:
         sc = scene
         print(f"scene    {sc.kind}: h = {sc.h:g}, V = {sc.V:g}"
               + (f", g = {sc.g:g}" if sc.has_gravity else ""))
-        print(f"states   {len(rows)}")
-        print(f"{'delta':>10} {'S':>10} {'u_slip':>10} {'T_wall':>11} {'verdict':>9} "
-              f"{'growth':>10}")
+        print(f"states   {len(rows)}; {_describe(args)}")
+        print(f"{'delta':>10} {'S':>10} {'segment':>8} {'u_slip':>10} {'T_wall':>11} "
+              f"{'verdict':>9} {'growth':>10}")
         for r in rows:
             g = r["growth_rate"]
-            print(f"{r['delta']:10.5g} {r['S']:10.5g} {r['u_slip']:10.4g} {r['T_wall']:11.4g} "
-                  f"{r['verdict'] or 'none':>9} " + (f"{g:10.4g}" if g is not None else f"{'-':>10}")
-                  + ("" if r["note"] == "ok" else f"  ({r['note']})"))
+            note = "" if r["verdict"] is not None else f"  ({r['note']})"
+            print(f"{r['delta']:10.5g} {r['S']:10.5g} {r['segment'] or '-':>8} {r['u_slip']:10.4g} "
+                  f"{r['T_wall']:11.4g} {r['verdict'] or 'none':>9} "
+                  + (f"{g:10.4g}" if g is not None else f"{'-':>10}") + note)
     return EXIT_OK if rows else EXIT_NOT_CONVERGED

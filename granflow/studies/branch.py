@@ -28,9 +28,12 @@ separated by a gap in V and a jump in S (which happens when the delta = 0
 state is not the delta -> 0 limit of the fast-flow conditions, e.g. with a
 different correlation length at the wall).
 
-With ``stability=True`` each point gets the verdict of
-:func:`granflow.studies.stability.point_stability` (the finite-volume model of
-the transient solver, with its physical mass, linearised about the point).
+With ``stability=True`` (or ``"sharp"``) each point gets the verdict of
+:func:`granflow.studies.stability.point_stability` from the sharp-interface
+reference (:func:`granflow.solvers.sharp.sharp_stability`, linearised about
+the BVP state, regular at folds); with ``stability="fv"`` from the
+finite-volume model of the transient solver, with its physical mass, on a
+mesh fitted to the point's interface.
 
 Each point can be reported as it is found (``callback=``) and written to a
 file (``out=``) from which a rerun with the same arguments resumes
@@ -63,6 +66,7 @@ from .continuation import (P_SCALE, PARAMETERS, RANGES, Point, TraceOptions, Tra
                            no_fast_branch, onset_extrapolation, seeds_at, trace_curve)
 from .recorder import Recorder, open_journal, signature
 from .results import Branch, Fold, Onset
+from .stability import METHODS as STABILITY_METHODS
 from .stability import point_stability
 from .turns import Turn, refine_turn, turning_indices
 
@@ -258,9 +262,10 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
            delta_min: float = 1e-3, delta_max: float | None = None, step: float = 0.02,
            max_step: float = 0.25, max_angle: float = 0.35, max_points: int = 2000,
            zero_points: int = 11, fold_tol: float = 1e-4, margin: float | None = None,
-           probe: int = 3, keep_states: bool = False, stability: bool = False,
+           probe: int = 3, keep_states: bool = False, stability: bool | str = False,
            check_resolution: bool = False, drive: str = "velocity",
-           bvp_options: dict | None = None, callback: Callable[[dict], None] | None = None,
+           stability_options: dict | None = None, bvp_options: dict | None = None,
+           callback: Callable[[dict], None] | None = None,
            out: str | os.PathLike | None = None) -> Branch:
     """Every steady state of ``scene`` for a control parameter in [p_min, p_max].
 
@@ -302,15 +307,20 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
         Keep the :class:`~granflow.SteadyState` of every point in
         ``Branch.states`` (profiles, e.g. for a stability analysis); default
         False keeps memory bounded.
-    stability : bool
-        Give each point a linear-stability verdict (:func:`point_stability`:
-        the finite-volume model with the physical mass, linearised about the
-        point); fills ``stable`` and ``growth_rate``. Default False.
+    stability : bool or {"sharp", "fv"}
+        Give each point a linear-stability verdict (:func:`point_stability`);
+        fills ``stable`` and ``growth_rate``, and ``info["stability"]`` with
+        each verdict. ``True`` or ``"sharp"``: the sharp-interface reference
+        (converged to about 1e-6, a verdict at folds too); ``"fv"``: the
+        finite-volume model of the transient solver. Default False.
     check_resolution : bool
         With ``stability``: repeat each verdict at twice the resolution and
-        record whether it is the same (``info["stability"]``).
+        record whether the rates agree within 10 % (``resolution_converged``).
     drive : {"velocity", "stress"}
         With ``stability``: how the wall is driven in the linearisation.
+    stability_options : dict, optional
+        Passed to :func:`point_stability` (``n``, ``dx_fine``, ``fine_depth``,
+        ``n_eigs``, ``tol``).
     bvp_options : dict, optional
         Passed to :func:`granflow.solve_bvp` (tol, max_nodes, bed_points).
     callback : callable, optional
@@ -345,18 +355,20 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
                     keep_states=keep_states, drive=drive)
     if callback is not None and not callable(callback):
         raise ValueError(f"callback must be callable, got {type(callback).__name__}")
+    stability, sopts = _stability_settings(stability, stability_options)
     bvp = dict(bvp_options or {})
     journal = None
     if out is not None:
-        sig = signature(scene, cfg, parameter=parameter, stability=bool(stability),
-                         check_resolution=bool(check_resolution), drive=drive, bvp_options=bvp)
+        sig = signature(scene, cfg, parameter=parameter, stability=stability or False,
+                         check_resolution=bool(check_resolution), drive=drive, bvp_options=bvp,
+                         **({"stability_options": sopts} if sopts else {}))
         columns = ([parameter] if parameter != "V" else []) + \
             ["V", "delta", "S", "branch", "segment", "stable", "growth_rate"]
         journal = open_journal(out, sig, columns, hold=bool(stability))
     try:
         res = _trace(scene, parameter, cfg, bvp, journal, stability=stability,
-                     check_resolution=check_resolution, drive=drive, callback=callback,
-                     keep_states=keep_states, t0=t0)
+                     check_resolution=check_resolution, drive=drive, stability_options=sopts,
+                     callback=callback, keep_states=keep_states, t0=t0)
     except BaseException:
         if journal is not None:
             journal.close()
@@ -369,12 +381,31 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
     return res
 
 
+def _stability_settings(stability, options) -> tuple[str | None, dict]:
+    """The verdict method of ``branch(stability=...)`` (None: no verdicts) and its options."""
+    if stability is None or stability is False:
+        method = None
+    elif stability is True:
+        method = "sharp"
+    elif isinstance(stability, str) and stability in STABILITY_METHODS:
+        method = stability
+    else:
+        raise ValueError(f"stability = {stability!r} is not allowed: choose True, False or one of "
+                         f"{STABILITY_METHODS}")
+    opts = dict(options or {})
+    allowed = ("n", "dx_fine", "fine_depth", "n_eigs", "tol")
+    unknown = sorted(set(opts) - set(allowed))
+    if unknown:
+        raise ValueError(f"stability_options has unknown key(s) {unknown}: allowed {allowed}")
+    return method, opts
+
+
 def _trace(scene, parameter, cfg, bvp, journal, *, stability, check_resolution, drive,
-           callback, keep_states, t0) -> Branch:
+           stability_options, callback, keep_states, t0) -> Branch:
     """The steps of :func:`branch`: delta = 0 branch, fast curves, turns, rows, verdicts."""
     tr = Tracer(scene, parameter, bvp, journal)
     rec = Recorder(tr, cfg, stability=stability, check_resolution=check_resolution,
-                    drive=drive, callback=callback, journal=journal)
+                   drive=drive, options=stability_options, callback=callback, journal=journal)
     zero, no_fast_end, no_fast_S = no_fast_branch(tr, cfg.p_min, cfg.p_max, cfg.zero_points)
     for q in zero:
         rec.found(q, 0)
@@ -394,6 +425,7 @@ def _trace(scene, parameter, cfg, bvp, journal, *, stability, check_resolution, 
     stable = growth = None
     if stability:
         stable, growth = rec.arrays(rows, info)
+        info["stability_method"] = stability
     if journal is not None:
         journal.commit()
     return Branch(scene=scene, parameter=parameter, value=arr[:, 0], V=arr[:, 1], delta=arr[:, 2],
@@ -414,6 +446,9 @@ def states_at(scene: Scene, *, delta_min: float = 1e-3, max_step: float = 0.25,
     -------
     list of SteadyState
         Sorted by delta (the delta = 0 state first); empty if none converged.
+        Each state's ``info["segment"]`` says where it lies: "bed" (delta = 0),
+        "lower" (between the onset and the fold of V(delta), where delta
+        decreases as V grows) or "upper".
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
@@ -424,6 +459,7 @@ def states_at(scene: Scene, *, delta_min: float = 1e-3, max_step: float = 0.25,
     if scene.V <= onset_velocity(scene):
         r0 = solve_bvp(scene, **bvp)
         if r0.success:
+            r0.info["segment"] = "bed"
             out.append(r0)
     # a tracer whose parameter (h) is held at its value: seeds at V = scene.V
     tr = Tracer(scene, "h", bvp)

@@ -24,6 +24,7 @@ from ..scenes.base import H_RANGE, V_RANGE, Scene
 from ..scenes.planar import G_RANGE
 from ..solvers.bed_profiles import onset_velocity
 from ..solvers.bvp import solve_bvp
+from ..solvers.result import SteadyState
 from .journal import MISSING
 
 log = logging.getLogger(__name__)
@@ -420,6 +421,9 @@ def seeds_at(tr: Tracer, p: float, opt: TraceOptions) -> list[Point]:
 
     V(delta) of the scene at p is traced in delta (the V parametrisation, which
     passes its folds); each crossing of V0 is refined with the prescribed-V BVP.
+    Each state's ``info["segment"]`` says where it lies on V(delta): "lower"
+    on the piece from delta_min to the first turn of V(delta) along which V
+    falls as delta grows (delta decreases as V grows), "upper" beyond.
     """
     sc = tr.scene_at(p)
     V0 = tr.V0
@@ -431,7 +435,10 @@ def seeds_at(tr: Tracer, p: float, opt: TraceOptions) -> list[Point]:
         ov = replace(opt, inner=(0.0, math.inf), max_step=max(opt.max_step, 0.5),
                      keep_states=False)
         pts, _ = trace_direction(vt, a, b, 0.0, 1.2 * V0 + 0.1, ov)
-        for q0, q1 in zip(pts[:-1], pts[1:]):
+        # the lower segment: from delta_min to the first turn of V(delta), V falling
+        falls = [q1.V < q0.V for q0, q1 in zip(pts[:-1], pts[1:])]
+        first_turn = falls.index(False) if False in falls else len(falls)
+        for j, (q0, q1) in enumerate(zip(pts[:-1], pts[1:])):
             if (q0.V - V0) * (q1.V - V0) > 0 or q1.V == q0.V:
                 continue
             w = (V0 - q0.V) / (q1.V - q0.V)
@@ -439,6 +446,8 @@ def seeds_at(tr: Tracer, p: float, opt: TraceOptions) -> list[Point]:
             r2 = vt.bvp_solve(sc, guess=r) if vt.ok(r) else None
             if vt.ok(r2) and not any(abs(r2.delta - q.delta) < 1e-3 * max(1.0, q.delta)
                                      for q in seeds):
+                if isinstance(r2, SteadyState):
+                    r2.info["segment"] = "lower" if j < first_turn else "upper"
                 seeds.append(Point(p, r2.delta, r2.S, V0, r2))
     tr.solves += vt.solves
     return seeds

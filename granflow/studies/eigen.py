@@ -212,7 +212,7 @@ def rightmost_eigenvalues(J, M=None, k: int = 6, *, method: str = "auto",
         Mass matrix; a 1-D array is its diagonal, zeros allowed (algebraic
         rows). None: the identity.
     k : int
-        Number of eigenvalues returned, in [1, n - 2].
+        Number of eigenvalues returned, in [1, n] (dense) or [1, n - 2] (sparse).
     method : {"auto", "dense", "sparse"}
         "auto" uses dense eigenvalues up to ``dense_limit`` unknowns.
     dense_limit : int
@@ -247,10 +247,12 @@ def rightmost_eigenvalues(J, M=None, k: int = 6, *, method: str = "auto",
     if J.ndim != 2 or J.shape[0] != J.shape[1]:
         raise ValueError(f"J must be square, got shape {J.shape}")
     n = int(J.shape[0])
-    if n < 3:
-        raise ValueError(f"J has {n} unknowns: allowed n >= 3")
-    k = int(check_range("k", k, 1, n - 2, low_open=False, high_open=False))
     dense_limit = int(check_range("dense_limit", dense_limit, 1, math.inf, low_open=False))
+    use_dense = method == "dense" or (method == "auto" and n <= dense_limit)
+    if n < (1 if use_dense else 3):
+        raise ValueError(f"J has {n} unknowns: allowed n >= {1 if use_dense else 3} for the "
+                         f"{'dense' if use_dense else 'sparse'} method")
+    k = int(check_range("k", k, 1, n if use_dense else n - 2, low_open=False, high_open=False))
     check_range("tol", tol, 0.0, 1e-2, low_open=False, high_open=False)
     start_shift = check_range("start_shift", start_shift, 0.0, math.inf)
     if max_rate is not None:
@@ -258,7 +260,6 @@ def rightmost_eigenvalues(J, M=None, k: int = 6, *, method: str = "auto",
     m, Mfull = _as_mass(M, n)
     if m is not None and (np.any(~np.isfinite(m)) or np.any(m < 0)):
         raise ValueError("the diagonal of M must be finite and non-negative")
-    use_dense = method == "dense" or (method == "auto" and n <= dense_limit)
     with blas_threads(threads), np.errstate(all="ignore"):
         if use_dense:
             try:

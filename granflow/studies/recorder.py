@@ -26,10 +26,12 @@ __all__ = ["Recorder", "signature", "open_journal"]
 class Recorder:
     """What happens to each point as it is found: its verdict, the callback, the file."""
 
-    def __init__(self, tr: Tracer, cfg, *, stability: bool, check_resolution: bool,
-                 drive: str, callback: Callable | None, journal: Journal | None):
+    def __init__(self, tr: Tracer, cfg, *, stability: str | None, check_resolution: bool,
+                 drive: str, callback: Callable | None, journal: Journal | None,
+                 options: dict | None = None):
         self.tr, self.cfg, self.journal, self.callback = tr, cfg, journal, callback
         self.stability, self.check_resolution, self.drive = stability, check_resolution, drive
+        self.options = dict(options or {})
         self.verdicts: dict[str, dict] = {}
         self.seconds = 0.0
 
@@ -45,7 +47,7 @@ class Recorder:
         v = self.verdict(pt) if self.stability else {}
         d = dict(kind=kind, parameter=self.tr.parameter, value=pt.p, V=pt.V, delta=pt.delta,
                  S=pt.S, branch=cid, stable=v.get("stable"), growth_rate=v.get("growth_rate"),
-                 verdict=v.get("verdict"), resumed=pt.replayed)
+                 verdict=v.get("verdict"), method=v.get("method"), resumed=pt.replayed)
         if self.journal is not None:
             self.journal.row(self._row(d))
             self.journal.commit()
@@ -70,8 +72,10 @@ class Recorder:
         if v is MISSING:
             t0 = time.perf_counter()
             state = pt.state if pt.state is not None or not pt.replayed else self._solve_again(pt)
-            v = (point_stability(state, check_resolution=self.check_resolution, drive=self.drive)
-                 if state is not None else dict(verdict=None, message="no state kept"))
+            v = (point_stability(state, method=self.stability, drive=self.drive,
+                                 check_resolution=self.check_resolution, **self.options)
+                 if state is not None and state.success
+                 else dict(verdict=None, method=self.stability, message="no state kept"))
             self.seconds += time.perf_counter() - t0
             if self.journal is not None:
                 self.journal.put(key, v)

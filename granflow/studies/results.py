@@ -126,7 +126,8 @@ class Branch:
     branch : ndarray of int
         0 for the state without fast flow (delta = 0), 1 for the fast branch.
     segment : ndarray of int
-        Index of the monotone piece of the branch between folds (0, 1, ...).
+        Index of the monotone piece of the branch between folds (0, 1, ...);
+        :meth:`segment_labels` names them "bed", "lower" or "upper".
     folds : list of Fold
         Turning points of the parameter (``kind == "fold"``), extrema of
         delta (``"delta_max"``/``"delta_min"``) and of S (``"S_min"``/``"S_max"``),
@@ -211,13 +212,46 @@ class Branch:
             out.append(cur)
         return out
 
+    def segment_labels(self) -> list[str]:
+        """Where each point lies: ``"bed"``, ``"lower"`` or ``"upper"``.
+
+        "bed": the state without fast flow (branch 0). "lower": on a fast
+        branch, the monotone piece that holds its smallest delta (the end at
+        the onset, delta -> 0) when delta decreases as the parameter grows on
+        it, and only below the delta of the fold that ends it (the segment
+        between the onset and the fold). "upper": every other fast-flow point,
+        the fold itself included.
+        """
+        out = ["upper"] * len(self)
+        for b in np.unique(self.branch):
+            idx = np.flatnonzero(self.branch == b)
+            if b == 0:
+                for i in idx:
+                    out[i] = "bed"
+                continue
+            piece = idx[self.segment[idx] == self.segment[idx[np.argmin(self.delta[idx])]]]
+            if piece.size < 2:
+                continue
+            a, z = piece[0], piece[-1]
+            dp, dd = self.value[z] - self.value[a], self.delta[z] - self.delta[a]
+            if dp == 0 or dd / dp >= 0:
+                continue
+            fold = [f.delta for f in self.folds if f.kind == "fold" and f.branch == b]
+            top = min(fold) if fold else math.inf
+            for i in piece:
+                if self.delta[i] < top and not math.isclose(self.delta[i], top, rel_tol=1e-12):
+                    out[i] = "lower"
+        return out
+
     def points(self) -> list[dict[str, Any]]:
         """One JSON-ready dict per point (``stable``/``growth_rate`` None until computed)."""
         out = []
+        labels = self.segment_labels()
         for i in range(len(self)):
             st = self.stable[i]
             out.append(dict(V=_num(self.V[i]), delta=_num(self.delta[i]), S=_num(self.S[i]),
                             branch=int(self.branch[i]), segment=int(self.segment[i]),
+                            segment_label=labels[i],
                             **({self.parameter: _num(self.value[i])} if self.parameter != "V" else {}),
                             stable=None if not np.isfinite(st) else bool(st),
                             growth_rate=_num(self.growth_rate[i])))
@@ -225,6 +259,7 @@ class Branch:
         if verdicts:
             for d, v in zip(out, verdicts):
                 d["verdict"] = v.get("verdict")
+                d["method"] = v.get("method")
                 if "resolution_converged" in v:
                     d["resolution_converged"] = v["resolution_converged"]
         return out

@@ -1,19 +1,34 @@
-"""Linear and nonlinear stability of steady states of a discretised transient model.
+"""Linear and nonlinear stability of steady states: the sharp-interface reference and the finite-volume model.
 
-A model is anything with
+Two methods give the leading growth rates of a steady state, J v = sigma M v
+with the physical masses:
 
-- ``residual(x) -> ndarray``: the right-hand side F of the semi-discrete system
-  M(x) dx/dt = F(x), whose zeros are the steady states;
-- ``mass(x) -> ndarray``: the diagonal of the physical mass matrix M;
-- optionally ``run(t_end, x0, ...)`` returning ``(times, states)`` for the
-  physical-time evolution (used by :func:`nonlinear_growth_rate`);
+* ``method="sharp"`` (:func:`granflow.solvers.sharp.sharp_stability`): the
+  continuum of the transient model with the bed and the fast flow as two
+  domains joined at a moving interface, Chebyshev collocation, linearised
+  about the BVP state. Its rates converge to 6-8 digits and it carries its
+  own convergence estimate (two degrees); folds of V and extrema of S are
+  regular points for it. It is the default wherever a BVP state is at hand.
+* ``method="fv"``: the finite-volume model of the transient solver,
+  linearised about its own steady state (:func:`linear_stability` with the
+  model's coloured finite-difference Jacobian). It describes the dynamics of
+  what ``solve(..., method="transient")`` computes, and it is the model of
+  the nonlinear physical-time check (``nonlinear=True``). A BVP state is
+  first taken onto a mesh fitted to its interface
+  (:mod:`granflow.studies.fv_states`).
+
+A model for :func:`linear_stability` is anything with
+
+- ``residual(x) -> ndarray``: the right-hand side F of M(x) dx/dt = F(x);
+- ``mass(x) -> ndarray``: the diagonal of the physical mass matrix M (> 0);
 - optionally ``jacobian(x)`` returning dF/dx (dense or sparse); otherwise the
-  Jacobian is formed by finite differences of ``residual``.
+  Jacobian is formed by finite differences of ``residual``;
+- optionally ``run(t_end, x0, ...)`` returning ``(times, states)`` for the
+  physical-time evolution (used by :func:`nonlinear_growth_rate`).
 
-Linearising about a steady state x* gives J v = sigma M v; the growth rate is
-the largest real part of sigma, and the state is stable when it is negative.
-Dense eigenvalues are used for small systems, shift-invert Arnoldi
-(:func:`scipy.sparse.linalg.eigs`) for large ones.
+Its eigenvalues come from :func:`granflow.studies.eigen.rightmost_eigenvalues`:
+dense (BLAS threads limited) up to a few thousand unknowns, the sparse
+shift ladder with its Cayley cross-check beyond.
 """
 
 from __future__ import annotations
@@ -25,52 +40,83 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse
-import scipy.sparse.linalg
 
 from ..scenes.boundaries import DRIVES
+from ..solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
+from .eigen import DENSE_LIMIT, rightmost_eigenvalues
+from .eigen import METHODS as EIGEN_METHODS
+from .fv_states import bvp_state_of, fitted_mesh, fv_state
 
 log = logging.getLogger(__name__)
 
 __all__ = ["StabilityResult", "finite_difference_jacobian", "linear_stability",
-           "nonlinear_growth_rate", "model_of", "state_stability", "point_stability", "DRIVES"]
+           "nonlinear_growth_rate", "model_of", "state_stability", "point_stability", "DRIVES",
+           "METHODS", "check_state"]
 
-#: Systems up to this size use dense eigenvalues.
-DENSE_LIMIT = 2500
+#: Stability methods: the sharp-interface reference and the finite-volume model.
+METHODS = ("sharp", "fv")
+#: Default Chebyshev degree of the sharp method in verdicts (its check uses 1.5 times it).
+SHARP_N = 16
+#: Two rates agree "at twice the resolution" when they differ by at most this fraction.
+RESOLUTION_RTOL = 0.1
 
 
 @dataclass
 class StabilityResult:
-    """Outcome of a linear stability analysis.
+    """Outcome of a linear stability analysis of the finite-volume model (or any model).
 
     Attributes
     ----------
+    success : bool
+        True when the eigenvalues were found (and, for the sparse eigen-solver,
+        confirmed by its cross-check).
+    status : int
+        0 success, 1 eigenvalues not confirmed, 2 failure (no rate).
+    message : str
+        What happened.
     eigenvalues : ndarray
         Leading eigenvalues sigma, sorted by decreasing real part.
-    eigenvectors : ndarray
+    eigenvectors : ndarray or None
         The matching eigenvectors (columns), normalised to unit max-norm.
-    growth_rate : float
-        max Re(sigma); > 0 means unstable.
-    stable : bool
-        growth_rate < -tol.
-    verdict : str
-        "stable", "unstable" or "marginal" (|growth_rate| <= tol).
+    growth_rate : float or None
+        max Re(sigma); > 0 means unstable (None on failure).
+    stable : bool or None
+        growth_rate < -tol (None without a verdict).
+    verdict : str or None
+        "stable", "unstable" or "marginal" (|growth_rate| <= tol); None on failure.
     residual_norm : float
         max |F(x*)|: how steady the state analysed actually is.
+    method : str
+        "fv" (or "model" for a model given to :func:`linear_stability`).
+    drive : str or None
+        "velocity" or "stress" (None for a plain model).
+    info : dict
+        ``eigen_method`` ("dense-schur", "dense-qz" or "sparse"), ``eigen``
+        (the eigen-solver's diagnostics), ``n`` (unknowns) and, from
+        :func:`state_stability`, the mesh and the matched state.
     """
 
+    success: bool
+    status: int
+    message: str
     eigenvalues: np.ndarray
-    eigenvectors: np.ndarray
-    growth_rate: float
-    stable: bool
-    verdict: str
+    eigenvectors: np.ndarray | None
+    growth_rate: float | None
+    stable: bool | None
+    verdict: str | None
     residual_norm: float
+    method: str = "model"
+    drive: str | None = None
     info: dict = field(default_factory=dict)
 
     @property
-    def leading_eigenvector(self) -> np.ndarray:
-        return self.eigenvectors[:, 0]
+    def leading_eigenvector(self) -> np.ndarray | None:
+        return None if self.eigenvectors is None else self.eigenvectors[:, 0]
+
+
+def _failed_result(message, residual_norm=math.nan, method="fv", drive=None, **info):
+    return StabilityResult(False, STATUS_FAILED, message, np.empty(0, complex), None, None, None,
+                           None, residual_norm, method, drive, info)
 
 
 def finite_difference_jacobian(residual, x, *, rel_step=1e-7, abs_step=1e-10, f0=None):
@@ -88,7 +134,8 @@ def finite_difference_jacobian(residual, x, *, rel_step=1e-7, abs_step=1e-10, f0
 
 
 def linear_stability(model, x_star, *, n_eigs: int = 6, tol: float = 1e-8,
-                     rel_step: float = 1e-7) -> StabilityResult:
+                     rel_step: float = 1e-7, eigen_method: str = "auto",
+                     dense_limit: int = DENSE_LIMIT) -> StabilityResult:
     """Leading eigenvalues of the model linearised about ``x_star``.
 
     Parameters
@@ -101,9 +148,25 @@ def linear_stability(model, x_star, *, n_eigs: int = 6, tol: float = 1e-8,
         Number of leading eigenvalues to return, >= 1.
     tol : float
         Growth rates within +-tol are called "marginal".
+    rel_step : float
+        Relative step of the finite-difference Jacobian (models without ``jacobian``).
+    eigen_method : {"auto", "dense", "sparse"}
+        Passed to :func:`~granflow.studies.eigen.rightmost_eigenvalues`
+        ("auto": dense up to ``dense_limit`` unknowns, sparse beyond).
+    dense_limit : int
+        Size limit of the dense eigen-solver under "auto".
+
+    Returns
+    -------
+    StabilityResult
+        It does not raise when the eigen-solver fails: ``success`` is then
+        False, ``growth_rate`` and ``verdict`` None.
     """
     if int(n_eigs) < 1:
         raise ValueError(f"n_eigs = {n_eigs!r} is out of range: allowed >= 1")
+    if eigen_method not in EIGEN_METHODS:
+        raise ValueError(f"eigen_method = {eigen_method!r} is not allowed: choose one of "
+                         f"{EIGEN_METHODS}")
     x_star = np.asarray(x_star, dtype=float)
     f0 = np.asarray(model.residual(x_star), dtype=float)
     res_norm = float(np.max(np.abs(f0))) if f0.size else 0.0
@@ -115,27 +178,21 @@ def linear_stability(model, x_star, *, n_eigs: int = 6, tol: float = 1e-8,
     else:
         J = finite_difference_jacobian(model.residual, x_star, rel_step=rel_step, f0=f0)
     n = x_star.size
-    A_is_sparse = scipy.sparse.issparse(J)
-    if n <= DENSE_LIMIT:
-        A = (J.toarray() if A_is_sparse else J) / m[:, None]
-        w, v = scipy.linalg.eig(A)
-        method = "dense"
-    else:
-        A = scipy.sparse.diags(1.0 / m) @ scipy.sparse.csc_matrix(J)
-        k = min(max(int(n_eigs), 1), n - 2)
-        # Shift-invert about 0 finds the eigenvalues nearest the imaginary axis.
-        w, v = scipy.sparse.linalg.eigs(A, k=k, sigma=0.0, which="LM")
-        method = "shift-invert Arnoldi"
-    order = np.argsort(-w.real)
-    w, v = w[order], v[:, order]
-    k = min(int(n_eigs), w.size)
-    w, v = w[:k], v[:, :k]
-    v = v / np.max(np.abs(v), axis=0, keepdims=True)
+    k = min(int(n_eigs), n if (eigen_method == "dense" or
+                               (eigen_method == "auto" and n <= dense_limit)) else n - 2)
+    eig = rightmost_eigenvalues(J, m, k=k, method=eigen_method, dense_limit=dense_limit)
+    info = dict(eigen_method=eig.method, n=n, eigen=dict(eig.info, message=eig.message))
+    if eig.eigenvalues.size == 0:
+        return _failed_result(f"no eigenvalue: {eig.message}", res_norm, "model", **info)
+    w, v = eig.eigenvalues, eig.eigenvectors
     g = float(w[0].real)
     verdict = "marginal" if abs(g) <= tol else ("stable" if g < 0 else "unstable")
-    return StabilityResult(eigenvalues=w, eigenvectors=v, growth_rate=g, stable=g < -tol,
-                           verdict=verdict, residual_norm=res_norm,
-                           info=dict(method=method, n=n))
+    status = STATUS_SUCCESS if eig.success else STATUS_NOT_CONVERGED
+    return StabilityResult(success=bool(eig.success), status=status,
+                           message=f"leading rate {g:.6g} ({eig.method} eigenvalues: {eig.message})",
+                           eigenvalues=w, eigenvectors=v, growth_rate=g,
+                           stable=None if verdict == "marginal" else g < -tol, verdict=verdict,
+                           residual_norm=res_norm, info=info)
 
 
 def nonlinear_growth_rate(model, x_star, direction, *, amplitude: float = 1e-4,
@@ -180,7 +237,7 @@ def nonlinear_growth_rate(model, x_star, direction, *, amplitude: float = 1e-4,
     sel = (np.isfinite(amps) & (amps > 1e-3 * amps[0]) & (times >= 0.1 * times[-1])
            & (amps < 1e3 * amps[0]))
     if sel.sum() < 3:
-        return dict(rate=math.nan, times=times, amplitudes=amps, success=False)
+        return dict(rate=None, times=times, amplitudes=amps, success=False)
     slope = np.polyfit(times[sel], np.log(amps[sel]), 1)[0]
     return dict(rate=float(slope), times=times, amplitudes=amps, success=True)
 
@@ -195,7 +252,7 @@ def model_of(result, drive: str = "velocity"):
     if drive not in DRIVES:
         raise ValueError(f"drive = {drive!r} is not allowed: choose one of {DRIVES}")
     if result.method != "transient" or "state" not in result.info:
-        raise ValueError("state_stability needs a steady state from method='transient' "
+        raise ValueError("the finite-volume model needs a steady state from method='transient' "
                          "(solve with granflow.solve(scene, method='transient'))")
     sc = result.scene
     mesh = default_mesh(sc, fine_depth=result.info["fine_depth"], dx_fine=result.info["dx_fine"])
@@ -228,25 +285,107 @@ class _Linearised:
         return self._model.run(*a, **kw)
 
 
-def state_stability(result, *, drive: str = "velocity", n_eigs: int = 6, tol: float = 1e-8,
-                    nonlinear: bool = False, amplitude: float = 1e-4) -> StabilityResult:
-    """Linear stability of a transient steady state under velocity or stress driving.
+def check_state(state, name: str = "result") -> SteadyState:
+    """``state`` if it is a converged SteadyState; otherwise a TypeError or ValueError naming it."""
+    if not isinstance(state, SteadyState):
+        raise TypeError(f"{name} must be a granflow SteadyState (from granflow.solve), got "
+                        f"{type(state).__name__}")
+    if not state.success:
+        raise ValueError(
+            f"{name} is not a converged steady state (method={state.method!r}, "
+            f"success=False, status={state.status}, message={state.message!r}): stability is "
+            "analysed about a steady state only; solve it to convergence first")
+    return state
+
+
+def _choose(method, state: SteadyState) -> str:
+    if method is None:
+        return "fv" if state.method == "transient" else "sharp"
+    if method not in METHODS:
+        raise ValueError(f"method = {method!r} is not allowed: choose one of {METHODS}")
+    return method
+
+
+def state_stability(result, *, method: str | None = None, drive: str = "velocity",
+                    n_eigs: int = 6, tol: float = 1e-8, nonlinear: bool = False,
+                    amplitude: float = 1e-4, n: int = SHARP_N, dx_fine: float | None = None,
+                    fine_depth: float | None = None):
+    """Linear stability of a steady state under velocity or stress driving.
 
     Parameters
     ----------
     result : SteadyState
-        A converged ``method="transient"`` state.
+        A converged steady state (``method="bvp"`` or ``"transient"``).
+    method : {"sharp", "fv"}, optional
+        Default: "sharp" for a BVP state (the converged reference), "fv" for
+        a transient state (the model that produced it). A transient state
+        given to "sharp" is first taken to its BVP state (the BVP with delta
+        prescribed at its delta as a warm start, then at its V or S); a BVP
+        state given to "fv" is first taken onto a mesh fitted to its
+        interface (:func:`granflow.studies.fv_states.fv_state`).
     drive : {"velocity", "stress"}
         Wall held at the state's V (the paper's case) or at its S.
+    n_eigs : int
+        Leading eigenvalues kept, >= 1.
+    tol : float
+        Rates within +-tol are "marginal".
     nonlinear : bool
-        Also perturb along the leading eigenvector and measure the growth or
-        decay rate in a physical-time run (``info["nonlinear_rate"]``).
+        "fv" only: also perturb along the leading eigenvector and measure the
+        growth or decay rate in a physical-time run (``info["nonlinear_rate"]``).
+    amplitude : float
+        Size of that perturbation.
+    n : int
+        "sharp": Chebyshev degree (the convergence check uses 1.5 n).
+    dx_fine, fine_depth : float, optional
+        "fv": fine-zone spacing (upper bound, fitted to the interface) and
+        depth; a transient state is analysed on its own mesh unless one is given.
+
+    Returns
+    -------
+    StabilityResult ("fv") or SharpStabilityResult ("sharp")
+        Both have success, status, message, method, drive, growth_rate,
+        verdict, stable, eigenvalues, eigenvectors, residual_norm and info.
+
+    Raises
+    ------
+    TypeError
+        ``result`` is not a SteadyState (None, say).
+    ValueError
+        ``result`` did not converge (its message is quoted), or a bad option.
     """
-    model, x = model_of(result, drive)
+    check_state(result)
+    method = _choose(method, result)
+    if drive not in DRIVES:
+        raise ValueError(f"drive = {drive!r} is not allowed: choose one of {DRIVES}")
+    if method == "sharp":
+        if nonlinear:
+            raise ValueError("nonlinear = True needs method = 'fv' (the run is one of the "
+                             "finite-volume model)")
+        from ..solvers.sharp import SharpStabilityResult, sharp_stability
+        state = result
+        if result.method != "bvp":
+            state, why = bvp_state_of(result)
+            if state is None:
+                return SharpStabilityResult(success=False, status=STATUS_FAILED, message=why,
+                                            drive=drive, delta=float(result.delta),
+                                            V=float(result.V), S=float(result.S))
+        return sharp_stability(state, drive=drive, n=n, k=n_eigs, tol=tol)
+    tr, info = result, {}
+    if result.method != "transient" or dx_fine is not None or fine_depth is not None:
+        fv = fv_state(result, dx_fine=dx_fine, fine_depth=fine_depth)
+        info.update(fv_solves=fv.attempts, dx_fine=fv.mesh.dx_fine, fine_depth=fv.mesh.fine_depth)
+        if not fv.success:
+            return _failed_result(fv.message, drive=drive, **info)
+        tr = fv.result
+        info["solve_drive"] = fv.solve_drive
+    model, x = model_of(tr, drive)
     lin = _Linearised(model)
-    res = linear_stability(lin, x, n_eigs=n_eigs, tol=tol)
-    res.info.update(drive=drive, n_cells=model.n)
-    if nonlinear:
+    with np.errstate(all="ignore"):
+        res = linear_stability(lin, x, n_eigs=n_eigs, tol=tol)
+    res.method, res.drive = "fv", drive
+    res.info.update(info, drive=drive, n_cells=model.n, state=tr,
+                    dx_fine=float(tr.info["dx_fine"]), fine_depth=float(tr.info["fine_depth"]))
+    if nonlinear and res.growth_rate is not None:
         sigma = res.eigenvalues[0]
         rate = abs(sigma.real) if sigma.real != 0 else 1.0
         t_end = 3.0 / rate
@@ -260,82 +399,103 @@ def state_stability(result, *, drive: str = "velocity", n_eigs: int = 6, tol: fl
     return res
 
 
-def point_stability(state, *, check_resolution: bool = False, n_eigs: int = 3,
-                    tol: float = 1e-8, match_tol: float = 0.05,
-                    drive: str = "velocity") -> dict[str, Any]:
-    """Linear stability of one steady state (wall driven at its V, or at its S).
+def _num(x):
+    return None if x is None or not math.isfinite(x) else float(x)
 
-    The state is taken onto the finite-volume model of the transient solver
-    (``solve_transient`` warm-started from it, which converges to the nearby
-    discrete steady state), and that model, with its physical mass matrix, is
-    linearised there (:func:`linear_stability`, with
-    the model's coloured finite-difference Jacobian).
+
+def _summary(res, state: SteadyState) -> dict[str, Any]:
+    """The JSON-ready verdict of one analysis."""
+    g = res.growth_rate
+    d = dict(method=res.method, drive=res.drive, success=bool(res.success),
+             stable=res.stable if g is not None else None, growth_rate=_num(g),
+             verdict=res.verdict if g is not None else None, message=res.message,
+             eigenvalues=[[float(z.real), float(z.imag)] for z in res.eigenvalues],
+             delta=float(state.delta), S=float(state.S), V=float(state.V))
+    if res.method == "sharp":
+        d.update(rate_error=_num(res.rate_error), converged=bool(res.converged), n=list(res.n))
+    else:
+        tr = res.info.get("state")
+        d.update(rate_error=None, n=int(res.info.get("n", 0)),
+                 eigen_method=res.info.get("eigen_method"),
+                 residual_norm=_num(res.residual_norm),
+                 dx_fine=_num(res.info.get("dx_fine")), fine_depth=_num(res.info.get("fine_depth")),
+                 solve_drive=res.info.get("solve_drive"))
+        if tr is not None:
+            d.update(delta_discrete=float(tr.delta), S_discrete=float(tr.S),
+                     V_discrete=float(tr.V))
+    return d
+
+
+def point_stability(state, *, method: str = "sharp", drive: str = "velocity",
+                    check_resolution: bool = False, n_eigs: int = 3, tol: float = 1e-8,
+                    n: int = SHARP_N, dx_fine: float | None = None,
+                    fine_depth: float | None = None) -> dict[str, Any]:
+    """The stability verdict of one steady state, as a JSON-ready dict (used by ``branch``).
 
     Parameters
     ----------
     state : SteadyState
-        A converged steady state (from the BVP, say).
+        A converged steady state (from the BVP, say; delta = 0 included).
+    method : {"sharp", "fv"}
+        "sharp" (default): the sharp-interface reference, converged to about
+        1e-6 at n = 16 and regular at folds. "fv": the finite-volume model,
+        on a mesh whose fine zone follows delta (spacing <= delta/8 down to
+        0.002, the interface at a fixed place in its cell), with its steady
+        state matched to the given one (delta within max(dx/4, 0.1 delta), S
+        within 1e-3), or no verdict.
+    drive : {"velocity", "stress"}
+        Wall held at the state's V (the paper's case) or at its S.
     check_resolution : bool
-        Repeat at twice the resolution (half the fine-zone spacing) and report
-        whether the verdict is the same.
+        Repeat at twice the resolution ("fv": half the spacing, "sharp": twice
+        the degree); ``resolution_converged`` says whether the two rates agree
+        within 10 % and give the same verdict.
     n_eigs : int
         Leading eigenvalues kept.
     tol : float
-        Growth rates within +-tol are "marginal".
-    match_tol : float
-        The discrete state must have delta within max(match_tol, 5 %) of the
-        given state's, or the verdict is withheld (it would belong to another state).
-    drive : {"velocity", "stress"}
-        Linearise with the wall held at the state's V (the paper's case) or at
-        its wall stress S (a slider pulled by a given force).
+        Rates within +-tol are "marginal".
+    n : int
+        "sharp": Chebyshev degree.
+    dx_fine, fine_depth : float, optional
+        "fv": largest fine-zone spacing and depth of the fine zone
+        (:func:`granflow.studies.fv_states.fitted_mesh`).
 
     Returns
     -------
     dict
-        ``stable`` (bool, or None when no verdict), ``growth_rate``,
-        ``verdict`` ("stable", "unstable", "marginal" or None), ``eigenvalues``
-        (list of [re, im]), ``delta_discrete``, ``n`` (unknowns), ``seconds``,
-        ``message``; with ``check_resolution`` also ``growth_rate_2x``,
-        ``verdict_2x`` and ``resolution_converged``.
+        ``method``, ``drive``, ``success``, ``stable`` (bool, or None when no
+        verdict), ``growth_rate``, ``verdict`` ("stable", "unstable",
+        "marginal" or None), ``message``, ``eigenvalues`` (list of [re, im]),
+        ``delta``, ``S``, ``V`` (of the given state), ``rate_error`` (sharp:
+        the difference between its two degrees), ``seconds``; "fv" also
+        ``delta_discrete``, ``S_discrete``, ``V_discrete``, ``n`` (unknowns),
+        ``dx_fine``, ``fine_depth``, ``solve_drive``, ``eigen_method``,
+        ``residual_norm``; with ``check_resolution`` also ``growth_rate_2x``,
+        ``verdict_2x``, ``rate_difference`` and ``resolution_converged``.
     """
-    from ..solvers.transient import solve_transient
-
     t0 = time.perf_counter()
-    if state is None or not getattr(state, "success", False):
-        return dict(stable=None, growth_rate=None, verdict=None,
-                    message="no converged state to analyse", seconds=0.0)
-
-    def one(dx_fine=None):
-        kw = {} if dx_fine is None else dict(dx_fine=dx_fine)
-        tr = solve_transient(state.scene, initial=state, **kw)
-        if not tr.success:
-            return None, f"the finite-volume model did not converge near the state: {tr.message}"
-        d_ok = abs(tr.delta - state.delta) <= max(match_tol, 0.05 * state.delta)
-        if not d_ok:
-            return None, (f"the finite-volume model converged to another state (delta "
-                          f"{tr.delta:.4g} instead of {state.delta:.4g})")
-        ls = state_stability(tr, drive=drive, n_eigs=n_eigs, tol=tol)
-        return (ls, tr), "ok"
-
+    check_state(state, "state")
+    if method not in METHODS:
+        raise ValueError(f"method = {method!r} is not allowed: choose one of {METHODS}")
+    kw = dict(method=method, drive=drive, n_eigs=n_eigs, tol=tol, n=n, dx_fine=dx_fine,
+              fine_depth=fine_depth)
     with np.errstate(all="ignore"):
-        out, msg = one()
-        if out is None:
-            return dict(stable=None, growth_rate=None, verdict=None, message=msg,
-                        seconds=time.perf_counter() - t0)
-        ls, tr = out
-        res = dict(stable=None if ls.verdict == "marginal" else bool(ls.stable),
-                   growth_rate=float(ls.growth_rate), verdict=ls.verdict,
-                   eigenvalues=[[float(w.real), float(w.imag)] for w in ls.eigenvalues],
-                   delta_discrete=float(tr.delta), n=int(ls.info.get("n", 0)),
-                   residual_norm=float(ls.residual_norm), message="ok")
+        res = state_stability(state, **kw)
+        out = _summary(res, state)
         if check_resolution:
-            out2, msg2 = one(0.5 * tr.info["dx_fine"])
-            if out2 is None:
-                res.update(growth_rate_2x=None, verdict_2x=None, resolution_converged=False,
-                           message=f"at twice the resolution: {msg2}")
+            if method == "sharp":
+                kw["n"] = 2 * n
             else:
-                ls2 = out2[0]
-                res.update(growth_rate_2x=float(ls2.growth_rate), verdict_2x=ls2.verdict,
-                           resolution_converged=ls2.verdict == ls.verdict)
-    res["seconds"] = time.perf_counter() - t0
-    return res
+                dx = res.info.get("dx_fine") or fitted_mesh(state.delta, dx_fine).dx_fine
+                kw["dx_fine"] = 0.5 * dx
+            fine = _summary(state_stability(state, **kw), state)
+            g1, g2 = out["growth_rate"], fine["growth_rate"]
+            diff = None if g1 is None or g2 is None else abs(g2 - g1)
+            same = (diff is not None and diff <= RESOLUTION_RTOL * max(abs(g1), abs(g2))
+                    and fine["verdict"] == out["verdict"])
+            out.update(growth_rate_2x=g2, verdict_2x=fine["verdict"], rate_difference=diff,
+                       resolution_converged=bool(same), resolution_2x=fine.get("dx_fine")
+                       if method == "fv" else 2 * n)
+            if g2 is None:
+                out["message"] += f"; at twice the resolution: {fine['message']}"
+    out["seconds"] = time.perf_counter() - t0
+    return out
