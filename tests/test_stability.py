@@ -145,15 +145,17 @@ def test_bad_method_and_options_are_rejected(lower_state):
 # -- the fitted mesh and the matching of states ---------------------------------------
 
 def test_fitted_mesh_follows_delta_and_places_the_interface():
-    from granflow.studies.fv_states import DX_FLOOR, fitted_mesh
-    for delta in (0.001, 0.01, 0.04, 0.15, 0.4, 2.0, 7.4):
+    from granflow.studies.fv_states import CELLS_PER_DELTA, DX_FLOOR, fitted_mesh
+    assert CELLS_PER_DELTA >= 8                   # spacing <= delta/8 down to the floor
+    for delta in (0.0005, 0.001, 0.01, 0.04, 0.15, 0.4, 2.0, 7.4):
         m = fitted_mesh(delta)
-        assert m.dx_fine <= min(0.1, max(delta / 8, DX_FLOOR)) * (1 + 1e-12)
+        bound = min(0.1, max(delta / CELLS_PER_DELTA, DX_FLOOR))
+        assert m.dx_fine <= bound * (1 + 1e-12)
         cells = delta / m.dx_fine
         assert cells - np.floor(cells) == pytest.approx(0.75, abs=1e-9)   # 3/4 down its cell
         assert m.fine_depth == pytest.approx(delta + 24 * m.dx_fine)
-        if delta / 8 > DX_FLOOR:        # the largest such spacing: one cell fewer is too coarse
-            assert delta / (np.floor(cells) - 1 + 0.75) > min(0.1, delta / 8)
+        if cells > 1:                   # the largest such spacing: one cell fewer is too coarse
+            assert delta / (np.floor(cells) - 1 + 0.75) > bound
     assert fitted_mesh(0.15, dx_fine=0.01).dx_fine == pytest.approx(0.15 / 15.75)
     assert fitted_mesh(0.0).dx_fine == 0.1
     with pytest.raises(ValueError, match="delta"):
@@ -256,3 +258,40 @@ def test_fv_state_at_the_minimum_of_S_falls_back_to_the_velocity_drive():
     assert fv.success, fv.message
     assert fv.solve_drive == "velocity"
     assert fv.attempts[0]["drive"] == "stress" and not fv.attempts[0]["matched"]
+
+
+def test_central_jacobian_of_a_known_map():
+    """Coloured central differences reproduce an analytic sparse Jacobian."""
+    import scipy.sparse as sp
+    from granflow.studies.fd_jacobian import central_jacobian, column_colours
+    n = 40
+    rng = np.random.default_rng(1)
+    a = rng.uniform(0.5, 2.0, n)
+
+    def F(x):                       # a tridiagonal nonlinear map plus one global coupling
+        f = np.exp(x) * a - 2 * x ** 3
+        f[1:] += np.sin(x[:-1])
+        f[:-1] += x[1:] ** 2
+        return f + 0.1 * x[0] ** 2
+
+    x = rng.normal(size=n)
+    J = (sp.diags(a * np.exp(x) - 6 * x ** 2) + sp.diags(np.cos(x[:-1]), -1)
+         + sp.diags(2 * x[1:], 1)).tolil()
+    J[:, 0] = J[:, 0].toarray() + 0.2 * x[0]
+    J = J.tocsc()
+    colours = column_colours(J)
+    assert colours.max() + 1 <= 5                    # a band and one dense column
+    Jc = central_jacobian(F, x, J)
+    assert abs(Jc - J).max() < 1e-7 * abs(J).max()
+
+
+def test_fv_rate_converges_to_the_sharp_rate_under_refinement():
+    """On fitted meshes the finite-volume rate converges to the sharp one (no drift)."""
+    import granflow
+    from granflow.studies.stability import point_stability
+    st = granflow.solve_bvp(granflow.Planar(h=70, g=0.05), delta=0.05)
+    ref = point_stability(st, drive="stress")["growth_rate"]
+    for dx in (0.05 / 4.75, 0.05 / 64.75):
+        fv = point_stability(st, drive="stress", method="fv", dx_fine=dx * 1.000001)
+        assert fv["dx_fine"] == pytest.approx(dx)
+        assert fv["growth_rate"] == pytest.approx(ref, rel=3e-3), dx

@@ -1,41 +1,81 @@
-"""Benchmark: the time to trace a branch of about 100 points, with linear-stability verdicts.
+"""Benchmark: one stability verdict, and a branch of about 100 points with verdicts.
 
 Run::
 
-    python validation/bench_branch.py            # both paper scenes, V in [0.05, 6]
+    python validation/bench_branch.py            # both paper scenes, both methods
     python validation/bench_branch.py --json     # one JSON object on stdout
+    python validation/bench_branch.py --method fv --no-verdicts
 
-For each paper scene the branch over V in [0.05, 6] is traced with a step
-chosen so that the fast branch has about 100 points; the script prints the
-wall time of the trace and of the verdicts (best of --repeat runs), the number
-of points and BVP solves, the folds, the onset, where delta decreases with V
-and the stable/unstable ranges. The issue's target is <= 60 s for 100 points
-with verdicts. ``--no-stability`` times the trace alone.
+1. **One verdict.** At the lower-segment acceptance points of issue 9
+   (planar h = 70, g = 0.05: V = 0.42249, 0.42774, 0.43689; annular h = 50:
+   V = 0.37803, 0.38101) and at one upper-branch state of each scene, the
+   time of ``point_stability`` at the default settings, per method and drive
+   (best of --repeat), against the time of the cold BVP solve of the same
+   state in the same run (the ratio is what carries over between machines).
+   The issue's target: <= 1 s per verdict.
+2. **A branch.** For each paper scene the branch over V in [0.05, 6] is traced
+   with a step chosen so that the fast branch has about 100 points, with the
+   verdicts of each method; the script prints the wall time of the trace and
+   of the verdicts, the number of points and BVP solves, the folds, the
+   onset, where delta decreases with V and the stable/unstable ranges. The
+   issue's target: <= 60 s for 100 points with verdicts.
+
+BLAS is limited to one thread inside the eigen-solver. Writes
+``validation/results/branch_benchmark.json`` unless ``--no-save``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import pathlib
+import statistics
 import time
 
 import granflow as gf
-from granflow.studies import branch
+from granflow.studies import branch, states_at
+from granflow.studies.stability import METHODS, point_stability
+
+RESULTS = pathlib.Path(__file__).resolve().parent / "results" / "branch_benchmark.json"
+POINTS = {"planar": (0.42249, 0.42774, 0.43689, 1.0), "annular": (0.37803, 0.38101, 1.0)}
+SCENES = {"planar": gf.Planar(h=70, g=0.05), "annular": gf.Annular(h=50)}
 
 
-def bench(scene, V_min, V_max, max_step, repeat, stability=True):
-    best = None
+def _best(fn, repeat):
+    best, out = None, None
     for _ in range(repeat):
         t0 = time.perf_counter()
-        b = branch(scene, V_min, V_max, max_step=max_step, stability=stability)
+        out = fn()
         dt = time.perf_counter() - t0
-        if best is None or dt < best[0]:
-            best = (dt, b)
-    dt, b = best
+        best = dt if best is None else min(best, dt)
+    return best, out
+
+
+def bench_verdicts(methods, repeat):
+    rows = []
+    for kind, scene in SCENES.items():
+        for V in POINTS[kind]:
+            states = [s for s in states_at(scene.with_V(V)) if s.delta > 0]
+            st = min(states, key=lambda s: s.delta) if V < 0.5 else max(states, key=lambda s: s.delta)
+            t_bvp, _ = _best(lambda: gf.solve_bvp(scene.with_V(V)), repeat)
+            for method in methods:
+                for drive in ("velocity", "stress"):
+                    dt, v = _best(lambda: point_stability(st, method=method, drive=drive), repeat)
+                    rows.append(dict(scene=kind, V=V, delta=float(st.delta),
+                                     segment=st.info.get("segment"), method=method, drive=drive,
+                                     seconds=dt, bvp_seconds=t_bvp, ratio_to_bvp=dt / t_bvp,
+                                     growth_rate=v["growth_rate"], verdict=v["verdict"],
+                                     unknowns=v.get("n")))
+    return rows
+
+
+def bench_branch(scene, V_min, V_max, max_step, repeat, method):
+    dt, b = _best(lambda: branch(scene, V_min, V_max, max_step=max_step,
+                                 stability=method or False), repeat)
     n_fast = int((b.branch >= 1).sum())
-    return dict(scene=scene.kind, V_min=V_min, V_max=V_max, max_step=max_step,
+    return dict(scene=scene.kind, method=method, V_min=V_min, V_max=V_max, max_step=max_step,
                 seconds=dt, stability_seconds=b.info.get("stability_seconds", 0.0),
-                stability_ranges=b.stability_ranges() if stability else None, points=len(b),
+                stability_ranges=b.stability_ranges() if method else None, points=len(b),
                 fast_points=n_fast, bvp_solves=b.info["solves"],
                 seconds_per_point=dt / max(len(b), 1), status=b.status, message=b.message,
                 folds=[dict(V=f.V, delta=f.delta, S=f.S) for f in b.fold_points],
@@ -47,24 +87,22 @@ def bench(scene, V_min, V_max, max_step, repeat, stability=True):
                 delta_at_V_max=float(b.delta[b.branch >= 1].max()) if n_fast else None)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--V-min", type=float, default=0.05)
-    ap.add_argument("--V-max", type=float, default=6.0)
-    ap.add_argument("--max-step", type=float, default=0.16,
-                    help="largest arclength step (0.16 gives about 100 points on [0.05, 6])")
-    ap.add_argument("--repeat", type=int, default=1)
-    ap.add_argument("--no-stability", dest="stability", action="store_false")
-    ap.add_argument("--json", action="store_true")
-    args = ap.parse_args(argv)
-    rows = [bench(sc, args.V_min, args.V_max, args.max_step, args.repeat, args.stability)
-            for sc in (gf.Planar(), gf.Annular())]
-    if args.json:
-        print(json.dumps(dict(benchmark="branch", results=rows)))
-        return 0
-    for r in rows:
-        print(f"{r['scene']:8s} V in [{r['V_min']:g}, {r['V_max']:g}]: {r['points']} points "
-              f"({r['fast_points']} fast), {r['bvp_solves']} BVP solves, {r['seconds']:.2f} s "
+def _print(out):
+    rows = out["verdicts"]
+    if rows:
+        print("one verdict at the default settings (best of "
+              f"{out['repeat']}; cold BVP solve of the same state for scale):")
+        for r in rows:
+            print(f"  {r['scene']:8s} V = {r['V']:<8g} {r['segment']:5s} delta = {r['delta']:<8.4g} "
+                  f"{r['method']:5s} {r['drive']:8s} {r['seconds']:6.3f} s "
+                  f"({r['ratio_to_bvp']:5.2f} x BVP {r['bvp_seconds']:.3f} s)  rate {r['growth_rate']:.5g}")
+        for method in out["methods"]:
+            s = [r["seconds"] for r in rows if r["method"] == method]
+            print(f"  {method}: median {statistics.median(s):.3f} s, max {max(s):.3f} s per verdict")
+    for r in out["branches"]:
+        print(f"{r['scene']:8s} V in [{r['V_min']:g}, {r['V_max']:g}], verdicts "
+              f"{r['method'] or 'none'}: {r['points']} points ({r['fast_points']} fast), "
+              f"{r['bvp_solves']} BVP solves, {r['seconds']:.2f} s "
               f"({1e3 * r['seconds_per_point']:.1f} ms/point; verdicts "
               f"{r['stability_seconds']:.2f} s of it), status {r['status']}")
         for f in r["folds"]:
@@ -80,6 +118,40 @@ def main(argv=None):
         for s in r["stability_ranges"] or []:
             print(f"         branch {s['branch']}: {s['verdict'] or 'no verdict'} for V in "
                   f"[{s['from']:.5g}, {s['to']:.5g}] ({s['points']} points)")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--V-min", type=float, default=0.05)
+    ap.add_argument("--V-max", type=float, default=6.0)
+    ap.add_argument("--max-step", type=float, default=0.16,
+                    help="largest arclength step (0.16 gives about 100 points on [0.05, 6])")
+    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--method", choices=METHODS + ("both",), default="both",
+                    help="stability method of the verdicts")
+    ap.add_argument("--no-stability", dest="stability", action="store_false",
+                    help="time the branches without verdicts")
+    ap.add_argument("--no-verdicts", dest="verdicts", action="store_false",
+                    help="skip the single-verdict timings")
+    ap.add_argument("--no-save", dest="save", action="store_false")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    methods = METHODS if args.method == "both" else (args.method,)
+    t0 = time.perf_counter()
+    out = dict(benchmark="branch", repeat=args.repeat, methods=list(methods),
+               verdicts=bench_verdicts(methods, args.repeat) if args.verdicts else [],
+               branches=[bench_branch(sc, args.V_min, args.V_max, args.max_step, args.repeat,
+                                      m if args.stability else None)
+                         for m in (methods if args.stability else (None,))
+                         for sc in (gf.Planar(), gf.Annular())])
+    out["seconds"] = time.perf_counter() - t0
+    if args.save:
+        RESULTS.parent.mkdir(parents=True, exist_ok=True)
+        RESULTS.write_text(json.dumps(out, indent=1))
+    if args.json:
+        print(json.dumps(out))
+    else:
+        _print(out)
     return 0
 
 

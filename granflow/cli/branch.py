@@ -119,9 +119,9 @@ def _add_stability_arguments(parser) -> None:
                    help="repeat each verdict at twice the resolution (fv: half the spacing, "
                         "sharp: twice the degree) and report whether the rates agree within 10 %%")
     g.add_argument("--dx-fine", dest="dx_fine", type=number, default=None, metavar="DX",
-                   help="fv: largest fine-zone spacing, in (0, 1] (default min(0.1, max(delta/8, "
-                        "0.002)); the spacing is fitted so that the interface lies 3/4 down its "
-                        "cell)")
+                   help="fv: largest fine-zone spacing, in (0, 1] (default min(0.1, "
+                        "max(delta/32, 0.001))); the spacing is fitted so that the interface "
+                        "lies 3/4 down its cell")
     g.add_argument("--fine-depth", dest="fine_depth", type=number, default=None, metavar="D",
                    help="fv: depth of the fine zone below the moving wall (default delta + 24 "
                         "spacings)")

@@ -10,9 +10,14 @@ therefore has
 
 * a uniform fine zone whose spacing follows delta: the largest
   ``dx = delta / (k + 3/4)`` (k = 0, 1, ...) not above
-  ``min(0.1, max(delta / 8, DX_FLOOR))`` (or not above a given ``dx_fine``),
-  so that the interface lies three quarters of the way down its cell,
-  midway between the cell's centre and its lower face;
+  ``min(0.1, max(delta / CELLS_PER_DELTA, DX_FLOOR))`` (or not above a given
+  ``dx_fine``), so that the interface lies three quarters of the way down its
+  cell, midway between the cell's centre and its lower face. With 32 cells
+  across the fast flow the rates on the decreasing segment are within 0.2 %
+  of the reference up to 10 % below the fold's delta and within 6 % up to
+  1 % below it, where the two real eigenvalues that merge above the fold make
+  the leading one sensitive (validation/sharp_convergence.py); the floor
+  keeps the warm-started solve converging (it stalls near dx = 3e-4);
 * a fine zone reaching ``CELLS_BELOW`` cells below the interface (the
   geometric bed below it starts at the same spacing).
 
@@ -43,9 +48,9 @@ __all__ = ["FittedMesh", "FVState", "fitted_mesh", "fv_state", "bvp_state_of", "
            "DX_FLOOR", "CELLS_PER_DELTA", "CELLS_BELOW", "INTERFACE_FRACTION", "S_MATCH"]
 
 #: The fine-zone spacing follows delta down to this floor.
-DX_FLOOR = 0.002
-#: At least this many cells across the fast flow (above the floor).
-CELLS_PER_DELTA = 8
+DX_FLOOR = 0.001
+#: At least this many cells across the fast flow (above the floor and below spacing 0.1).
+CELLS_PER_DELTA = 32
 #: Where the interface sits in its cell, as a fraction of the cell from its upper face.
 INTERFACE_FRACTION = 0.75
 #: The fine zone reaches this many cells below the interface.
@@ -76,7 +81,8 @@ def fitted_mesh(delta: float, dx_fine: float | None = None,
         Thickness of the fast flow, >= 0 (0: the bed reaches the wall, and the
         spacing is ``dx_fine`` or the transient solver's default 0.1).
     dx_fine : float, optional
-        Largest spacing allowed, in (0, 1] (default: min(0.1, max(delta/8, DX_FLOOR))).
+        Largest spacing allowed, in (0, 1] (default:
+        min(0.1, max(delta / CELLS_PER_DELTA, DX_FLOOR))).
     fine_depth : float, optional
         Depth of the fine zone, > 0 (default: delta + CELLS_BELOW spacings).
     """

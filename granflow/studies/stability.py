@@ -45,6 +45,7 @@ from ..scenes.boundaries import DRIVES
 from ..solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 from .eigen import DENSE_LIMIT, rightmost_eigenvalues
 from .eigen import METHODS as EIGEN_METHODS
+from .fd_jacobian import central_jacobian
 from .fv_states import bvp_state_of, fitted_mesh, fv_state
 
 log = logging.getLogger(__name__)
@@ -265,7 +266,12 @@ def model_of(result, drive: str = "velocity"):
 
 
 class _Linearised:
-    """Adapter giving a transient model the sparse coloured Jacobian of its residual."""
+    """Adapter giving a transient model an accurate sparse Jacobian of its residual.
+
+    The pattern is that of the solver's coloured one-sided Jacobian; the values
+    are coloured central differences (:mod:`granflow.studies.fd_jacobian`),
+    whose error does not grow as the mesh is refined.
+    """
 
     def __init__(self, model):
         from ..solvers.transient import jacobian
@@ -279,7 +285,7 @@ class _Linearised:
         return self._model.mass(x)
 
     def jacobian(self, x):
-        return self._jac(self._model, x)
+        return central_jacobian(self._model.residual, x, self._jac(self._model, x))
 
     def run(self, *a, **kw):
         return self._model.run(*a, **kw)
@@ -439,10 +445,10 @@ def point_stability(state, *, method: str = "sharp", drive: str = "velocity",
     method : {"sharp", "fv"}
         "sharp" (default): the sharp-interface reference, converged to about
         1e-6 at n = 16 and regular at folds. "fv": the finite-volume model,
-        on a mesh whose fine zone follows delta (spacing <= delta/8 down to
-        0.002, the interface at a fixed place in its cell), with its steady
-        state matched to the given one (delta within max(dx/4, 0.1 delta), S
-        within 1e-3), or no verdict.
+        on a mesh whose fine zone follows delta (spacing <= delta/32 down to
+        0.001 and not above 0.1, the interface at a fixed place in its cell),
+        with its steady state matched to the given one (delta within
+        max(dx/4, 0.1 delta), S within 1e-3), or no verdict.
     drive : {"velocity", "stress"}
         Wall held at the state's V (the paper's case) or at its S.
     check_resolution : bool
