@@ -25,7 +25,8 @@ For the paper's planar (h = 70, g = 0.05) and annular (h = 50) sets it
    whether a named variant of the closures produces the paper's maximum of
    delta and S near V = 2.5 (annular, Figs. 10-11).
 
-    python examples/stability_decreasing_branch.py
+    python examples/stability_decreasing_branch.py              # about 4 minutes
+    python examples/stability_decreasing_branch.py --plot-only  # the figure from the JSON
 
 prints the verdict, writes ``validation/results/stability_study.json`` (read by
 the validation report) and saves ``examples/output/stability_decreasing_branch.png``.
@@ -154,9 +155,10 @@ def resolution_table(points):
 
 
 # ---- computation (module level) -------------------------------------------------------
+PLOT_ONLY = __name__ == "__main__" and "--plot-only" in sys.argv[1:]
 t_start = time.perf_counter()
 study = {}
-for name, scene in SCENES.items():
+for name, scene in ({} if PLOT_ONLY else SCENES).items():
     _progress(f"{name}: tracing V in [{V_MIN}, {V_MAX}]")
     br = granflow.branch(scene, V_MIN, V_MAX, keep_states=True)
     labels = br.segment_labels()
@@ -205,7 +207,7 @@ for name, scene in SCENES.items():
 
 variants = {}
 annular = SCENES["annular"]
-for label, (mat_change, opts) in VARIANTS.items():
+for label, (mat_change, opts) in ({} if PLOT_ONLY else VARIANTS).items():
     mat = annular.material.replace(B=granflow.B_RICHMAN_PRINTED) if mat_change == "B" else annular.material
     _progress(f"annular variant: {label}")
     br = granflow.branch(annular.replace(material=mat, options=opts), 1.0, V_MAX, stability=False)
@@ -218,7 +220,7 @@ for label, (mat_change, opts) in VARIANTS.items():
         interior_maximum=bool(br.V[i_max] < 0.95 * V_MAX or br.V[j_max] < 0.95 * V_MAX),
         decreasing_segments_above_V1=[list(s) for s in br.decreasing_segments()])
 hysteresis = {}
-for name, scene in SCENES.items():
+for name, scene in ({} if PLOT_ONLY else SCENES).items():
     e = study[name]
     fold, onset = e["fold"]["V"], granflow.onset_velocity(scene)
     _progress(f"{name}: ramp of V across [{0.9 * fold:.3f}, {1.05 * onset:.3f}] and back")
@@ -306,16 +308,21 @@ def verdict_lines():
     return lines
 
 
-result = dict(V_range=[V_MIN, V_MAX], methods=list(METHODS), scenes=study, variants=variants,
-              hysteresis=hysteresis, seconds=seconds, verdict=verdict_lines())
-OUT_JSON.parent.mkdir(parents=True, exist_ok=True)
-OUT_JSON.write_text(json.dumps(result, indent=1, default=float))
+if PLOT_ONLY:
+    result = json.loads(OUT_JSON.read_text())
+    study = result["scenes"]
+else:
+    result = dict(V_range=[V_MIN, V_MAX], methods=list(METHODS), scenes=study, variants=variants,
+                  hysteresis=hysteresis, seconds=seconds, verdict=verdict_lines())
+    OUT_JSON.parent.mkdir(parents=True, exist_ok=True)
+    OUT_JSON.write_text(json.dumps(result, indent=1, default=float))
 
 
 def plot(path=OUT_PNG):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
     fig, axes = plt.subplots(2, 3, figsize=(15, 8.5))
     style = {("sharp", "velocity"): dict(color="tab:blue", ls="-"),
              ("sharp", "stress"): dict(color="tab:red", ls="-"),
@@ -330,7 +337,11 @@ def plot(path=OUT_PNG):
                     label=f"{seg} segment")
         ax.plot(f["V"], f["delta"], "k*", ms=9, label="fold")
         ax.set_xscale("log")
-        ax.set_yscale("symlog", linthresh=0.01)
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        ax.set_xticks([0.3, 0.5, 1, 2, 3, 6])
+        ax.set_yscale("symlog", linthresh=1e-3)
+        ax.set_ylim(bottom=0)
         ax.set_xlabel(r"$V$")
         ax.set_ylabel(r"$\delta$")
         ax.set_title(f"{name}: the branch by segment")
@@ -354,6 +365,7 @@ def plot(path=OUT_PNG):
             ax.set_title(f"{name}: leading rate {title}")
         row[1].set_xscale("log")
         row[1].legend(fontsize=7)
+        row[2].set_xlim(0.9 * f["delta"], 1.15 * f["delta"])
     fig.suptitle("Linear stability along the branches: sharp-interface reference (lines) and "
                  "finite-volume model (markers)")
     fig.tight_layout()

@@ -13,11 +13,15 @@ For planar h = 70, g = 0.05 and annular h = 50 it
 2. tabulates the leading sharp rate against the Chebyshev degree n at 4
    points per segment, under both drives;
 3. at the acceptance points (planar V = 0.42249, 0.42774, 0.43689; annular
-   V = 0.37803, 0.38101, lower segment) compares the finite-volume rate at the
-   default settings (``point_stability``) and at finer fine-zone spacings
-   with the sharp rate (eigenvalues of the FV Jacobian by
-   ``granflow.studies.eigen.rightmost_eigenvalues``: dense up to its limit,
-   the sparse shift ladder with its Cayley cross-check beyond);
+   V = 0.37803, 0.38101, lower segment) compares with the sharp rate the
+   finite-volume rate at the default settings (``point_stability(...,
+   method="fv")``: the mesh fitted to the interface), on fitted meshes 4 and
+   16 times finer, and on the transient solver's own mesh at spacings 0.05 to
+   0.003125 (the interface anywhere in its cell; with the solver's
+   one-sided Jacobian and with central differences; above 2500 unknowns the
+   sparse shift ladder with its Cayley cross-check); at the first point of
+   each scene, the rate against where the interface sits in its cell
+   (the sawtooth that the fitted mesh avoids);
 4. checks the fold: under velocity driving a real eigenvalue crosses zero
    where V(delta) turns (located by bisection on the parity of the number of
    unstable eigenvalues), the leading rate there, and where the leading rate
@@ -33,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import pathlib
 import time
 
@@ -161,41 +164,86 @@ def convergence_table(st, ns):
     return rows
 
 
-def fv_rates(st, sharp, dxs):
-    """FV leading rates at the default settings and at finer fine-zone spacings."""
+def _eig_rate(model, x, J):
+    eig = rightmost_eigenvalues(J, model.mass(x), k=4, vectors=False)
+    cc = eig.info.get("cross_check")
+    return eig, None if cc is None else cc["agree"]
+
+
+def fv_rates(st, sharp, dxs, factors=(1.0, 0.25, 1.0 / 16)):
+    """FV leading rates: default settings, fitted meshes, and the transient solver's own mesh.
+
+    * ``default``: ``point_stability(method="fv")`` (fitted mesh, central Jacobian);
+    * ``fitted``: the fitted mesh with the spacing bound at ``factors`` times the default;
+    * ``solver mesh``: ``solve_transient(dx_fine=dx)`` on its own fine zone
+      (interface anywhere in its cell), linearised with the solver's one-sided
+      Jacobian and with central differences; at 0.003125 it has more than 2500
+      unknowns (the sparse eigen-solver).
+    """
     from granflow.solvers.transient import jacobian, solve_transient
+    from granflow.studies.fd_jacobian import central_jacobian
+    from granflow.studies.fv_states import fitted_mesh
     from granflow.studies.stability import model_of
     out = []
-    for drive in DRIVES:
-        t0 = time.perf_counter()
-        ps = point_stability(st, drive=drive)
-        ref = sharp[drive]
-        out.append(dict(drive=drive, dx_fine="default (point_stability)",
-                        rate=ps.get("growth_rate"), delta_fv=ps.get("delta_discrete"),
-                        unknowns=ps.get("n"), seconds=time.perf_counter() - t0,
-                        rel_diff=None if ps.get("growth_rate") is None
-                        else (ps["growth_rate"] - ref) / abs(ref), message=ps.get("message")))
+    dx0 = fitted_mesh(st.delta).dx_fine
+    for f in factors:
+        for drive in DRIVES:
+            t0 = time.perf_counter()
+            ps = point_stability(st, drive=drive, method="fv",
+                                 dx_fine=None if f == 1.0 else f * dx0 * (1 + 1e-9))
+            ref = sharp[drive]
+            out.append(dict(drive=drive, mesh="default" if f == 1.0 else "fitted",
+                            dx_fine=ps.get("dx_fine"), rate=ps.get("growth_rate"),
+                            delta_fv=ps.get("delta_discrete"), unknowns=ps.get("n"),
+                            eigen_method=ps.get("eigen_method"), seconds=time.perf_counter() - t0,
+                            rel_diff=None if ps.get("growth_rate") is None
+                            else (ps["growth_rate"] - ref) / abs(ref), message=ps.get("message")))
     for dx in dxs:
         t0 = time.perf_counter()
         tr = solve_transient(st.scene, initial=st, dx_fine=dx)
         for drive in DRIVES:
-            row = dict(drive=drive, dx_fine=dx, delta_fv=float(tr.delta) if tr.success else None)
+            row = dict(drive=drive, mesh="solver", dx_fine=dx,
+                       delta_fv=float(tr.delta) if tr.success else None)
             if not tr.success:
                 row.update(rate=None, message=tr.message)
                 out.append(row)
                 continue
             model, x = model_of(tr, drive)
             t1 = time.perf_counter()
-            eig = rightmost_eigenvalues(jacobian(model, x), model.mass(x), k=4, vectors=False)
-            rate = eig.growth_rate
-            cc = eig.info.get("cross_check")
-            row.update(rate=rate, unknowns=model.size, eigen_method=eig.method,
-                       eigen_success=eig.success, eigen_seconds=time.perf_counter() - t1,
-                       cross_check_agree=None if cc is None else cc["agree"],
-                       rel_diff=None if rate is None else (rate - sharp[drive]) / abs(sharp[drive]),
+            J1 = jacobian(model, x)
+            eig, agree = _eig_rate(model, x, J1)
+            eig_c, agree_c = _eig_rate(model, x, central_jacobian(model.residual, x, J1))
+            rate, rate_c = eig.growth_rate, eig_c.growth_rate
+            row.update(rate_one_sided=rate, rate=rate_c, unknowns=model.size,
+                       eigen_method=eig_c.method, eigen_success=eig_c.success,
+                       eigen_seconds=time.perf_counter() - t1, cross_check_agree=agree_c,
+                       rel_diff_one_sided=None if rate is None
+                       else (rate - sharp[drive]) / abs(sharp[drive]),
+                       rel_diff=None if rate_c is None
+                       else (rate_c - sharp[drive]) / abs(sharp[drive]),
                        seconds=time.perf_counter() - t0)
             out.append(row)
     return out
+
+
+def sawtooth(st, sharp, k=8, fractions=np.arange(0.0, 1.0, 0.1)):
+    """FV rate against where the interface sits in its cell: spacing delta / (k + f)."""
+    from granflow.solvers.transient import solve_transient
+    from granflow.studies.fv_states import CELLS_BELOW
+    from granflow.studies.stability import state_stability
+    rows = []
+    for f in fractions:
+        dx = st.delta / (k + f) if f > 0 else st.delta / k * (1 - 1e-9)
+        tr = solve_transient(st.scene, initial=st, dx_fine=dx, fine_depth=st.delta + CELLS_BELOW * dx,
+                             remesh=False, drive="stress", S=float(st.S), max_steps=60)
+        row = dict(fraction=float(f), dx_fine=dx, delta_fv=float(tr.delta) if tr.success else None)
+        for drive in DRIVES:
+            r = state_stability(tr, drive=drive) if tr.success else None
+            g = None if r is None else r.growth_rate
+            row[drive] = g
+            row[f"{drive}_rel_diff"] = None if g is None else (g - sharp[drive]) / abs(sharp[drive])
+        rows.append(row)
+    return rows
 
 
 def upper_verdicts(br: Branch, d_lo, V_max, n=16, points=24):
@@ -207,7 +255,9 @@ def upper_verdicts(br: Branch, d_lo, V_max, n=16, points=24):
         row = dict(delta=float(d), V=float(st.V), S=float(st.S))
         for drive in DRIVES:
             r = sharp_stability(st, drive=drive, n=n, k=2, vectors=False)
-            row[drive] = dict(rate=r.growth_rate, verdict=r.verdict, converged=r.converged)
+            fv = point_stability(st, drive=drive, method="fv")
+            row[drive] = dict(rate=r.growth_rate, verdict=r.verdict, converged=r.converged,
+                              fv_rate=fv["growth_rate"], fv_verdict=fv["verdict"])
         rows.append(row)
     return rows
 
@@ -238,16 +288,19 @@ def run(quick=False):
                 print(f"  {seg:5s} V = {st.V:.5f} delta = {d:.4f}: " + ", ".join(
                     f"{dr} {tab[dr]['rate'][-1]:.7g} (n={ns[-2]}: diff {tab[dr]['diff_to_finest'][-2]:.1e})"
                     for dr in DRIVES))
-        for V, d in lower[:len(ACCEPTANCE[kind])]:
+        for i, (V, d) in enumerate(lower[:len(ACCEPTANCE[kind])]):
             st = br.at(d)
             sharp = {dr: sharp_stability(st, drive=dr).growth_rate for dr in DRIVES}
             fv = fv_rates(st, sharp, dxs)
             res["acceptance"].append(dict(V=V, delta=float(d), S=float(st.S), sharp=sharp, fv=fv))
             for r in fv:
                 if r.get("rate") is not None:
-                    print(f"    V = {V}: FV {r['drive']:8s} dx {r['dx_fine']}: {r['rate']:.5g} "
-                          f"(sharp {sharp[r['drive']]:.5g}, {100 * r['rel_diff']:+.1f} %, "
-                          f"delta_FV {r['delta_fv']:.4f})")
+                    print(f"    V = {V}: FV {r['drive']:8s} {r['mesh']:7s} dx {r['dx_fine']:.4g} "
+                          f"n {r['unknowns']}: {r['rate']:.5g} (sharp {sharp[r['drive']]:.5g}, "
+                          f"{100 * r['rel_diff']:+.2f} %)")
+            if i == 0:
+                res["sawtooth"] = dict(V=V, delta=float(d), k=8, sharp=sharp,
+                                       rows=sawtooth(st, sharp))
         # the fold: a real eigenvalue through zero, the leading rate there and its own zero
         crossing = parity_crossing(br, "velocity", d_f - 0.01, d_f + 0.01)
         at_fold = sharp_stability(br.at(d_f), drive="velocity", k=4, vectors=False)

@@ -38,6 +38,31 @@ _VERIFY_MOVE = 1e-6       # a re-found Ritz value may move by this much (relativ
 _MERGE_RTOL = 1e-6        # two Ritz values this close (relative to their shift distance) are one
 
 
+class _EquilibratedLU:
+    """LU factors of R A C (R, C diagonal: rows, then columns scaled to unit max-norm).
+
+    The shifted finite-volume pencils have condition numbers near 1e20 as
+    they stand (rows of cells that differ by many decades); unscaled, the
+    sparse LU's solves were accurate enough for shift-invert near the
+    eigenvalues but not for the Cayley transform, whose Arnoldi then returned
+    points of the pseudospectrum in about half of the runs.
+    """
+
+    def __init__(self, A):
+        A = scipy.sparse.csr_matrix(A)
+        dtype = A.dtype
+        r = np.asarray(abs(A).max(axis=1).toarray()).ravel()
+        r = 1.0 / np.where(r > 0, r, 1.0)
+        A = scipy.sparse.diags(r) @ A
+        c = np.asarray(abs(A).max(axis=0).toarray()).ravel()
+        c = 1.0 / np.where(c > 0, c, 1.0)
+        self.r, self.c = r.astype(dtype), c.astype(dtype)
+        self._lu = scipy.sparse.linalg.splu((A @ scipy.sparse.diags(c)).tocsc())
+
+    def solve(self, y):
+        return self.c * self._lu.solve(self.r * y)
+
+
 class _Pencil:
     """Sparse J and M with factorisations of J - s M cached per shift."""
 
@@ -48,8 +73,7 @@ class _Pencil:
         self.solves = 0
 
     def lu(self, s):
-        A = (self.J - s * self.M).tocsc()
-        return scipy.sparse.linalg.splu(A)
+        return _EquilibratedLU((self.J - s * self.M).tocsc())
 
     def _arnoldi(self, apply, k, tol, dtype, vectors):
         """Largest-magnitude eigenvalues of the operator x -> apply(x); partial results kept."""

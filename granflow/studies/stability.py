@@ -17,18 +17,10 @@ with the physical masses:
   first taken onto a mesh fitted to its interface
   (:mod:`granflow.studies.fv_states`).
 
-A model for :func:`linear_stability` is anything with
-
-- ``residual(x) -> ndarray``: the right-hand side F of M(x) dx/dt = F(x);
-- ``mass(x) -> ndarray``: the diagonal of the physical mass matrix M (> 0);
-- optionally ``jacobian(x)`` returning dF/dx (dense or sparse); otherwise the
-  Jacobian is formed by finite differences of ``residual``;
-- optionally ``run(t_end, x0, ...)`` returning ``(times, states)`` for the
-  physical-time evolution (used by :func:`nonlinear_growth_rate`).
-
-Its eigenvalues come from :func:`granflow.studies.eigen.rightmost_eigenvalues`:
-dense (BLAS threads limited) up to a few thousand unknowns, the sparse
-shift ladder with its Cayley cross-check beyond.
+The model-level machinery (:func:`linear_stability`, :func:`nonlinear_growth_rate`,
+:class:`StabilityResult`) is in :mod:`granflow.studies.linear`, the matching of
+finite-volume states to BVP states in :mod:`granflow.studies.fv_states`; both
+are re-exported here.
 """
 
 from __future__ import annotations
@@ -36,17 +28,16 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..scenes.boundaries import DRIVES
-from ..solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
-from .eigen import DENSE_LIMIT, rightmost_eigenvalues
-from .eigen import METHODS as EIGEN_METHODS
+from ..solvers.result import STATUS_FAILED, SteadyState
 from .fd_jacobian import central_jacobian
 from .fv_states import bvp_state_of, fitted_mesh, fv_state
+from .linear import (StabilityResult, failed_result, finite_difference_jacobian,
+                     linear_stability, nonlinear_growth_rate)
 
 log = logging.getLogger(__name__)
 
@@ -60,187 +51,6 @@ METHODS = ("sharp", "fv")
 SHARP_N = 16
 #: Two rates agree "at twice the resolution" when they differ by at most this fraction.
 RESOLUTION_RTOL = 0.1
-
-
-@dataclass
-class StabilityResult:
-    """Outcome of a linear stability analysis of the finite-volume model (or any model).
-
-    Attributes
-    ----------
-    success : bool
-        True when the eigenvalues were found (and, for the sparse eigen-solver,
-        confirmed by its cross-check).
-    status : int
-        0 success, 1 eigenvalues not confirmed, 2 failure (no rate).
-    message : str
-        What happened.
-    eigenvalues : ndarray
-        Leading eigenvalues sigma, sorted by decreasing real part.
-    eigenvectors : ndarray or None
-        The matching eigenvectors (columns), normalised to unit max-norm.
-    growth_rate : float or None
-        max Re(sigma); > 0 means unstable (None on failure).
-    stable : bool or None
-        growth_rate < -tol (None without a verdict).
-    verdict : str or None
-        "stable", "unstable" or "marginal" (|growth_rate| <= tol); None on failure.
-    residual_norm : float
-        max |F(x*)|: how steady the state analysed actually is.
-    method : str
-        "fv" (or "model" for a model given to :func:`linear_stability`).
-    drive : str or None
-        "velocity" or "stress" (None for a plain model).
-    info : dict
-        ``eigen_method`` ("dense-schur", "dense-qz" or "sparse"), ``eigen``
-        (the eigen-solver's diagnostics), ``n`` (unknowns) and, from
-        :func:`state_stability`, the mesh and the matched state.
-    """
-
-    success: bool
-    status: int
-    message: str
-    eigenvalues: np.ndarray
-    eigenvectors: np.ndarray | None
-    growth_rate: float | None
-    stable: bool | None
-    verdict: str | None
-    residual_norm: float
-    method: str = "model"
-    drive: str | None = None
-    info: dict = field(default_factory=dict)
-
-    @property
-    def leading_eigenvector(self) -> np.ndarray | None:
-        return None if self.eigenvectors is None else self.eigenvectors[:, 0]
-
-
-def _failed_result(message, residual_norm=math.nan, method="fv", drive=None, **info):
-    return StabilityResult(False, STATUS_FAILED, message, np.empty(0, complex), None, None, None,
-                           None, residual_norm, method, drive, info)
-
-
-def finite_difference_jacobian(residual, x, *, rel_step=1e-7, abs_step=1e-10, f0=None):
-    """Dense Jacobian dF/dx by one-sided differences, one column per unknown."""
-    x = np.asarray(x, dtype=float)
-    f0 = residual(x) if f0 is None else f0
-    n = x.size
-    J = np.empty((f0.size, n))
-    for j in range(n):
-        h = rel_step * max(abs(x[j]), 1.0) + abs_step
-        xp = x.copy()
-        xp[j] += h
-        J[:, j] = (residual(xp) - f0) / h
-    return J
-
-
-def linear_stability(model, x_star, *, n_eigs: int = 6, tol: float = 1e-8,
-                     rel_step: float = 1e-7, eigen_method: str = "auto",
-                     dense_limit: int = DENSE_LIMIT) -> StabilityResult:
-    """Leading eigenvalues of the model linearised about ``x_star``.
-
-    Parameters
-    ----------
-    model : object
-        Provides ``residual`` and ``mass`` (see the module docstring).
-    x_star : ndarray
-        A steady state (``model.residual(x_star)`` should be ~0).
-    n_eigs : int
-        Number of leading eigenvalues to return, >= 1.
-    tol : float
-        Growth rates within +-tol are called "marginal".
-    rel_step : float
-        Relative step of the finite-difference Jacobian (models without ``jacobian``).
-    eigen_method : {"auto", "dense", "sparse"}
-        Passed to :func:`~granflow.studies.eigen.rightmost_eigenvalues`
-        ("auto": dense up to ``dense_limit`` unknowns, sparse beyond).
-    dense_limit : int
-        Size limit of the dense eigen-solver under "auto".
-
-    Returns
-    -------
-    StabilityResult
-        It does not raise when the eigen-solver fails: ``success`` is then
-        False, ``growth_rate`` and ``verdict`` None.
-    """
-    if int(n_eigs) < 1:
-        raise ValueError(f"n_eigs = {n_eigs!r} is out of range: allowed >= 1")
-    if eigen_method not in EIGEN_METHODS:
-        raise ValueError(f"eigen_method = {eigen_method!r} is not allowed: choose one of "
-                         f"{EIGEN_METHODS}")
-    x_star = np.asarray(x_star, dtype=float)
-    f0 = np.asarray(model.residual(x_star), dtype=float)
-    res_norm = float(np.max(np.abs(f0))) if f0.size else 0.0
-    m = np.asarray(model.mass(x_star), dtype=float)
-    if np.any(~np.isfinite(m)) or np.any(m <= 0):
-        raise ValueError("mass(x) must be finite and positive at the steady state")
-    if hasattr(model, "jacobian"):
-        J = model.jacobian(x_star)
-    else:
-        J = finite_difference_jacobian(model.residual, x_star, rel_step=rel_step, f0=f0)
-    n = x_star.size
-    k = min(int(n_eigs), n if (eigen_method == "dense" or
-                               (eigen_method == "auto" and n <= dense_limit)) else n - 2)
-    eig = rightmost_eigenvalues(J, m, k=k, method=eigen_method, dense_limit=dense_limit)
-    info = dict(eigen_method=eig.method, n=n, eigen=dict(eig.info, message=eig.message))
-    if eig.eigenvalues.size == 0:
-        return _failed_result(f"no eigenvalue: {eig.message}", res_norm, "model", **info)
-    w, v = eig.eigenvalues, eig.eigenvectors
-    g = float(w[0].real)
-    verdict = "marginal" if abs(g) <= tol else ("stable" if g < 0 else "unstable")
-    status = STATUS_SUCCESS if eig.success else STATUS_NOT_CONVERGED
-    return StabilityResult(success=bool(eig.success), status=status,
-                           message=f"leading rate {g:.6g} ({eig.method} eigenvalues: {eig.message})",
-                           eigenvalues=w, eigenvectors=v, growth_rate=g,
-                           stable=None if verdict == "marginal" else g < -tol, verdict=verdict,
-                           residual_norm=res_norm, info=info)
-
-
-def nonlinear_growth_rate(model, x_star, direction, *, amplitude: float = 1e-4,
-                          t_end: float | None = None, rate_hint: float | None = None,
-                          **run_options) -> dict:
-    """Growth rate of a small perturbation measured in a physical-time run.
-
-    The state x* + amplitude Re(v) (v the leading eigenvector, real or complex,
-    scaled to unit max-norm) is evolved with ``model.run``. The deviation is
-    projected onto the real subspace of the mode, x - x* ~ Re(c(t) v), by least
-    squares; |c(t)| grows like exp(Re(sigma) t) whether or not the mode
-    oscillates, and the rate is the slope of ln |c| fitted where |c| is still
-    within three decades of its start (above the solver's noise floor) and
-    after the first tenth of the run (once faster modes have decayed).
-
-    Parameters
-    ----------
-    rate_hint : float, optional
-        Expected |growth rate| (e.g. from :func:`linear_stability`); the run
-        then lasts 3/|rate| unless ``t_end`` is given.
-
-    Returns
-    -------
-    dict with ``rate``, ``times``, ``amplitudes`` (|c|) and ``success``.
-    """
-    x_star = np.asarray(x_star, dtype=float)
-    v = np.asarray(direction, dtype=complex)
-    v = v / np.max(np.abs(v))
-    if t_end is None:
-        if not rate_hint:
-            raise ValueError("give t_end or rate_hint")
-        t_end = 3.0 / abs(rate_hint)
-    out = model.run(t_end, x_star + amplitude * v.real, **run_options)
-    times, states = np.asarray(out[0]), out[1]
-    basis = np.column_stack((v.real, -v.imag)) if np.any(v.imag != 0) else v.real[:, None]
-    amps = []
-    for st in states:
-        dev = np.asarray(st, dtype=float) - x_star
-        coef = np.linalg.lstsq(basis, dev, rcond=None)[0] if np.all(np.isfinite(dev)) else [np.nan]
-        amps.append(float(np.hypot(*coef)) if len(coef) == 2 else float(abs(coef[0])))
-    amps = np.array(amps)
-    sel = (np.isfinite(amps) & (amps > 1e-3 * amps[0]) & (times >= 0.1 * times[-1])
-           & (amps < 1e3 * amps[0]))
-    if sel.sum() < 3:
-        return dict(rate=None, times=times, amplitudes=amps, success=False)
-    slope = np.polyfit(times[sel], np.log(amps[sel]), 1)[0]
-    return dict(rate=float(slope), times=times, amplitudes=amps, success=True)
 
 
 def model_of(result, drive: str = "velocity"):
@@ -381,7 +191,7 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
         fv = fv_state(result, dx_fine=dx_fine, fine_depth=fine_depth)
         info.update(fv_solves=fv.attempts, dx_fine=fv.mesh.dx_fine, fine_depth=fv.mesh.fine_depth)
         if not fv.success:
-            return _failed_result(fv.message, drive=drive, **info)
+            return failed_result(fv.message, drive=drive, **info)
         tr = fv.result
         info["solve_drive"] = fv.solve_drive
     model, x = model_of(tr, drive)

@@ -233,17 +233,37 @@ def annular_S_maximum(sw: VSweep) -> Claim:
 
 
 def stability_note(path: Path) -> str:
-    """The annular verdicts of the stability study, if its results file is present."""
+    """What the stability study found for the annular scene, if its results file is present."""
     try:
-        lines = [v.strip() for v in json.loads(path.read_text()).get("verdict", [])
-                 if v.startswith("annular")]
-    except (OSError, ValueError, AttributeError):
-        lines = []
-    if not lines:
+        e = json.loads(path.read_text())["scenes"]["annular"]
+        pts, f, z = e["points"], e["fold"], e["zeros"]
+    except (OSError, ValueError, KeyError, TypeError):
         return "stability verdicts: not yet available"
-    return (f"the only states with delta falling as V grows are on the lower branch between the "
-            f"fold and the onset, not the paper's falling branch; from {path.name}: "
-            + "; ".join(lines))
+    low = [q for q in pts if q["segment"] == "lower"]
+    parts = []
+    for d in ("velocity", "stress"):
+        g = [q[f"sharp_{d}"] for q in low if q[f"sharp_{d}"] is not None]
+        fv = [abs(q[f"fv_{d}"] - q[f"sharp_{d}"]) / abs(q[f"sharp_{d}"]) for q in low
+              if q[f"fv_{d}"] is not None and q[f"sharp_{d}"]]
+        parts.append(f"{d}-driven {sum(x > 0 for x in g)} of {len(g)} unstable (rates "
+                     f"{fmt(min(g), 3)} to {fmt(max(g), 3)}; the finite-volume rates within "
+                     f"{fmt(100 * max(fv), 2)} %)" if g and fv else f"{d}-driven: no verdicts")
+    hopf = z.get("sharp_velocity_hopf")
+    smin = z.get("sharp_stress_S_min")
+    up = [q for q in pts if q["segment"] == "upper" and q["sharp_velocity"] is not None
+          and (hopf is None or q["delta"] > hopf["delta"])]
+    n_stable = sum(q["sharp_velocity"] < 0 for q in up)
+    return (f"the only states with delta falling as V grows are on the lower segment between "
+            f"the fold (V = {fmt(f['V'], 7)}) and the onset, not the paper's falling branch; "
+            f"from {path.name}, sharp-interface reference: its {len(low)} traced states are "
+            + "; ".join(parts)
+            + (f"; above the fold the leading rate is still positive ({fmt(f['growth_rate'], 3)} "
+               f"at the fold) up to a Hopf point at V = {fmt(hopf['V'], 7)}" if hopf else "")
+            + (f"; velocity-driven {n_stable} of the {len(up)} traced upper states above it "
+               f"(V = {fmt(min(q['V'] for q in up), 5)} to {fmt(max(q['V'] for q in up), 3)}) "
+               "are stable" if up else "")
+            + (f"; stress-driven it is unstable up to the minimum of S at V = {fmt(smin['V'], 5)}"
+               if smin else ""))
 
 
 def annular_falling_branch(sw: VSweep, note: str) -> Claim:

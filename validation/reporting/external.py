@@ -1,5 +1,7 @@
 """The sections read from ``validation/results/``: benchmarks, branches and stability, stress test.
 
+The stability results have their own module (:mod:`.stability`).
+
 Files of a known layout get their own tables and figures; any other JSON file
 found there is shown generically (scalars as a table, lists of records as
 tables, with a figure where the records look like a convergence study or a branch).
@@ -12,9 +14,8 @@ import shutil
 from pathlib import Path
 
 import matplotlib.pyplot as plt
-import numpy as np
 
-from . import benchmarks
+from . import benchmarks, stability
 from .common import HERE, RESULTS, Page, fmt, written
 
 _BENCHMARKS = ("transient_benchmark.json", "bvp_benchmark.json", "convergence.json",
@@ -34,12 +35,11 @@ def section(page: Page, results: Path = RESULTS) -> None:
         page.add("Benchmarks from `validation/results/`: not yet available (no "
                  "`transient_benchmark.json` or `bvp_benchmark.json` found).\n")
     page.add("## Branches and stability\n")
-    files = sorted(list(results.glob("*branch*.json")) + list(results.glob("*stabil*.json")))
+    shown = stability.section(page, results)
+    files = sorted(set(results.glob("*branch*.json")) | set(results.glob("*stabil*.json")))
     for p in files:
-        if not (p.name == "stability_study.json" and stability(page, p)):
+        if p not in shown and p.name not in stability.FILES:
             generic(page, p)
-    if not files:
-        page.add("Not yet available: no branch or stability results in `validation/results/`.\n")
     copy_pngs(page, ("branch", "stabil"), (results, HERE.parent / "examples" / "output"))
     page.add("## Numerical stress test\n")
     p = results / "stress_test.json"
@@ -60,91 +60,6 @@ def copy_pngs(page: Page, keys, dirs) -> None:
             shutil.copy(png, page.fig_dir / png.name)
             page.image(png.name, f"{png.name} (copied from {png.parent.parent.name}/"
                                  f"{png.parent.name}/)", alt=png.stem)
-
-
-def _stability_tables(page: Page, scenes: dict) -> None:
-    rows, nl = [], []
-    for name, d in scenes.items():
-        on = d.get("onset", {})
-        rows.append([name, "; ".join(f"V = {fmt(f['V'])}, delta = {fmt(f['delta'])}"
-                                     for f in d.get("folds", [])),
-                     "; ".join(f"[{fmt(a)}, {fmt(b)}]" for a, b in d.get("decreasing_segments", [])),
-                     fmt(on.get("no_fast_end")), fmt(on.get("fast_end")), fmt(on.get("connected")),
-                     fmt(d.get("delta_max_in_range"))])
-        for c in d.get("nonlinear_checks", []):
-            lin, non = c.get("growth_rate"), c.get("nonlinear_rate")
-            rel = abs(non - lin) / abs(lin) if lin and non is not None else None
-            nl.append([name, c.get("drive"), fmt(c.get("V")), fmt(c.get("delta")), fmt(lin),
-                       fmt(non), fmt(rel, 2), c.get("verdict")])
-    page.table(["scene", "folds", "delta decreasing with V on", "delta = 0 state ends at V",
-                "fast branch ends at V", "connected", "largest delta in range"], rows)
-    if nl:
-        page.add("Linear growth rate against the rate measured in a nonlinear (physical-time) "
-                 "run perturbed along the leading mode:\n")
-        page.table(["scene", "drive", "V", "delta", "linear rate", "nonlinear rate",
-                    "relative difference", "verdict"], nl)
-
-
-def _stability_figure(page: Page, p: Path, scenes: dict) -> None:
-    fig, axes = plt.subplots(len(scenes), 2, figsize=(10, 3.6 * len(scenes)), squeeze=False)
-    for row, (name, d) in zip(axes, scenes.items()):
-        for drive, mk in (("velocity", "o"), ("stress", "^")):
-            b = d.get(drive)
-            if not b:
-                continue
-            V = np.asarray(b["V"], float)
-            de = np.asarray(b["delta"], float)
-            st = np.asarray(b["stable"], float)
-            if drive == "velocity":
-                row[0].plot(V, de, "k-", lw=0.8)
-                row[0].plot(V[st == 1], de[st == 1], "o", color="C0", ms=4, label="stable (V driven)")
-                row[0].plot(V[st == 0], de[st == 0], "x", color="C3", ms=5, label="unstable (V driven)")
-            row[1].plot(V, np.asarray(b["growth_rate"], float), mk, ms=3, label=f"{drive}-driven wall")
-        row[0].set_xlabel(r"$V$")
-        row[0].set_ylabel(r"$\delta$")
-        row[0].set_title(f"{name}: branch and verdicts")
-        row[0].legend(fontsize=7)
-        row[1].axhline(0, color="0.5", lw=0.6)
-        row[1].set_yscale("symlog", linthresh=1.0)
-        row[1].set_xlabel(r"$V$")
-        row[1].set_ylabel("growth rate")
-        row[1].set_title(f"{name}: leading growth rate")
-        row[1].legend(fontsize=7)
-    fig.tight_layout()
-    page.save(fig, "stability_study.png", f"From {p.name}: the traced branches with their "
-              "stability verdicts (left) and the leading growth rate under velocity and stress "
-              "driving (right)")
-
-
-def stability(page: Page, p: Path) -> bool:
-    """The study of examples/stability_decreasing_branch.py; False if the layout is unknown."""
-    try:
-        data = json.loads(p.read_text())
-        scenes = data["scenes"]
-    except (OSError, KeyError, json.JSONDecodeError):
-        return False
-    page.add(f"### Stability study (from `validation/results/{p.name}`, written {written(p)}; "
-             f"{fmt(data.get('seconds'), 3)} s; V in {data.get('V_range')})\n")
-    try:
-        verdict = data.get("verdict") or []
-        if verdict:
-            page.add("Verdict of the study:\n\n" + "\n".join(
-                ("    - " if v.startswith(" ") else "- ") + v.strip() for v in verdict) + "\n")
-        _stability_tables(page, scenes)
-        var = data.get("variants") or {}
-        if var:
-            page.add("Does any variant produce the paper's maximum of delta(V) (annular, h = 50)?\n")
-            page.table(["variant", "largest delta", "at V", "largest S", "at V", "interior maximum",
-                        "decreasing segments above V = 1"],
-                       [[k, fmt(v.get("delta_max")), fmt(v.get("V_of_delta_max")),
-                         fmt(v.get("S_max")), fmt(v.get("V_of_S_max")),
-                         fmt(v.get("interior_maximum")),
-                         fmt(len(v.get("decreasing_segments_above_V1") or []))]
-                        for k, v in var.items()])
-        _stability_figure(page, p, scenes)
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
-        page.add(f"(part of `{p.name}` has an unexpected layout: {type(exc).__name__}: {exc})\n")
-    return True
 
 
 def _read(page: Page, p: Path):
