@@ -188,6 +188,9 @@ def test_parameter_h_matches_direct_solves():
     (dict(p_min=0.3, p_max=1.0, parameter="x"), "parameter"),
     (dict(p_min=0.3, p_max=1.0, delta_min=2.0), "delta_min"),
     (dict(p_min=0.3, p_max=1.0, max_points=1), "max_points"),
+    (dict(p_min=0.3, p_max=1.0, stability="exact"), "stability = 'exact'"),
+    (dict(p_min=0.3, p_max=1.0, stability=True, stability_options={"m": 1}),
+     "stability_options"),
 ])
 def test_bad_input(kw, name):
     with pytest.raises(ValueError, match=name):
@@ -367,3 +370,17 @@ def test_minimum_of_S_on_the_fast_branch():
         assert gf.solve_bvp(sc, delta=dd).S > f.S
     fast = b.branch == 1
     assert b.S[fast].min() == pytest.approx(f.S, abs=1e-12)     # it is one of the points
+
+
+def test_branch_with_finite_volume_verdicts():
+    """stability="fv": every point gets a verdict of the finite-volume model, by segment."""
+    b = branch(gf.Annular(), 0.376, 0.381, probe=0, max_step=0.1, stability="fv")
+    assert b.success and b.info["stability_method"] == "fv"
+    pts = b.points()
+    assert all(p["method"] == "fv" and p["verdict"] is not None for p in pts)
+    lower = [p for p in pts if p["segment_label"] == "lower"]
+    assert lower and all(p["verdict"] == "unstable" for p in lower)
+    # the upper branch is stable a little above the fold (past its Hopf point)
+    above = [p for p in pts if p["segment_label"] == "upper"
+             and p["delta"] > 1.2 * b.fold_points[0].delta]
+    assert above and all(p["verdict"] == "stable" for p in above)

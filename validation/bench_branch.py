@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import pathlib
 import statistics
 import time
@@ -138,6 +139,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     methods = METHODS if args.method == "both" else (args.method,)
     t0 = time.perf_counter()
+    load0 = os.getloadavg()[0]
     out = dict(benchmark="branch", repeat=args.repeat, methods=list(methods),
                verdicts=bench_verdicts(methods, args.repeat) if args.verdicts else [],
                branches=[bench_branch(sc, args.V_min, args.V_max, args.max_step, args.repeat,
@@ -145,6 +147,8 @@ def main(argv=None):
                          for m in (methods if args.stability else (None,))
                          for sc in (gf.Planar(), gf.Annular())])
     out["seconds"] = time.perf_counter() - t0
+    out["load_average"] = [load0, os.getloadavg()[0]]     # 1-minute load, start and end
+    out["cpus"] = os.cpu_count()
     if args.save:
         RESULTS.parent.mkdir(parents=True, exist_ok=True)
         RESULTS.write_text(json.dumps(out, indent=1))

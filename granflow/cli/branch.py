@@ -45,6 +45,8 @@ import sys
 
 from .. import __version__
 from ..solvers.result import STATUS_SUCCESS
+from ..physics.material import check_range
+from ..studies.fv_states import fitted_mesh
 from ..studies.stability import METHODS as STABILITY_METHODS
 from ..studies.stability import SHARP_N
 from .common import (EXIT_NOT_CONVERGED, EXIT_OK, UsageError, add_output_arguments,
@@ -141,6 +143,10 @@ def _stability_options(args) -> dict:
         if args.method != method:
             raise UsageError(f"{flag} applies to --method {method}, not to --method {args.method}")
         opts[name] = value
+    # the ranges, checked before any solve (ValueError naming the parameter)
+    if "n" in opts:
+        check_range("n", opts["n"], 8, 120, low_open=False, high_open=False)
+    fitted_mesh(1.0, opts.get("dx_fine"), opts.get("fine_depth"))
     return opts
 
 

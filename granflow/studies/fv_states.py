@@ -13,11 +13,12 @@ therefore has
   ``min(0.1, max(delta / CELLS_PER_DELTA, DX_FLOOR))`` (or not above a given
   ``dx_fine``), so that the interface lies three quarters of the way down its
   cell, midway between the cell's centre and its lower face. With 32 cells
-  across the fast flow the rates on the decreasing segment are within 0.2 %
-  of the reference up to 10 % below the fold's delta and within 6 % up to
-  1 % below it, where the two real eigenvalues that merge above the fold make
-  the leading one sensitive (validation/sharp_convergence.py); the floor
-  keeps the warm-started solve converging (it stalls near dx = 3e-4);
+  across the fast flow the rates on the decreasing segment were measured
+  within 0.1 % of the reference below half the fold's delta, within 1 % down
+  to 10 % below the fold's delta, 3 % at 3 % below and 6 % at 1 % below, where
+  the two real eigenvalues that merge above the fold make the leading one
+  sensitive (first-order convergence there); the floor keeps the
+  warm-started solve converging (it stalls below dx of about 3e-4);
 * a fine zone reaching ``CELLS_BELOW`` cells below the interface (the
   geometric bed below it starts at the same spacing).
 

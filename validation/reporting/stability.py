@@ -237,7 +237,10 @@ def convergence(page: Page, p: Path, data: dict) -> None:
 
 def benchmark(page: Page, p: Path, data: dict) -> None:
     """validation/bench_branch.py: one verdict, and a 100-point branch with verdicts."""
-    page.add(f"### Cost of verdicts (from `validation/results/{p.name}`, written {written(p)})\n")
+    load = data.get("load_average")
+    page.add(f"### Cost of verdicts (from `validation/results/{p.name}`, written {written(p)}"
+             + (f"; 1-minute load average {fmt(load[0], 2)} at the start and {fmt(load[1], 2)} at "
+                f"the end on {data.get('cpus')} CPUs" if load else "") + ")\n")
     rows = data.get("verdicts") or []
     if rows:
         out = []
