@@ -112,6 +112,28 @@ def test_decreasing_segment_is_the_lower_piece(traced):
     assert hi == pytest.approx(b.onset.fast_end, abs=2e-3)
 
 
+def test_segment_labels(traced):
+    """bed: delta = 0; lower: between the onset and the fold, below the fold's delta; upper: the rest."""
+    sc, b = traced
+    f = b.fold_points[0]
+    lab = np.array(b.segment_labels())
+    assert np.all((lab == "bed") == (b.branch == 0))
+    lower = lab == "lower"
+    assert lower.sum() >= 3
+    assert np.all(b.delta[lower] < f.delta) and np.all(b.V[lower] >= f.V)
+    assert np.all(b.V[lower] <= b.onset.fast_end + 1e-9)
+    upper = lab == "upper"
+    assert np.all(b.delta[upper] >= f.delta)
+    # the traced states at the same V on both sides of the fold get different labels
+    lo, hi = b.decreasing_segments()[0]
+    V = 0.5 * (lo + hi)
+    for part, pick in (("lower", min), ("upper", max)):
+        sel = (lab == part)
+        assert np.interp(V, *zip(*sorted(zip(b.V[sel], b.delta[sel])))) == pytest.approx(
+            pick(s.delta for s in gf.studies.states_at(sc.with_V(V)) if s.delta > 0), rel=0.05)
+    assert [p["segment_label"] for p in b.points()] == list(lab)
+
+
 def test_json_and_csv(traced, tmp_path):
     sc, b = traced
     d = b.to_dict()
@@ -166,6 +188,9 @@ def test_parameter_h_matches_direct_solves():
     (dict(p_min=0.3, p_max=1.0, parameter="x"), "parameter"),
     (dict(p_min=0.3, p_max=1.0, delta_min=2.0), "delta_min"),
     (dict(p_min=0.3, p_max=1.0, max_points=1), "max_points"),
+    (dict(p_min=0.3, p_max=1.0, stability="exact"), "stability = 'exact'"),
+    (dict(p_min=0.3, p_max=1.0, stability=True, stability_options={"m": 1}),
+     "stability_options"),
 ])
 def test_bad_input(kw, name):
     with pytest.raises(ValueError, match=name):
@@ -198,12 +223,17 @@ def test_cli_json(tmp_path):
     d = json.loads(text)
     assert set(d) >= {"points", "folds", "onset"}
     pts = d["points"]
-    assert all(set(p) >= {"V", "delta", "S", "branch", "stable", "growth_rate"} for p in pts)
-    # a verdict wherever the finite-volume model could be linearised (all but the fold itself)
-    given = [p for p in pts if p["stable"] is not None]
-    assert len(given) >= len(pts) - 3
-    assert all((p["growth_rate"] < 0) == p["stable"] for p in given)
+    assert all(set(p) >= {"V", "delta", "S", "branch", "stable", "growth_rate", "method",
+                          "segment_label"} for p in pts)
+    # the sharp reference gives every point a verdict, the fold itself included
+    assert all(p["stable"] is not None and p["method"] == "sharp" for p in pts)
+    assert all((p["growth_rate"] < 0) == p["stable"] for p in pts)
     assert len(d["folds"]) == 1 and 0.37 < d["folds"][0]["V"] < 0.40
+    fold = next(p for p in pts if p["delta"] == d["folds"][0]["delta"])
+    # at the fold one real eigenvalue is zero; the other unstable one is not
+    assert fold["verdict"] == "unstable" and 0 < fold["growth_rate"] < 1
+    assert {p["segment_label"] for p in pts} == {"bed", "lower", "upper"}
+    assert all(p["verdict"] == "unstable" for p in pts if p["segment_label"] == "lower")
     assert out.exists()
 
 
@@ -271,6 +301,29 @@ def test_cli_stability_lists_states():
     assert [s["delta"] > 0 for s in d["states"]] == [False, True, True]
     # the S-shaped branch: the piece between the fold and the onset is the unstable one
     assert [s["verdict"] for s in d["states"]] == ["stable", "unstable", "stable"]
+    assert [s["segment"] for s in d["states"]] == ["bed", "lower", "upper"]
+    for s in d["states"]:
+        assert set(s) >= {"growth_rate", "delta", "S", "verdict", "method", "segment"}
+        assert s["method"] == "sharp" and s["rate_error"] < 1e-4 * abs(s["growth_rate"])
+
+
+def test_cli_stability_fv_and_resolution():
+    """--method fv at the default and at --dx-fine 0.003125: the rates agree within 5 %."""
+    rc, text = _cli(["stability", "annular", "--V", "0.38101", "--method", "fv", "--json",
+                     "--check-resolution"])
+    assert rc == 0
+    states = json.loads(text)["states"]
+    low = next(s for s in states if s["segment"] == "lower")
+    assert low["method"] == "fv" and low["dx_fine"] <= low["delta"] / 8
+    assert low["resolution_converged"] is True
+    assert low["rate_difference"] <= 0.1 * abs(low["growth_rate"])
+    rc, text = _cli(["stability", "annular", "--V", "0.38101", "--method", "fv", "--json",
+                     "--dx-fine", "0.003125"])
+    other = next(s for s in json.loads(text)["states"] if s["segment"] == "lower")
+    assert other["dx_fine"] <= 0.003125 and other["dx_fine"] != low["dx_fine"]
+    assert other["growth_rate"] == pytest.approx(low["growth_rate"], rel=0.05)
+    with pytest.raises(ValueError, match="--dx-fine applies to --method fv"):
+        _cli(["stability", "annular", "--V", "0.38101", "--dx-fine", "0.01"])
 
 
 def test_verdicts_agree_with_a_nonlinear_run():
@@ -278,8 +331,9 @@ def test_verdicts_agree_with_a_nonlinear_run():
     from granflow.solvers.transient import solve_transient
     from granflow.studies import point_stability
     for st in states_at_043():
-        v = point_stability(st)
+        v = point_stability(st, method="fv")
         assert v["verdict"] in ("stable", "unstable")
+        assert point_stability(st)["verdict"] == v["verdict"]      # the sharp reference agrees
         ends = []
         for sign in (+1.0, -1.0):
             tr = solve_transient(st.scene, mode="physical", initial=st,
@@ -316,3 +370,17 @@ def test_minimum_of_S_on_the_fast_branch():
         assert gf.solve_bvp(sc, delta=dd).S > f.S
     fast = b.branch == 1
     assert b.S[fast].min() == pytest.approx(f.S, abs=1e-12)     # it is one of the points
+
+
+def test_branch_with_finite_volume_verdicts():
+    """stability="fv": every point gets a verdict of the finite-volume model, by segment."""
+    b = branch(gf.Annular(), 0.376, 0.381, probe=0, max_step=0.1, stability="fv")
+    assert b.success and b.info["stability_method"] == "fv"
+    pts = b.points()
+    assert all(p["method"] == "fv" and p["verdict"] is not None for p in pts)
+    lower = [p for p in pts if p["segment_label"] == "lower"]
+    assert lower and all(p["verdict"] == "unstable" for p in lower)
+    # the upper branch is stable a little above the fold (past its Hopf point)
+    above = [p for p in pts if p["segment_label"] == "upper"
+             and p["delta"] > 1.2 * b.fold_points[0].delta]
+    assert above and all(p["verdict"] == "stable" for p in above)
