@@ -1,20 +1,26 @@
-"""The analytic bed: temperature (17) and velocity (18)-(20), (27)-(29).
+"""The analytic bed: temperature (17) and velocity (18)-(20), (27)-(29), and its closed-form variants.
 
 The printed forms multiply exponentials of large arguments by exponential
 integrals of large arguments (small g, large h), which overflows. Here they are
 rewritten with the scaled functions
 
-    F(x) = e^x E1(x)        and        H(x) = 1 - x F(x),   x > 0,
+    F(x) = e^x E1(x),      H(x) = 1 - x F(x)      and      G(x) = e^x E3(x),   x > 0,
 
 (recall -Ei(-x) = E1(x)), which are O(1/x) for large x and are evaluated
 without overflow or cancellation. The rewritten expressions are identical to
 the printed ones; the tests check them against quadrature of (14)/(26) with (17).
+
+The bed of the curvilinear shear rate (annular, (26) with u' + u/r) has the
+closed form :func:`annular_curvilinear_bed_shape` in G; the kinetic bed at
+uniform pressure is the printed bed with the decay length of T equal to l/2
+(:func:`granflow.physics.closures.kinetic_bed_decay_length`). Beds without a
+closed form are integrated in :mod:`granflow.physics.bed_equations`.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import exp1
+from scipy.special import exp1, expn
 
 from .coefficients import J_coefficient
 from .material import Material
@@ -22,6 +28,8 @@ from .material import Material
 __all__ = [
     "scaled_exp1",
     "scaled_exp1_complement",
+    "scaled_exp3",
+    "annular_curvilinear_bed_shape",
     "bed_temperature",
     "bed_velocity_prefactor",
     "bed_velocity",
@@ -83,6 +91,25 @@ def scaled_exp1_complement(x):
     return out if out.ndim else float(out)
 
 
+def scaled_exp3(x):
+    """G(x) = e^x E3(x) for x >= 0, without overflow or cancellation.
+
+    E3(x) = [e^-x (1 - x) + x^2 E1(x)] / 2, so G = (1 - x H(x)) / 2; for
+    x >= 10, with the continued fraction of :func:`scaled_exp1`,
+    G = (1 + (x - 1) c) / (2 (x + 1 - c)), a sum of positive terms.
+    G(0) = 1/2 and G(x) -> 1/x as x -> infinity.
+    """
+    x = np.asarray(x, dtype=float)
+    out = np.empty_like(x)
+    small = x < _DIRECT_LIMIT
+    xs = x[small]
+    out[small] = np.exp(xs) * expn(3, xs)
+    xl = x[~small]
+    c = _cf_tail(xl)
+    out[~small] = (1.0 + (xl - 1.0) * c) / (2.0 * (xl + 1.0 - c))
+    return out if out.ndim else float(out)
+
+
 def bed_temperature(y, T_E, y_E, lam):
     """Bed temperature, Eq. (17): T = T_E exp(-(y_E - y)/lambda), y_E = h - delta."""
     return T_E * np.exp(-(y_E - np.asarray(y, dtype=float)) / lam)
@@ -131,6 +158,30 @@ def annular_bed_shape(y, delta, h, lam):
     yE = h - delta
     return h * h * (np.exp(-(yE - y) / (2 * lam)) * scaled_exp1_complement(r / (2 * lam)) / r
                     - np.exp(-yE / (2 * lam)) * scaled_exp1_complement(h / lam) / (2 * h))
+
+
+def annular_curvilinear_bed_shape(y, delta, h, lam):
+    """The annular bed with the curvilinear shear rate: u = C S T_E^1/2 * shape(y).
+
+    The stress ratio (26) with the shear rate u' + u/r (r = 2h - y) reads
+    u' + u/r = C (s/p) T^1/2 with s = S h^2/r^2, p = 1 and T of (17); since
+    d(u/r)/dy = (u' + u/r)/r, with u(0) = 0,
+
+        u(y) = C S T_E^1/2 h^2 r(y) int_0^y e^{-(y_E - y')/(2 lambda)} / r(y')^3 dy'.
+
+    With t = r(y') and int_x^inf e^{-a t} t^-3 dt = x^-2 E3(a x), a = 1/(2 lambda):
+
+        shape = h^2 r [ e^{-(y_E - y)/(2 lambda)} G(r/(2 lambda)) / r^2
+                        - e^{-y_E/(2 lambda)} G(h/lambda) / (4 h^2) ],
+
+    G(x) = e^x E3(x) (:func:`scaled_exp3`), y_E = h - delta. For lambda/r -> 0,
+    G(x) ~ 1/x and it tends to the printed (28), 2 lambda h^2 / r^2 at y_E.
+    """
+    y = np.asarray(y, dtype=float)
+    r = 2.0 * h - y
+    yE = h - delta
+    return h * h * r * (np.exp(-(yE - y) / (2 * lam)) * scaled_exp3(r / (2 * lam)) / (r * r)
+                        - np.exp(-yE / (2 * lam)) * scaled_exp3(h / lam) / (4 * h * h))
 
 
 def planar_bed_velocity(y, S, T_E, delta, h, g, lam, mat: Material):

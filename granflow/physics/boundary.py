@@ -17,7 +17,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import coefficients
-from .closures import M_coefficient, bed_correlation_length, correlation_length
+from .closures import (SQRT_PI, M_coefficient, bed_correlation_length, correlation_length,
+                       kinetic_bed_decay_length)
 from .material import Material, ModelOptions
 
 __all__ = [
@@ -27,6 +28,7 @@ __all__ = [
     "wall_energy_flux",
     "bed_flux_coefficient",
     "bed_energy_flux",
+    "kinetic_bed_energy_flux",
     "interface_correlation_length",
     "bed_conductivity_for_flux",
 ]
@@ -65,12 +67,28 @@ def wall_energy_flux(S, u_B, T_h, L_h, mat: Material, p=1.0):
 
 
 def bed_flux_coefficient(L, mat: Material):
-    """The factor 2 [3 M (1-eps) / (pi L)]^1/2 of Eqs. (13)/(25)."""
+    """The factor 2 [3 M (1-eps) / (pi L)]^1/2 of Eqs. (13)/(25).
+
+    Infinite (not an exception) where L = 0, the limit of (7) for states so
+    dilute that its bracket vanishes.
+    """
     M = M_coefficient(mat.e)
-    return 2.0 * np.sqrt(3.0 * M * (1.0 - mat.eps) / (np.pi * L))
+    with np.errstate(divide="ignore"):
+        return 2.0 * np.sqrt(3.0 * M * (1.0 - mat.eps) / (np.pi * np.asarray(L, dtype=float)))
 
 
-def bed_energy_flux(p_E, T_E, L, mat: Material, options: ModelOptions | None = None):
+def kinetic_bed_energy_flux(p_E, T_E, slope, mat: Material):
+    """Energy flux at the top of the kinetic bed: Q_E = -k T' = -4 M p_E rho_E T_E^1/2 / (pi^1/2 (1+e)).
+
+    k is the conductivity (5) at the interface state and rho_E = w'/w of
+    w = T^1/2 there (k T' = 4 M p w' / ((1+e) pi^1/2)); rho_E = 1/l at uniform
+    pressure (:func:`granflow.physics.closures.kinetic_bed_decay_length`).
+    The ratio to (13)/(25) at rho_E = 1/l is (2(1+eps))^1/2 / (1+e).
+    """
+    return -4.0 * M_coefficient(mat.e) * p_E * slope * np.sqrt(T_E) / (SQRT_PI * (1 + mat.e))
+
+
+def bed_energy_flux(p_E, T_E, L, mat: Material, options: ModelOptions | None = None, slope=None):
     """Energy flux at the erodible bed, Eqs. (13) (planar) and (25) (annular).
 
     Q_E = -2 p_E [3 M (1-eps) / (pi L)]^1/2 T_E^1/2, with p_E = 1 + 0.6 g delta
@@ -78,8 +96,15 @@ def bed_energy_flux(p_E, T_E, L, mat: Material, options: ModelOptions | None = N
     toward a bed that lies below the fast flow. With
     ``options.bed_flux == "continuous"`` it is divided by (1 + e): the flux of
     a bed whose conductivity is that of Eq. (5) at nu_E (see
-    :func:`granflow.physics.closures.bed_conductivity`).
+    :func:`granflow.physics.closures.bed_conductivity`). With
+    ``options.bed_energy == "kinetic"`` it is :func:`kinetic_bed_energy_flux`
+    with ``slope`` = w'/w at the interface (default 1/l, uniform pressure);
+    L is then not used.
     """
+    if options is not None and options.bed_energy == "kinetic":
+        if slope is None:
+            slope = 1.0 / kinetic_bed_decay_length(mat)
+        return kinetic_bed_energy_flux(p_E, T_E, slope, mat)
     Q = -p_E * bed_flux_coefficient(L, mat) * np.sqrt(T_E)
     if options is not None and options.bed_flux == "continuous":
         Q = Q / (1 + mat.e)

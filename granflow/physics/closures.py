@@ -31,6 +31,7 @@ __all__ = [
     "d_nu2g0_dnu",
     "pressure",
     "nu_from_pressure",
+    "nu_from_log_temperature",
     "nu2g0_from_pressure",
     "temperature_at",
     "viscosity",
@@ -38,6 +39,7 @@ __all__ = [
     "conductivity",
     "energy_flux",
     "correlation_length_bracket",
+    "correlation_prefactor",
     "correlation_length",
     "dissipation",
     "bed_correlation_length",
@@ -45,6 +47,14 @@ __all__ = [
     "stress_ratio",
     "bed_conductivity",
     "nu_gradient",
+    "shear_rate",
+    "velocity_gradient",
+    "energy_flux_gradient",
+    "centrifugal_pressure_gradient",
+    "kinetic_bed_decay_length",
+    "kinetic_bed_conductivity",
+    "kinetic_bed_dissipation",
+    "kinetic_bed_log_slope_gradient",
 ]
 
 
@@ -101,6 +111,28 @@ def nu_from_pressure(p, T, mat: Material):
     return np.minimum(nu, mat.nu_c), dnu
 
 
+def nu_from_log_temperature(p, log_T, mat: Material):
+    """:func:`nu_from_pressure` for ln T given, where T itself may underflow.
+
+    ln a = ln p - ln(4(1+e)) - ln T; nu = 2 nu_c / (1 + sqrt(1 + 4 nu_c e^{-ln a}))
+    and ln(nu_c - nu) = 2 ln nu - ln a, finite however small T is (nu_c - nu
+    itself underflows to 0 with T, without a warning).
+
+    Returns
+    -------
+    nu, dnu, log_dnu : ndarray
+        The volume fraction, nu_c - nu and its logarithm.
+    """
+    log_a = (np.log(np.asarray(p, dtype=float)) - np.log(4.0 * (1 + mat.e))
+             - np.asarray(log_T, dtype=float))
+    with np.errstate(over="ignore", under="ignore", divide="ignore"):
+        inv_a = np.exp(-log_a)
+        nu = 2.0 * mat.nu_c / (1.0 + np.sqrt(1.0 + 4.0 * mat.nu_c * inv_a))
+        log_dnu = 2.0 * np.log(nu) - log_a
+        dnu = np.exp(log_dnu)
+    return np.minimum(nu, mat.nu_c), dnu, log_dnu
+
+
 def temperature_at(nu, p, mat: Material, dnu=None):
     """Temperature at which the pressure p holds volume fraction nu (Eq. 2 inverted)."""
     return p / (2.0 * (1 + mat.e) * nu2g0(nu, mat.nu_c, dnu))
@@ -140,8 +172,12 @@ def bed_conductivity(p, T, mat: Material, options: ModelOptions | None = None):
     In the bed T' = T/lambda (Eq. 17), so the flux -k T' equals Eq. (13)/(25)
     when k = 2 M p / (pi^1/2 T^1/2); this is (1+e) times the fast-flow
     conductivity (5) evaluated at the same p and T. With
-    ``options.bed_flux == "continuous"`` the factor (1+e) is dropped.
+    ``options.bed_flux == "continuous"`` the factor (1+e) is dropped, and with
+    ``options.bed_energy == "kinetic"`` the bed has (5) itself
+    (:func:`kinetic_bed_conductivity`).
     """
+    if options is not None and options.bed_energy == "kinetic":
+        return kinetic_bed_conductivity(p, T, mat)
     M = M_coefficient(mat.e)
     k = 2.0 * M * p / (SQRT_PI * np.sqrt(T))
     if options is not None and options.bed_flux == "continuous":
@@ -154,17 +190,30 @@ def correlation_length_bracket(nu, mat: Material):
     return 1.0 + 26.0 * (1.0 - mat.eps) / 15.0 * (nu - 0.49) / (0.64 - nu)
 
 
+def correlation_prefactor(mat: Material, options: ModelOptions | None = None) -> float:
+    """Prefactor of Eq. (7): [4J/(15(1-eps^2))]^1/2 as printed, or [2J/(15(1-eps^2))]^1/2.
+
+    In simple shearing the balance s u' = Gamma of (3) and (6) gives
+    T/u'^2 = 2 J L / (15 (1 - eps^2)); with the 2J prefactor (7) then reduces
+    to its bracket (what (16) calls L in simple shearing), with 4J to
+    2^(1/3) times it. ``options.correlation_prefactor`` chooses ("4J" default).
+    """
+    k = 2.0 if options is not None and options.correlation_prefactor == "2J" else 4.0
+    return float(np.sqrt(k * J_coefficient(mat.e) / (15.0 * (1.0 - mat.eps ** 2))))
+
+
 def correlation_length(nu, T, du, mat: Material, options: ModelOptions | None = None):
     """Correlation length, Eq. (7).
 
-    L = [4J/(15(1-eps^2))]^1/2 [1 + 26(1-eps)/15 (nu-0.49)/(0.64-nu)]^3/2 u'/T^1/2.
+    L = [4J/(15(1-eps^2))]^1/2 [1 + 26(1-eps)/15 (nu-0.49)/(0.64-nu)]^3/2 u'/T^1/2,
+    with ``du`` the shear rate (u', or u' + u/r with the curvilinear option)
+    and the prefactor of :func:`correlation_prefactor`.
     For nu < 0.49 the bracket is below 1 (printed form, default). With
     ``options.correlation_length == "floor"`` the result is floored at L = 1.
     The bracket is clipped at 0 so that very dilute states give L = 0 rather
     than NaN (the printed form is undefined there).
     """
-    J = J_coefficient(mat.e)
-    c = np.sqrt(4.0 * J / (15.0 * (1.0 - mat.eps ** 2)))
+    c = correlation_prefactor(mat, options)
     f = np.maximum(correlation_length_bracket(nu, mat), 0.0)
     L = c * f ** 1.5 * np.abs(du) / np.sqrt(T)
     if options is not None and options.correlation_length == "floor":
@@ -203,3 +252,84 @@ def nu_gradient(nu, T, Q, dp, mat: Material, dnu=None):
     M = M_coefficient(mat.e)
     dn = d_nu2g0_dnu(nu, mat.nu_c, dnu)
     return SQRT_PI * Q / (4.0 * M * dn * T ** 1.5) + dp / (2.0 * (1 + mat.e) * dn * T)
+
+
+# -- the curvilinear shear rate and the centrifugal pressure (annular variants) ------------------
+
+def _curvilinear(options) -> bool:
+    return options is not None and options.shear_rate == "curvilinear"
+
+
+def shear_rate(du, u, curvature, options: ModelOptions | None = None):
+    """Shear rate gamma: u' as printed; u' + u/r with ``options.shear_rate == "curvilinear"``.
+
+    In a Couette cell with r = 2h - y (dr/dy = -1) the rate of strain is
+    r d(u/r)/dr = -(u' + u/r); ``curvature`` is 1/r (0 in a planar gap).
+    """
+    return du + curvature * u if _curvilinear(options) else du
+
+
+def velocity_gradient(gamma, u, curvature, options: ModelOptions | None = None):
+    """u' for the shear rate gamma: gamma, or gamma - u/r (curvilinear), inverting :func:`shear_rate`.
+
+    In the fast flow gamma = s/eta (Eq. 3); in the bed gamma = C (s/p) T^1/2 (Eqs. 14/26).
+    """
+    return gamma - curvature * u if _curvilinear(options) else gamma
+
+
+def energy_flux_gradient(production, dissipation_value, Q, curvature,
+                         options: ModelOptions | None = None):
+    """Q' from the fluctuation energy balance, Eq. (4)/(10)/(24): s gamma - Gamma.
+
+    With the curvilinear option the divergence is cylindrical,
+    (1/r) d(r Q_r)/dr with Q_r = -Q, which is Q' - Q/r; the balance
+    -div Q + s gamma - Gamma = 0 then gives Q' = s gamma - Gamma + Q/r.
+    """
+    dQ = production - dissipation_value
+    return dQ + curvature * Q if _curvilinear(options) else dQ
+
+
+def centrifugal_pressure_gradient(nu, u, curvature, options: ModelOptions | None = None):
+    """dp/dy of the radial momentum balance: -nu u^2 / r with ``options.pressure == "centrifugal"``.
+
+    dp/dr = rho_p nu u^2 / r (the centripetal acceleration of the grains is
+    borne by the pressure gradient) and dr/dy = -1; zero otherwise (the
+    uniform pressure of section 3, or a planar gap).
+    """
+    if options is not None and options.pressure == "centrifugal":
+        return -nu * u * u * curvature
+    return np.zeros_like(np.asarray(u * curvature, dtype=float))
+
+
+# -- the kinetic bed (bed_energy = "kinetic") ----------------------------------------------------
+
+def kinetic_bed_decay_length(mat: Material):
+    """Decay length l of T^1/2 in the kinetic bed: l^2 = 2 M L / (3 (1 - eps^2)), L of Eq. (16).
+
+    With k of (5) and Gamma of (6) written with nu^2 g0 = p/(2(1+e)T) and
+    w = T^1/2: k T' = 4 M p w' / ((1+e) pi^1/2) and
+    Gamma = 6 (1-eps^2) p w / ((1+e) pi^1/2 L), so the steady bed without
+    production, (k T')' = Gamma, is (p w')' = p w / l^2.
+    """
+    return np.sqrt(2.0 * M_coefficient(mat.e) * bed_correlation_length(mat)
+                   / (3.0 * (1.0 - mat.eps ** 2)))
+
+
+def kinetic_bed_conductivity(p, T, mat: Material):
+    """Conductivity of the kinetic bed: (5) at the local state, 2 M p / ((1+e) pi^1/2 T^1/2)."""
+    return conductivity(nu2g0_from_pressure(p, T, mat), T, mat)
+
+
+def kinetic_bed_dissipation(p, T, mat: Material):
+    """Dissipation in the kinetic bed: (6) with L of (16), 6 (1-eps^2) p T^1/2 / ((1+e) pi^1/2 L)."""
+    return dissipation(nu2g0_from_pressure(p, T, mat), T, bed_correlation_length(mat), mat)
+
+
+def kinetic_bed_log_slope_gradient(rho, dlnp, mat: Material):
+    """rho' for rho = w'/w in the kinetic bed: 1/l^2 - rho^2 - (p'/p) rho.
+
+    (p w')' = p w / l^2 divided by p w, with w''/w = rho' + rho^2. At uniform
+    p the decaying solution has rho = 1/l; ``dlnp`` is p'/p.
+    """
+    l = kinetic_bed_decay_length(mat)
+    return 1.0 / (l * l) - rho * rho - dlnp * rho

@@ -126,21 +126,55 @@ class ModelOptions:
         y = h - delta", like L_h at the wall) uses Eq. (7) with the fast-flow
         shear rate at the interface; ``"bed"`` uses L of Eq. (16), the value
         that sets the decay length lambda of Eq. (15) from which (13) is derived.
+        Only with ``bed_energy="paper"``: the kinetic bed's flux has no such L.
     bed_flux : {"paper", "continuous"}
         ``"paper"``: the bed draws the flux (13)/(25), i.e. its conductivity is
         2 M p / (pi^1/2 T^1/2), (1 + e) times the fast-flow conductivity (5)
         at nu_E. ``"continuous"``: the bed conductivity equals (5) at nu_E, so
-        the flux into the bed is (13)/(25) divided by (1 + e).
+        the flux into the bed is (13)/(25) divided by (1 + e). Only with
+        ``bed_energy="paper"``: the kinetic bed is continuous by construction.
+    shear_rate : {"planar", "curvilinear"}
+        ``"planar"``: the shear rate is u' in both scenes, as printed.
+        ``"curvilinear"``: in the annular scene the shear rate is the magnitude
+        of r d(u/r)/dr, u' + u/r, in the fast flow (viscosity, production,
+        L of (7)) and in the bed's stress ratio (26), and the fluctuation
+        energy balance takes the cylindrical divergence (1/r) d(rQ)/dr in the
+        fast flow. The bed's temperature keeps (15)/(17) (or the kinetic
+        bed's planar form). In a planar gap (r infinite) it is the printed model.
+    pressure : {"uniform", "centrifugal"}
+        ``"uniform"``: p = 1 in the annular scene (section 3), as printed.
+        ``"centrifugal"``: the radial momentum balance dp/dy = -nu u^2/r holds,
+        with the pressure scale P the confining pressure at the outer cylinder
+        (p(0) = 1), in the fast flow and in the bed; the wall conditions (11)-(12)
+        and the bed flux (25) take the local pressure. No effect in a planar gap.
+    bed_energy : {"paper", "kinetic"}
+        ``"paper"``: the bed temperature of (15)-(17) and the interface flux
+        (13)/(25), as printed. ``"kinetic"``: the bed has the fast flow's
+        conductivity (5) and dissipation (6) with L of (16), at the local
+        pressure and without production; then (p w')' = p w / l^2 for
+        w = T^1/2, l^2 = 2 M L / (3 (1 - eps^2)), and the interface flux is -k T'.
+    correlation_prefactor : {"4J", "2J"}
+        The prefactor of Eq. (7): [4J/(15(1-eps^2))]^1/2 as printed, or
+        [2J/(15(1-eps^2))]^1/2, with which (7) reduces to its bracket in simple
+        shearing (what (16) calls L there).
     """
 
     correlation_length: str = "printed"
     interface_L: str = "fast"
     bed_flux: str = "paper"
+    shear_rate: str = "planar"
+    pressure: str = "uniform"
+    bed_energy: str = "paper"
+    correlation_prefactor: str = "4J"
 
     _ALLOWED = {
         "correlation_length": ("printed", "floor"),
         "interface_L": ("fast", "bed"),
         "bed_flux": ("paper", "continuous"),
+        "shear_rate": ("planar", "curvilinear"),
+        "pressure": ("uniform", "centrifugal"),
+        "bed_energy": ("paper", "kinetic"),
+        "correlation_prefactor": ("4J", "2J"),
     }
 
     def __post_init__(self) -> None:
@@ -151,6 +185,19 @@ class ModelOptions:
                     f"option {name} = {value!r} is not allowed: choose one of "
                     + ", ".join(repr(a) for a in allowed)
                 )
+        if self.bed_energy == "kinetic":
+            for name in ("interface_L", "bed_flux"):
+                value = getattr(self, name)
+                if value != self._ALLOWED[name][0]:
+                    raise ValueError(
+                        f"option {name} = {value!r} applies to bed_energy = 'paper' only: the "
+                        "kinetic bed draws -k T' with the conductivity (5), continuous at nu_E "
+                        f"and without an interface L; leave {name} at {self._ALLOWED[name][0]!r}")
+
+    @property
+    def printed(self) -> bool:
+        """Whether every option is the printed equations' (the defaults)."""
+        return self == ModelOptions()
 
 
 @dataclass(frozen=True)
