@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..physics.bed import annular_bed_shape
+from ..physics.bed import annular_bed_shape, annular_curvilinear_bed_shape
 from ..physics.material import ANNULAR_PAPER, Material, ModelOptions
 from .base import Scene
 
@@ -17,6 +17,13 @@ class Annular(Scene):
     The inner radius equals h, so the distance from the axis is r = 2h - y.
     Uniform pressure p = 1; shear stress s = S (h/r)^2 (Eq. 21); bed velocity
     Eqs. (28)-(29). There is no gravity in this scene.
+
+    With ``options.shear_rate = "curvilinear"`` the shear rate is u' + u/r
+    (:meth:`curvature` 1/r) and the bed velocity
+    :func:`~granflow.physics.bed.annular_curvilinear_bed_shape`; with
+    ``options.pressure = "centrifugal"`` the pressure follows dp/dy = -nu u^2/r
+    from p(0) = 1 (the confining pressure at the outer cylinder is the unit
+    of stress) and is part of the solution (:attr:`pressure_is_known` False).
 
     Parameters
     ----------
@@ -42,12 +49,42 @@ class Annular(Scene):
         return dict(h=self.h, V=self.V, material=self.material, options=self.options)
 
     def pressure(self, y):
-        """p = 1: uniform pressure (section 3)."""
+        """p = 1: uniform pressure (section 3).
+
+        Raises
+        ------
+        ValueError
+            With ``options.pressure = "centrifugal"``, where p is part of the
+            solution (``SteadyState.p``).
+        """
+        self._pressure_known()
         return np.ones_like(self._as_array(y))
 
     def pressure_gradient(self, y):
-        """p' = 0."""
+        """p' = 0 (uniform pressure; see :meth:`pressure`)."""
+        self._pressure_known()
         return np.zeros_like(self._as_array(y))
+
+    def _pressure_known(self) -> None:
+        if self.options.pressure == "centrifugal":
+            raise ValueError("with pressure = 'centrifugal' the annular scene's pressure is part "
+                             "of the solution (dp/dy = -nu u^2/r from p(0) = 1): it is not known "
+                             "in advance")
+
+    @property
+    def uniform_pressure(self) -> bool:
+        """Uniform unless the pressure is centrifugal."""
+        return self.options.pressure != "centrifugal"
+
+    def curvature(self, y):
+        """1/r = 1/(2h - y)."""
+        return 1.0 / self.radius(y)
+
+    def bed_shape_for(self, y, delta, lam):
+        """Eq. (28) with T decaying over lam, or its curvilinear form."""
+        if self.options.shear_rate == "curvilinear":
+            return annular_curvilinear_bed_shape(y, delta, self.h, lam)
+        return annular_bed_shape(y, delta, self.h, lam)
 
     def radius(self, y):
         """Distance from the axis, r = 2h - y; it makes s/S = (h/r)^2, Eq. (21)."""

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..physics import closures
 from ..physics.material import Material, ModelOptions, check_range
+from .beds import Bed, bed_of
 from .boundaries import Boundary, ErodibleBed, FixedBumpyWall, MovingBumpyWall
 
 __all__ = ["Scene", "Units", "H_RANGE", "V_RANGE"]
@@ -80,9 +81,13 @@ class Scene(ABC):
     * :meth:`bed_shape`, the analytic bed velocity divided by C S T_E^1/2;
     * :meth:`_args`, its constructor arguments (for :meth:`replace`).
 
-    It may override :meth:`body_force` (default zero) and its boundaries
-    :attr:`top`, :attr:`bottom` and :attr:`interface` (default: the paper's
-    moving bumpy wall at y = h, fixed bumpy wall at y = 0 and erodible bed).
+    It may override :meth:`body_force` (default zero), :meth:`curvature`
+    (default 0: a planar gap), :meth:`bed_shape_for` (the bed shape for
+    another decay length of T, used by the model variants) and its
+    boundaries :attr:`top`, :attr:`bottom` and :attr:`interface` (default:
+    the paper's moving bumpy wall at y = h, fixed bumpy wall at y = 0 and
+    erodible bed). Its bed below the interface, by the model options, is
+    :attr:`bed` (:mod:`granflow.scenes.beds`).
     A scene is not changed after construction: :meth:`replace` and
     :meth:`with_V` make validated copies.
 
@@ -153,6 +158,49 @@ class Scene(ABC):
         distribution and analytic bed assume f = 0, refuses a scene that has one.
         """
         return np.zeros_like(self._as_array(y))
+
+    def curvature(self, y):
+        """1/r, r the distance from the axis of a curved gap (0: a planar gap, the default).
+
+        It enters the curvilinear shear rate and divergence and the
+        centrifugal pressure gradient (:mod:`granflow.physics.closures`).
+        """
+        return np.zeros_like(self._as_array(y))
+
+    @property
+    def uniform_pressure(self) -> bool:
+        """Whether p is the same everywhere (then the kinetic bed has a closed form)."""
+        y = np.linspace(0.0, self.h, 5)
+        return bool(np.all(self.pressure_gradient(y) == 0.0))
+
+    @property
+    def pressure_is_known(self) -> bool:
+        """False where the pressure is part of the solution (the centrifugal pressure)."""
+        return self.bed.closed_form
+
+    def bed_shape_for(self, y, delta, lam):
+        """The bed velocity / (C S T_E^1/2) for a bed whose T decays as e^{-(y_E - y)/lam}.
+
+        The scene's closed form with another decay length (the kinetic bed at
+        uniform pressure has lam = l/2) and, in a curved gap, the shear-rate
+        option. This default knows only the printed bed (:meth:`bed_shape`).
+        """
+        curved = np.any(self.curvature(np.array([0.0, self.h])) != 0)
+        if lam == self.decay_length and not (curved and self.options.shear_rate == "curvilinear"):
+            return self.bed_shape(y, delta)
+        raise ValueError(f"the {self.kind} scene states its bed shape for the printed bed only "
+                         f"(decay length {self.decay_length:g}), not for lam = {lam:g} or the "
+                         f"shear rate {self.options.shear_rate!r}")
+
+    @cached_property
+    def bed(self) -> Bed:
+        """The bed below the interface by the model options (:mod:`granflow.scenes.beds`)."""
+        return bed_of(self)
+
+    def _distribution_key(self) -> tuple:
+        """What fixes the distributions of p, s/S and 1/r (a cache key): every argument but V."""
+        return (type(self).__name__,) + tuple(
+            (k, v) for k, v in sorted(self._args().items()) if k not in ("V", "material", "options"))
 
     @property
     def has_body_force(self) -> bool:

@@ -45,7 +45,7 @@ from ..physics import boundary, closures
 from ..physics.bed import bed_velocity
 from ..physics.material import Material, ModelOptions
 
-__all__ = ["DRIVES", "S_RANGE", "THERMAL_CONDITIONS", "Boundary", "BumpyWall",
+__all__ = ["DRIVES", "S_RANGE", "THERMAL_CONDITIONS", "METHOD_OPTIONS", "Boundary", "BumpyWall",
            "MovingBumpyWall", "FixedBumpyWall", "ErodibleBed", "check_layout"]
 
 #: Ways of driving the moving wall: at a prescribed velocity V (the paper's
@@ -221,9 +221,15 @@ class ErodibleBed(Boundary):
         """
         return boundary.interface_correlation_length(nu, T, du, self.material, self.options, L_fast)
 
-    def energy_flux(self, p, T, L):
-        """The flux Q (positive toward +y) the bed draws at the interface: (13)/(25) by the normal."""
-        return -self.normal * boundary.bed_energy_flux(p, T, L, self.material, self.options)
+    def energy_flux(self, p, T, L, slope=None):
+        """The flux Q (positive toward +y) the bed draws at the interface: (13)/(25) by the normal.
+
+        With ``bed_energy = "kinetic"`` it is -k T' of the kinetic bed, with
+        ``slope`` = w'/w of w = T^1/2 at the interface (None: 1/l, uniform
+        pressure); L is then unused.
+        """
+        return -self.normal * boundary.bed_energy_flux(p, T, L, self.material, self.options,
+                                                       slope)
 
     def velocity(self, S, T_E, shape):
         """Bed velocity C S T_E^1/2 shape, Eqs. (18)/(28); (19)/(29) with the shape at y_E."""
@@ -235,13 +241,25 @@ class ErodibleBed(Boundary):
         return boundary.bed_conductivity_for_flux(Q_E, T_E, lam)
 
 
+#: Model options each method solves besides the printed equations' values, by
+#: option name; a method not listed solves every value.
+METHOD_OPTIONS = {
+    "transient": {"shear_rate": ("planar",), "pressure": ("uniform",), "bed_energy": ("paper",)},
+}
+
+
 def check_layout(scene, method: str) -> None:
     """Raise a ValueError unless the scene has the layout the solvers handle.
 
     Both methods solve a gap with a bumpy wall at y = h (normal +1) that
     drives the grains, the erodible bed below the fast flow and a fixed bumpy
-    wall at y = 0.
+    wall at y = 0, with the model options of :data:`METHOD_OPTIONS`.
     """
+    for name, allowed in METHOD_OPTIONS.get(method, {}).items():
+        value = getattr(scene.options, name)
+        if value not in allowed:
+            raise ValueError(f"method {method!r} does not solve the option {name} = {value!r} "
+                             f"(it solves {', '.join(map(repr, allowed))}): use method='bvp'")
     problems = []
     top, bottom, interface = scene.top, scene.bottom, scene.interface
     if not (isinstance(top, BumpyWall) and top.normal == 1 and top.position == scene.h):

@@ -64,6 +64,15 @@ class Planar(Scene):
         """Bracket of Eq. (18)."""
         return planar_bed_shape(y, delta, self.h, self.g, self.decay_length)
 
+    def bed_shape_for(self, y, delta, lam):
+        """Eq. (18) with T decaying over lam (the kinetic bed at g = 0 has lam = l/2)."""
+        return planar_bed_shape(y, delta, self.h, self.g, lam)
+
+    @property
+    def uniform_pressure(self) -> bool:
+        """p is uniform only without gravity."""
+        return self.g == 0.0
+
     @classmethod
     def from_si(cls, d: float, rho_p: float, P: float, V: float, h: float, g: float = 9.81,
                 material: Material = PLANAR_PAPER, options: ModelOptions | None = None) -> "Planar":
