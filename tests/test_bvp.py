@@ -340,14 +340,14 @@ def test_tiny_node_budget_fails_cleanly():
 
 
 @pytest.mark.parametrize("scene", [Planar(h=2.0), Annular(h=2.0)], ids=["planar_h2", "annular_h2"])
-def test_thin_layer_converges_or_fails_cleanly(scene):
-    # a 2-diameter gap at the paper's V: the fast flow would fill it; never an exception
+def test_thin_layer_fast_flow_fills_the_gap(scene):
+    # a 2-diameter gap at the paper's V: the fast flow fills it (the regime without bed)
     r = granflow.solve(scene)
-    if r.success:
-        assert 0 < r.delta < scene.h and np.all(np.isfinite(r.u)) and np.all(np.diff(r.u) > 0)
-    else:
-        assert r.status in (1, 2) and r.message
-        assert r.seconds < 60
+    assert r.success, r.message
+    assert r.info["regime"] == "no-bed" and r.delta == scene.h
+    assert np.all(np.isfinite(r.u)) and np.all(np.diff(r.u) > 0)
+    assert np.all(r.nu < scene.material.nu_E)
+    assert r.u[0] > 0                                   # the grains slip on the fixed wall too
 
 
 def test_bad_solver_options_raise():

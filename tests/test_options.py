@@ -13,7 +13,7 @@ from granflow.solvers.options import BOTTOM_CONDITIONS, MODES
 
 
 def test_defaults_and_names():
-    assert BVPOptions.defaults() == dict(tol=1e-6, max_nodes=20000, bed_points=400)
+    assert BVPOptions.defaults() == dict(tol=1e-6, max_nodes=20000, bed_points=400, regime=None)
     names = TransientOptions.names()
     for name in ("mode", "bottom", "drive", "S", "tol", "max_steps", "n_cells", "fine_depth",
                  "dx_fine", "growth", "dx_max", "dt0", "remesh", "rtol", "physical_until", "t_end"):

@@ -1,25 +1,42 @@
-"""The paper's method: the fast flow as a BVP with unknown delta and S, matched to the analytic bed.
+"""The paper's method: the fast flow as a BVP with unknown delta and S, matched to the bed.
 
 The fast layer y in [h - delta, h] is mapped onto x in [0, 1] (y = h - delta(1 - x))
-and solved with :func:`scipy.integrate.solve_bvp` for z = ln T, u, Q and the
-parameters (delta, S), with the five conditions of sections 2.1/3.1:
+and solved with :func:`scipy.integrate.solve_bvp` for z = ln T, u, Q (and p
+with the centrifugal pressure) and the parameters (delta, S), with the five
+conditions of sections 2.1/3.1 (:mod:`.bvp_problem`):
 
     x = 0:  T = T_E (nu = nu_E),  Q = Q_E (13)/(25),  u = u_E (19)/(29);
     x = 1:  u = V - u_B (11),     Q = -Q_B (12).
 
 ``solve_bvp(scene, delta=d)`` prescribes delta instead and returns the wall
 velocity V that produces it (four conditions, unknown S), the mode used to
-trace branches through folds.
+trace branches through folds; ``solve_bvp(scene, S=s)`` prescribes the wall
+stress (unknown delta) and returns the V it reaches.
 
-``solve_bvp(scene, S=s)`` prescribes the wall stress (four conditions, unknown
-delta) and returns the V it reaches.
+Regimes (``result.info["regime"]``)
+-----------------------------------
+``"no-fast-flow"``
+    V at or below the onset velocity: the bed reaches the moving wall (delta = 0).
+``"bed"``
+    A fast flow of thickness 0 < delta < h above a bed.
+``"no-bed"``
+    A thin gap whose fast flow fills it: Richman's conditions at both walls,
+    delta = h, valid where nu < nu_E everywhere.
 
-The problem itself and its initial guess are in :mod:`.bvp_problem`: the ODEs
-are integrated upward from the interface (where three of the five conditions
-fix the state) for a trial delta, which gives a guess that satisfies the ODEs
-and the interface conditions exactly; here a secant iteration in delta on the
-prescribed-delta problem then brings V close to its target before the full
-problem is solved.
+The rule between the last two: the state with a bed wherever one is found
+with 0 < delta < h; when none is found from the cold guesses, V_fill, the V
+of the branch with a bed at delta = 0.999 h (where it reaches the fixed wall),
+is computed, and for V >= V_fill the state without bed is the answer (the
+branch with a bed has ended); below V_fill a search in delta for a state with
+a bed comes first. Both states can exist at one V (below V_fill the state
+without bed may already have nu < nu_E everywhere): the option
+``regime="bed"`` or ``"no-bed"`` asks for one of them.
+
+Cold start: the full problem is tried from crude straight-line guesses
+(:mod:`.bvp_guess`) first; only when every one fails, a guess by shooting from
+the interface and a secant search in delta (:mod:`.bvp_search`). With the
+centrifugal pressure the state under the uniform pressure is solved first and
+extended.
 """
 
 from __future__ import annotations
@@ -29,13 +46,15 @@ import math
 import time
 
 import numpy as np
-from scipy.integrate import solve_bvp as _scipy_solve_bvp
 
 from ..physics.material import check_range
-from ..scenes.base import Scene
+from ..scenes.base import V_RANGE, Scene
 from ..scenes.boundaries import S_RANGE, check_layout
-from .bed_profiles import bed_profiles, no_fast_flow_state, onset_velocity
-from .bvp_problem import FastLayerProblem, guess_S, initial_guess
+from . import bvp_search as search
+from .bed_profiles import bed_state, no_fast_flow_state, onset_velocity
+from .bvp_bed import coupled_bed_profiles, uniform_counterpart
+from .bvp_guess import CRUDE_TRIALS, NO_BED_TRIALS, coupled_guess, crude_guess, no_bed_guess
+from .bvp_problem import REGIMES, FastLayerProblem
 from .options import BVPOptions
 from .result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 
@@ -43,60 +62,68 @@ log = logging.getLogger(__name__)
 
 __all__ = ["solve_bvp", "BVPOptions"]
 
-_MAX_SECANT = 40         # bound on the secant iterations in delta
-
-#: Tolerance of the intermediate prescribed-delta solves of a search (the final
-#: solve uses the user's tol); they only have to locate delta.
-_SEARCH_TOL = 1e-5
+#: A warm start hands on at most this many nodes: solve_bvp only ever adds
+#: nodes, so without resampling the mesh grows along a sweep.
+_WARM_NODES = 201
 
 
-#: Node budget of those intermediate solves: a failing trial ends early.
-_SEARCH_NODES = 3000
+def _status(sol) -> int:
+    return STATUS_SUCCESS if sol.status == 0 else (
+        STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED)
 
 
-def _solve_delta(prob: FastLayerProblem, delta, x, Y, S, opts, tol=None):
-    """Prescribed-delta solve; with ``tol`` given, an intermediate search step."""
-    fun, bc = prob.system(delta=delta)
-    if tol is None:
-        return _scipy_solve_bvp(fun, bc, x, Y, p=[S], tol=opts.tol, max_nodes=opts.max_nodes)
-    return _scipy_solve_bvp(fun, bc, x, Y, p=[S], tol=tol,
-                            max_nodes=min(opts.max_nodes, _SEARCH_NODES))
+# -- results ------------------------------------------------------------------------------------
 
-
-def _assemble(prob: FastLayerProblem, sol, delta, S, opts, method_info, t0, status, message):
-    """Profiles over [0, h] from a fast-layer solution and the analytic bed."""
-    sc = prob.scene
-    fl = prob.fl
-    T_E, u_E, Q_E = fl.interface_values(delta, S)
-    yb = np.linspace(0.0, sc.h - delta, opts.bed_points, endpoint=False)
-    ub, nub, Tb, Qb = bed_profiles(sc, yb, delta, S, T_E, Q_E)
-    xf = sol.x
-    yf = prob.y_of(xf, delta)
-    z, uf, Qf = sol.y
-    st = fl.state(yf, z, S)
-    _, _, u_B = fl.wall_values(z[-1], S)
-    y = np.concatenate((yb, yf))
+def _assemble(prob: FastLayerProblem, sol, delta, S, opts, info, t0, status, message):
+    """Profiles over [0, h] from a solution and its bed."""
+    sc, fl = prob.scene, prob.fl
+    nf = prob.nf
+    z, uf, Qf = sol.y[0], sol.y[1], sol.y[2]
+    yf = prob.y_of(sol.x, delta)
+    pf = sol.y[3] if fl.centrifugal else sc.pressure(yf)
+    st = fl.state(yf, z, S, pf)
+    u_h, _, u_B = fl.wall_values(z[-1], S, pf[-1] if fl.centrifugal else None)
+    parts = []
+    if prob.regime == "bed":
+        y_E = sc.h - delta
+        yb = np.linspace(0.0, y_E, opts.bed_points, endpoint=False)
+        if prob.coupled:
+            Yb = sol.sol(yb / y_E)[nf:] if sol.sol is not None else None
+            bed = coupled_bed_profiles(sc, yb, Yb, S, float(Qf[0]), float(z[0]))
+        else:
+            bed = bed_state(sc, yb, delta, S, float(np.exp(z[0])), float(Qf[0]))
+        parts.append((yb, bed))
+    fast = dict(u=uf, nu=st["nu"], T=st["T"], Q=Qf, p=np.asarray(pf, dtype=float), log_T=z)
+    parts.append((yf, fast))
+    cat = {k: np.concatenate([np.asarray(b[k], dtype=float) for _, b in parts])
+           for k in ("u", "nu", "T", "Q", "p", "log_T")}
+    y = np.concatenate([yy for yy, _ in parts])
+    info = dict(info, regime=prob.regime, nodes=int(sol.x.size),
+                max_rms_residual=float(np.max(sol.rms_residuals))
+                if getattr(sol, "rms_residuals", None) is not None else math.nan,
+                V_computed=prob.wall_velocity(sol.y[:, -1], S))
+    if prob.regime == "no-bed":
+        info["u_slip_bottom"] = float(uf[0])
     res = SteadyState(
         success=status == STATUS_SUCCESS, status=status, message=message, method="bvp",
-        scene=sc, delta=float(delta), S=float(S), u_slip=float(u_B),
-        y=y, u=np.concatenate((ub, uf)), nu=np.concatenate((nub, st["nu"])),
-        T=np.concatenate((Tb, st["T"])), Q=np.concatenate((Qb, Qf)),
-        seconds=time.perf_counter() - t0,
-        info=dict(method_info, nodes=int(xf.size), max_rms_residual=float(np.max(sol.rms_residuals))
-                  if getattr(sol, "rms_residuals", None) is not None else math.nan,
-                  V_computed=prob.wall_velocity(sol.y[:, -1], S)),
-    )
-    res.info["fast_layer"] = dict(x=sol.x.copy(), y=sol.y.copy(), p=np.asarray(sol.p).copy())
+        scene=sc, delta=float(delta), S=float(S), u_slip=float(u_B), y=y,
+        u=cat["u"], nu=cat["nu"], T=cat["T"], Q=cat["Q"], p=cat["p"], log_T=cat["log_T"],
+        seconds=time.perf_counter() - t0, info=info)
+    res.info["fast_layer"] = dict(x=sol.x.copy(), y=sol.y.copy(), p=np.asarray(sol.p).copy()
+                                  if sol.p is not None else np.empty(0), regime=prob.regime)
     return res
 
 
-def _no_fast_flow_result(scene: Scene, opts, t0, message) -> SteadyState:
+def _no_fast_flow_result(scene: Scene, opts, t0, message, V_on) -> SteadyState:
     y = np.linspace(0.0, scene.h, opts.bed_points + 1)
     st = no_fast_flow_state(scene, y)
+    if not st["success"]:
+        return _failure(scene, t0, STATUS_FAILED, "the state without fast flow: " + st["message"])
     return SteadyState(success=True, status=STATUS_SUCCESS, message=message, method="bvp",
                        scene=scene, delta=0.0, S=st["S"], u_slip=st["u_slip"], y=y, u=st["u"],
-                       nu=st["nu"], T=st["T"], Q=st["Q"], seconds=time.perf_counter() - t0,
-                       info=dict(onset_velocity=onset_velocity(scene), fast_flow=False))
+                       nu=st["nu"], T=st["T"], Q=st["Q"], p=st["p"], log_T=st["log_T"],
+                       seconds=time.perf_counter() - t0,
+                       info=dict(onset_velocity=V_on, fast_flow=False, regime="no-fast-flow"))
 
 
 def _failure(scene, t0, status, message, **info) -> SteadyState:
@@ -104,16 +131,18 @@ def _failure(scene, t0, status, message, **info) -> SteadyState:
                        seconds=time.perf_counter() - t0, info=info)
 
 
+# -- the entry point ---------------------------------------------------------------------------
+
 def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = None,
               guess: SteadyState | None = None, **options) -> SteadyState:
-    """Steady state by the paper's method (BVP for the fast flow + analytic bed).
+    """Steady state by the paper's method (BVP for the fast flow + the bed).
 
     Parameters
     ----------
     scene : Scene
         A scene with a bumpy wall at y = h, the erodible bed and a fixed wall
         at y = 0, and no body force (e.g. :class:`~granflow.Planar`,
-        :class:`~granflow.Annular`).
+        :class:`~granflow.Annular`), with any :class:`~granflow.ModelOptions`.
     delta : float, optional
         Prescribe the thickness of the fast flow, in (0, h); the wall velocity
         that produces it is then an outcome, returned as ``result.info["V"]``
@@ -131,42 +160,44 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
     -------
     SteadyState
         ``success`` False (with ``status`` and ``message``) when the BVP did
-        not converge; it never raises for non-convergence.
+        not converge; it never raises for non-convergence. ``info["regime"]``
+        says which state it is (module docstring: "bed", "no-bed", "no-fast-flow").
     """
     t0 = time.perf_counter()
     opts = BVPOptions.from_kwargs(**options)
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
+    if guess is not None and not isinstance(guess, SteadyState):
+        raise TypeError(f"guess must be a SteadyState (a previous result) or None, got "
+                        f"{type(guess).__name__}")
     check_layout(scene, "bvp")
     if scene.has_body_force:
         raise ValueError(f"method 'bvp' cannot solve the {scene.kind} scene: it has a body force, "
                          "and the BVP's stress distribution and analytic bed assume none "
                          "(use method='transient')")
-    prob = FastLayerProblem(scene)
-    V_on = onset_velocity(scene)
+    if delta is not None and S is not None:
+        raise ValueError("prescribe at most one of delta and S")
     with np.errstate(all="ignore"):
-        if delta is not None and S is not None:
-            raise ValueError("prescribe at most one of delta and S")
         if delta is not None:
             check_range("delta", delta, 0.0, scene.h)
-            return _solve_prescribed_delta(prob, float(delta), guess, opts, t0)
+            return _solve_prescribed_delta(scene, float(delta), guess, opts, t0)
         if S is not None:
             check_range("S", S, *S_RANGE)
-            return _solve_prescribed_S(prob, float(S), guess, opts, t0)
+            return _solve_prescribed_S(scene, float(S), guess, opts, t0)
+        V_on = onset_velocity(scene)
         if guess is None and math.isfinite(V_on) and scene.V <= V_on:
             return _no_fast_flow_result(
-                scene, opts, t0, f"no fast flow: V = {scene.V:g} <= onset {V_on:.6g}")
-        return _solve_prescribed_V(prob, guess, opts, t0, V_on)
+                scene, opts, t0, f"no fast flow: V = {scene.V:g} <= onset {V_on:.6g}", V_on)
+        return _solve_prescribed_V(scene, guess, opts, t0, V_on)
 
 
-#: A warm start hands on at most this many nodes: solve_bvp only ever adds
-#: nodes, so without resampling the mesh grows along a sweep.
-_WARM_NODES = 201
+# -- warm and cold starts ------------------------------------------------------------------------
 
-
-def _warm(prob: FastLayerProblem, guess: SteadyState):
+def _warm(prob: FastLayerProblem, guess: SteadyState | None):
+    """(delta, x, Y, S) of a previous solution of the same layout, resampled; else None."""
     fl = guess.info.get("fast_layer") if guess is not None else None
-    if not fl or guess.method != "bvp" or not guess.success or guess.delta <= 0:
+    if (not fl or guess.method != "bvp" or not guess.success or guess.delta <= 0
+            or fl.get("regime", "bed") != prob.regime or fl["y"].shape[0] != prob.n):
         return None
     x, Y = fl["x"], fl["y"]
     if x.size > _WARM_NODES:
@@ -176,174 +207,253 @@ def _warm(prob: FastLayerProblem, guess: SteadyState):
     return guess.delta, x, Y, guess.S
 
 
-def _continue_in_delta(prob, delta_from, x, Y, S, delta_to, opts):
-    """Prescribed-delta solutions stepped from delta_from to delta_to (bounded)."""
-    d = delta_from
-    loose = max(opts.tol, _SEARCH_TOL)
-    sol = _solve_delta(prob, d, x, Y, S, opts, tol=loose)
+def _valid(prob: FastLayerProblem, sol, delta, S) -> bool:
+    """A converged state inside its regime: 0 < delta < h, S > 0, the fast flow looser than nu_E."""
+    if sol.status != 0 or not (math.isfinite(delta) and math.isfinite(S) and S > 0):
+        return False
+    if prob.regime == "bed":
+        return 0.0 < delta < prob.h
+    fl = prob.fl
+    y = prob.y_of(sol.x, delta)
+    p = sol.y[3] if fl.centrifugal else prob.scene.pressure(y)
+    nu = fl.state(y, sol.y[0], S, p)["nu"]
+    return bool(np.all(nu < prob.scene.material.nu_E))
+
+
+def _free(prob, x, Y, delta, S, opts):
+    """The full problem (delta and S unknown, or S alone without bed) from a guess."""
+    if prob.regime == "no-bed":
+        sol = search.run(*prob.system(), x, Y, [math.log(S)], opts.tol, opts.max_nodes)
+        return sol, prob.h, (math.exp(float(sol.p[0])) if sol.status == 0 else math.nan)
+    sol = search.run(*prob.system(), x, Y, [math.log(delta), math.log(S)], opts.tol,
+                     opts.max_nodes)
     if sol.status != 0:
-        return sol, d
-    step = 1.3
-    for _ in range(200):
-        if abs(d - delta_to) <= 1e-12 * delta_to:
-            break
-        nd = min(d * step, delta_to) if delta_to > d else max(d / step, delta_to)
-        trial = _solve_delta(prob, nd, sol.x, sol.y, float(sol.p[0]), opts, tol=loose)
-        if trial.status == 0:
-            sol, d = trial, nd
-            step = min(step * 1.2, 1.5)
+        return sol, math.nan, math.nan
+    return sol, math.exp(float(sol.p[0])), math.exp(float(sol.p[1]))
+
+
+def _cold_trials(prob: FastLayerProblem, opts):
+    """Crude guesses in turn (a bed known in advance, or no bed): the first valid solution."""
+    sc = prob.scene
+    if prob.regime == "no-bed":
+        trials = [(sc.h, S0, no_bed_guess(prob, S0, a, b)) for S0, a, b in NO_BED_TRIALS]
+    else:
+        scale = min(sc.h, 10.0)
+        trials = [(f * scale, S0, crude_guess(prob, f * scale, S0, r)) for f, S0, r in CRUDE_TRIALS]
+    for delta0, S0, (x, Y) in trials:
+        sol, d, s = _free(prob, x, Y, delta0, S0, opts)
+        if _valid(prob, sol, d, s):
+            return sol, d, s
+    return None
+
+
+def _from_uniform(prob: FastLayerProblem, opts, guess=None, **mode):
+    """Centrifugal: the uniform-pressure solution (same V, delta or S) extended to the full unknowns."""
+    base = solve_bvp(uniform_counterpart(prob.scene), guess=None, **mode, **opts.__dict__)
+    if not base.success or base.delta <= 0:
+        return None, base
+    fl = base.info["fast_layer"]
+    if fl["regime"] != prob.regime:
+        return None, base
+    if prob.regime == "no-bed":
+        Y = np.vstack((fl["y"], np.ones_like(fl["x"])))
+    else:
+        Y = coupled_guess(prob, fl["x"], fl["y"], base.delta, base.S)
+    return (None if Y is None else (base.delta, fl["x"], Y, base.S)), base
+
+
+# -- prescribed V ------------------------------------------------------------------------------
+
+#: The prescribed delta, as a fraction of h, at which the branch with a bed is
+#: taken to have reached the fixed wall (V_fill, the rule of the module docstring).
+FILL_FRACTION = 0.999
+#: Bound on the steps of the continuation in V of the state without bed.
+_MAX_V_STEPS = 60
+
+
+def _solve_prescribed_V(scene: Scene, guess, opts, t0, V_on) -> SteadyState:
+    history: list = []
+    info = dict(mode="prescribed V", history=history, onset_velocity=V_on, fast_flow=True)
+    allowed = REGIMES if opts.regime is None else (opts.regime,)
+    order = ("no-bed", "bed") if _guess_regime(guess) == "no-bed" else ("bed", "no-bed")
+    for regime in (r for r in order if r in allowed):
+        prob = FastLayerProblem(scene, regime)
+        warm = _warm(prob, guess)
+        if warm is None:
+            continue
+        delta, x, Y, S = warm
+        sol, d, s = _free(prob, x, Y, delta, S, opts)
+        if _valid(prob, sol, d, s):
+            return _done(prob, sol, d, s, opts, dict(info, warm=True), t0)
+        log.debug("warm start failed (%s)", sol.message)
+    prob = FastLayerProblem(scene, "bed")
+    thin = FastLayerProblem(scene, "no-bed")
+    target = "no state with a bed was sought"
+    if "bed" in allowed:
+        found = _cold(prob, opts)
+        if found is not None:
+            return _done(prob, *found, opts, info, t0)
+        V_fill = _fill_velocity(scene, opts) if "no-bed" in allowed else math.nan
+        info["V_fill"] = V_fill
+        if math.isfinite(V_fill) and scene.V >= V_fill:
+            found = _cold(thin, opts) or _no_bed_from(scene, V_fill, opts)
+            if found is not None:
+                return _done(thin, *found, opts, info, t0)
+            return _failure(scene, t0, STATUS_FAILED, f"V = {scene.V:g} is above V_fill = "
+                            f"{V_fill:.6g}, where the fast flow with a bed reaches the fixed wall, "
+                            "and no state without bed was found", **info)
+        # the search in delta, from the warm start or by shooting
+        warm = _warm(prob, guess)
+        target = search.secant_in_delta(prob, opts, warm, history)
+        if isinstance(target, str) and warm is not None:
+            target = search.secant_in_delta(prob, opts, None, history)
+        if not isinstance(target, str):
+            delta, x, Y, S = target
+            sol, d, s = _free(prob, x, Y, delta, S, opts)
+            if _valid(prob, sol, d, s):
+                return _done(prob, sol, d, s, opts, info, t0)
+            target = f"solve_bvp: {sol.message}"
+    if "no-bed" in allowed:
+        found = _cold(thin, opts)
+        if found is not None:
+            return _done(thin, *found, opts, info, t0)
+        if "bed" not in allowed:
+            return _failure(scene, t0, STATUS_FAILED, "no state without bed (nu < nu_E "
+                            "everywhere) was found", **info)
+    status = STATUS_NOT_CONVERGED if target.startswith("secant") else STATUS_FAILED
+    return _failure(scene, t0, status, target + _diagnose(prob, opts, V_on), **info)
+
+
+def _done(prob, sol, delta, S, opts, info, t0):
+    message = "converged" if prob.regime == "bed" else \
+        "converged (no bed: the fast flow fills the gap)"
+    return _assemble(prob, sol, delta, S, opts, info, t0, STATUS_SUCCESS, message)
+
+
+def _fill_velocity(scene: Scene, opts) -> float:
+    """V_fill: the wall velocity at which the branch with a bed reaches the fixed wall.
+
+    The V of the prescribed delta = FILL_FRACTION h; NaN where that solve fails.
+    """
+    r = _solve_prescribed_delta(scene, FILL_FRACTION * scene.h, None, opts, time.perf_counter(),
+                                crude_only=True)
+    return float(r.info["V"]) if r.success else math.nan
+
+
+def _no_bed_from(scene: Scene, V_from: float, opts):
+    """The state without bed at the scene's V by continuation in V from V_from (bounded)."""
+    V_to = scene.V
+    V, state = V_from, None
+    step = 1.2
+    for _ in range(_MAX_V_STEPS):
+        prob = FastLayerProblem(scene.with_V(V), "no-bed")
+        if state is None:
+            found = _cold(prob, opts)
         else:
+            sol, d, s = _free(prob, state[0].x, state[0].y, state[1], state[2], opts)
+            found = (sol, d, s) if _valid(prob, sol, d, s) else None
+        if found is None:
+            if state is None:
+                V *= 1.05
+                if V >= V_to:
+                    return None
+                continue
             step = 1.0 + 0.5 * (step - 1.0)
             if step < 1.001:
-                break
-    if sol.status == 0 and loose > opts.tol:
-        sol = _solve_delta(prob, d, sol.x, sol.y, float(sol.p[0]), opts)
-    return sol, d
-
-
-def _solve_prescribed_delta(prob, delta, guess, opts, t0):
-    sc = prob.scene
-    warm = _warm(prob, guess)
-    if warm is not None:
-        d0, x, Y, S = warm
-    else:
-        g = initial_guess(prob, delta, guess_S(sc))
-        if g is None:
-            return _failure(sc, t0, STATUS_FAILED, "could not build an initial guess for "
-                            f"delta = {delta:g}: the upward integration ran away")
-        d0, x, Y, S = g
-    sol, d = _continue_in_delta(prob, d0, x, Y, S, delta, opts)
-    if sol.status == 0 and abs(d - delta) > 1e-12 * delta:
-        return _failure(sc, t0, STATUS_FAILED, f"continuation in delta stalled at delta = {d:g} "
-                        f"before reaching {delta:g}")
-    S = float(sol.p[0])
-    V = prob.wall_velocity(sol.y[:, -1], S)
-    status = STATUS_SUCCESS if sol.status == 0 else (STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED)
-    if status == STATUS_SUCCESS and not (math.isfinite(V) and V > 0):
-        return _failure(sc, t0, STATUS_FAILED, f"delta = {delta:g} gives a non-positive wall velocity")
-    new_scene = sc.with_V(V) if status == STATUS_SUCCESS else sc
-    prob2 = FastLayerProblem(new_scene)
-    return _assemble(prob2, sol, delta, S, opts, dict(mode="prescribed delta", V=V), t0, status,
-                     "converged (delta prescribed)" if sol.status == 0 else f"solve_bvp: {sol.message}")
-
-
-def _secant_in_delta(prob: FastLayerProblem, opts, start, history):
-    """Secant iteration on delta with the prescribed-delta problem until V(delta) ~ V.
-
-    ``start`` is (delta, x, Y, S) of a warm start, or None for the cold guess.
-    Returns (delta, x, Y, S) close to the target, or a failure message.
-    """
-    sc = prob.scene
-    V = sc.V
-    S0 = guess_S(sc)
-    if start is None:
-        g = initial_guess(prob, min(max(2.0 * V, 1.0), 0.5 * sc.h), S0)
-        if g is None:
-            return "could not build an initial guess: the upward integration from the " \
-                   "interface ran away for every trial delta"
-        delta, x, Y, S = g
-    else:
-        delta, x, Y, S = start
-    pts = []
-    search_tol = max(opts.tol, _SEARCH_TOL)
-    for _ in range(_MAX_SECANT):
-        sol = _solve_delta(prob, delta, x, Y, S, opts, tol=search_tol)
-        if sol.status != 0:
-            if pts:
-                # step back toward the last good delta
-                delta = 0.5 * (delta + pts[-1][0])
-                x, Y, S = pts[-1][2], pts[-1][3], pts[-1][4]
-                continue
-            delta *= 0.7
-            gg = initial_guess(prob, delta, S0)
-            if gg is None:
-                break
-            delta, x, Y, S = gg
-            continue
-        S = float(sol.p[0])
-        Vd = prob.wall_velocity(sol.y[:, -1], S)
-        pts.append((delta, Vd, sol.x, sol.y, S))
-        history.append((delta, Vd))
-        x, Y = sol.x, sol.y
-        if abs(Vd - V) <= 1e-3 * V:
-            return delta, x, Y, S
-        if len(pts) == 1:
-            new = delta * V / Vd if Vd > 0 else 1.5 * delta
+                return None
+            V = min(state[3] * step, V_to)
         else:
-            (d1, V1), (d2, V2) = pts[-2][:2], pts[-1][:2]
-            slope = (V2 - V1) / (d2 - d1) if d2 != d1 else 0.0
-            new = d2 + (V - V2) / slope if slope > 0 else d2 * 1.3 if V2 < V else d2 * 0.7
-        delta = float(min(max(new, 0.5 * delta), 2.0 * delta, 0.95 * sc.h))
-    if not pts:
-        return "the prescribed-delta BVP failed for every trial delta"
-    return f"secant iteration in delta did not reach V = {V:g} in {_MAX_SECANT} steps"
+            sol, d, s = found
+            state = (sol, d, s, V)
+            if V >= V_to:
+                return sol, d, s
+            step = min(step * 1.3, 2.0)
+            V = min(V * step, V_to)
+    return None
+
+
+def _guess_regime(guess):
+    fl = guess.info.get("fast_layer") if isinstance(guess, SteadyState) else None
+    return fl.get("regime", "bed") if fl else None
+
+
+def _cold(prob: FastLayerProblem, opts):
+    """A cold solve of the full problem: crude guesses, or (centrifugal) the uniform-pressure one."""
+    if not prob.coupled:
+        return _cold_trials(prob, opts)
+    start, _ = _from_uniform(prob, opts)
+    if start is None:
+        return None
+    delta, x, Y, S = start
+    sol, d, s = _free(prob, x, Y, delta, S, opts)
+    return (sol, d, s) if _valid(prob, sol, d, s) else None
 
 
 def _diagnose(prob: FastLayerProblem, opts, V_on) -> str:
     """Why no fast-flow state was found: compare V with the range of V(delta) on a coarse sample."""
     sc = prob.scene
-    Vs = []
-    for frac in (0.05, 0.25, 0.5, 0.75, 0.95):
-        r = _solve_prescribed_delta(prob, frac * sc.h, None, opts, time.perf_counter())
-        if r.success:
-            Vs.append(r.info["V"])
+    Vs = [V for _, V in search.sample_branch(prob, opts)]
     if not Vs:
         return "; the prescribed-delta problem failed on every sample of delta in (0, h)"
     lo, hi = min(Vs), max(Vs)
     if sc.V > hi and (not math.isfinite(V_on) or sc.V > V_on):
         return (f"; V exceeds the onset velocity {V_on:.4g} of the bed-only state and the sampled "
                 f"fast-flow branch with a bed covers only V in [{lo:.4g}, {hi:.4g}] for delta in "
-                f"(0, h): the fast flow would fill the gap, which this model (a bed below the fast "
-                f"flow) does not describe")
+                f"(0, h), and no state without bed (the fast flow filling the gap) was found")
     return f"; sampled fast-flow branch covers V in [{lo:.4g}, {hi:.4g}] for delta in (0, h)"
 
 
-def _solve_prescribed_V(prob: FastLayerProblem, guess, opts, t0, V_on) -> SteadyState:
-    sc = prob.scene
-    history: list = []
-    info = dict(mode="prescribed V", history=history, onset_velocity=V_on, fast_flow=True)
+# -- prescribed delta --------------------------------------------------------------------------
+
+def _solve_prescribed_delta(scene: Scene, delta, guess, opts, t0, crude_only=False):
+    prob = FastLayerProblem(scene, "bed")
     warm = _warm(prob, guess)
-    if warm is not None:
-        # Direct solve from the neighbouring solution; on failure, search in delta from it.
-        delta, x, Y, S = warm
-        sol = _scipy_solve_bvp(*prob.system(), x, Y, p=[delta, S], tol=opts.tol,
-                               max_nodes=opts.max_nodes)
-        if sol.status == 0 and 0.0 < sol.p[0] < sc.h and sol.p[1] > 0:
-            delta, S = (float(v) for v in sol.p)
-            return _assemble(prob, sol, delta, S, opts, dict(info, warm=True), t0,
-                             STATUS_SUCCESS, "converged")
-        log.debug("warm start failed (%s); searching in delta from the guess", sol.message)
-    found = _secant_in_delta(prob, opts, warm, history)
-    if isinstance(found, str) and warm is not None:
-        found = _secant_in_delta(prob, opts, None, history)   # cold, as a last resort
-    if isinstance(found, str):
-        status = STATUS_NOT_CONVERGED if found.startswith("secant") else STATUS_FAILED
-        return _failure(sc, t0, status, found + _diagnose(prob, opts, V_on), history=history)
-    delta, x, Y, S = found
-    sol = _scipy_solve_bvp(*prob.system(), x, Y, p=[delta, S], tol=opts.tol,
-                           max_nodes=opts.max_nodes)
-    if sol.status != 0:
-        status = STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED
-        return _failure(sc, t0, status, f"solve_bvp: {sol.message}", history=history)
-    delta, S = (float(v) for v in sol.p)
-    if not (0.0 < delta < sc.h and S > 0):
-        return _failure(sc, t0, STATUS_FAILED,
-                        f"BVP converged to an unphysical state (delta = {delta:g}, S = {S:g})",
-                        history=history)
-    return _assemble(prob, sol, delta, S, opts, info, t0, STATUS_SUCCESS, "converged")
+    if warm is None and prob.fl.centrifugal:
+        warm, base = _from_uniform(prob, opts, delta=delta)
+        if warm is None:
+            return _failure(scene, t0, STATUS_FAILED, "no state under the uniform pressure to "
+                            f"start the centrifugal one from: {base.message}")
+    if warm is None:
+        warm = search.crude_delta(prob, delta, opts)
+    if warm is None and not crude_only:
+        warm = search.shooting_guess(prob, delta, search.guess_S(scene))
+    if warm is None:
+        return _failure(scene, t0, STATUS_FAILED, "could not build an initial guess for "
+                        f"delta = {delta:g}")
+    d0, x, Y, S = warm
+    sol, d = search.continue_in_delta(prob, d0, x, Y, S, delta, opts)
+    if sol.status == 0 and abs(d - delta) > 1e-12 * delta:
+        return _failure(scene, t0, STATUS_FAILED, f"continuation in delta stalled at delta = "
+                        f"{d:g} before reaching {delta:g}")
+    status = _status(sol)
+    if status != STATUS_SUCCESS:
+        return _failure(scene, t0, status, f"solve_bvp: {sol.message}")
+    S = search.S_of(sol)
+    V = prob.wall_velocity(sol.y[:, -1], S)
+    if not (math.isfinite(V) and V > 0):
+        return _failure(scene, t0, STATUS_FAILED, f"delta = {delta:g} gives a non-positive wall "
+                        "velocity")
+    if not V < V_RANGE[1]:
+        return _failure(scene, t0, STATUS_FAILED, f"delta = {delta:g} needs the wall velocity "
+                        f"V = {V:.6g}, outside the accepted range {V_RANGE}", V=V)
+    prob2 = FastLayerProblem(scene.with_V(V), "bed")
+    return _assemble(prob2, sol, delta, S, opts, dict(mode="prescribed delta", V=V), t0, status,
+                     "converged (delta prescribed)")
 
 
-def _solve_prescribed_S(prob: FastLayerProblem, S_target: float, guess, opts, t0) -> SteadyState:
+# -- prescribed S ------------------------------------------------------------------------------
+
+def _solve_prescribed_S(scene: Scene, S_target: float, guess, opts, t0) -> SteadyState:
     """Stress-driven wall: secant in delta on S(delta), then the BVP with unknown delta."""
-    sc = prob.scene
+    prob = FastLayerProblem(scene, "bed")
     start = guess if _warm(prob, guess) is not None else _solve_prescribed_V(
-        prob, None, opts, t0, onset_velocity(sc))
-    if not start.success or start.delta <= 0:
-        return _failure(sc, t0, STATUS_FAILED, "no fast-flow state to start the stress-driven "
-                        "search from: " + start.message)
+        scene, None, opts, t0, onset_velocity(scene))
+    if not start.success or start.delta <= 0 or start.info.get("regime") != "bed":
+        return _failure(scene, t0, STATUS_FAILED, "no fast-flow state with a bed to start the "
+                        "stress-driven search from: " + start.message)
     delta, x, Y, S = _warm(prob, start)
     pts = []
-    for _ in range(_MAX_SECANT):
+    for _ in range(search.MAX_SECANT):
         if abs(S - S_target) <= 1e-10 * S_target:
             break
         if len(pts) >= 2 and pts[-1][1] != pts[-2][1]:
@@ -351,25 +461,27 @@ def _solve_prescribed_S(prob: FastLayerProblem, S_target: float, guess, opts, t0
             new = d2 + (S_target - S2) * (d2 - d1) / (S2 - S1)
         else:
             new = delta * (1.05 if S < S_target else 0.95)
-        new = float(min(max(new, 0.5 * delta), 2.0 * delta, 0.95 * sc.h))
-        sol = _solve_delta(prob, new, x, Y, S, opts, tol=max(opts.tol, _SEARCH_TOL))
+        new = float(min(max(new, 0.5 * delta), 2.0 * delta, 0.95 * scene.h))
+        sol = search.solve_delta(prob, new, x, Y, S, opts, tol=max(opts.tol, search.SEARCH_TOL))
         if sol.status != 0:
-            return _failure(sc, t0, STATUS_FAILED, f"prescribed-delta BVP failed at delta = {new:g} "
-                            f"while searching for S = {S_target:g}: {sol.message}")
-        delta, x, Y, S = new, sol.x, sol.y, float(sol.p[0])
+            return _failure(scene, t0, STATUS_FAILED, f"prescribed-delta BVP failed at delta = "
+                            f"{new:g} while searching for S = {S_target:g}: {sol.message}")
+        delta, x, Y, S = new, sol.x, sol.y, search.S_of(sol)
         pts.append((delta, S))
         if abs(S - S_target) <= 1e-3 * S_target:
             break
     else:
-        return _failure(sc, t0, STATUS_NOT_CONVERGED, f"secant iteration in delta did not reach "
-                        f"S = {S_target:g} in {_MAX_SECANT} steps (last S = {S:g})")
-    sol = _scipy_solve_bvp(*prob.system(S=S_target), x, Y, p=[delta], tol=opts.tol,
-                           max_nodes=opts.max_nodes)
-    if sol.status != 0 or not 0.0 < float(sol.p[0]) < sc.h:
-        return _failure(sc, t0, STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED,
+        return _failure(scene, t0, STATUS_NOT_CONVERGED, f"secant iteration in delta did not reach "
+                        f"S = {S_target:g} in {search.MAX_SECANT} steps (last S = {S:g})")
+    sol = search.run(*prob.system(S=S_target), x, Y, [math.log(delta)], opts.tol, opts.max_nodes)
+    delta = math.exp(float(sol.p[0])) if sol.status == 0 else math.nan
+    if sol.status != 0 or not 0.0 < delta < scene.h:
+        return _failure(scene, t0, _status(sol) if sol.status != 0 else STATUS_FAILED,
                         f"stress-driven BVP: {sol.message}")
-    delta = float(sol.p[0])
     V = prob.wall_velocity(sol.y[:, -1], S_target)
-    prob2 = FastLayerProblem(sc.with_V(V))
+    if not 0.0 < V < V_RANGE[1]:
+        return _failure(scene, t0, STATUS_FAILED, f"S = {S_target:g} needs the wall velocity "
+                        f"V = {V:.6g}, outside the accepted range {V_RANGE}", V=V)
+    prob2 = FastLayerProblem(scene.with_V(V), "bed")
     return _assemble(prob2, sol, delta, S_target, opts, dict(mode="prescribed S", V=V), t0,
                      STATUS_SUCCESS, "converged (S prescribed)")

@@ -92,13 +92,20 @@ class BVPOptions(SolverOptions):
         Node budget of solve_bvp, in [50, 1e6].
     bed_points : int
         Number of output points in the bed, in [2, 1e6].
+    regime : {"bed", "no-bed"} or None
+        The state with fast flow to seek: above a bed, or filling the gap
+        (a thin gap) with Richman's conditions at both walls; None: the rule
+        of :mod:`granflow.solvers.bvp` (a bed wherever the branch with one has
+        not reached the fixed wall).
     """
 
     tol: float = 1e-6
     max_nodes: int = 20000
     bed_points: int = 400
+    regime: str | None = None
 
     LABEL: ClassVar[str] = "BVP"
+    CHOICES: ClassVar[dict[str, tuple]] = {"regime": ("bed", "no-bed")}
     RANGES: ClassVar[dict[str, Range]] = {
         "tol": Range(1e-13, 1e-2),
         "max_nodes": Range(50, 1e6, False, False),

@@ -44,7 +44,13 @@ class SteadyState:
     u_slip : float
         Wall slip u_B of Eq. (11), V - u(h).
     y, u, nu, T, Q : ndarray
-        Profiles over [0, h], bed included, y increasing.
+        Profiles over [0, h], bed included, y increasing. Deep in a thick bed
+        T underflows to 0 in floating point: ``log_T`` keeps it.
+    p : ndarray
+        The pressure profile (the scene's, or the solved one with the
+        centrifugal pressure); filled from the scene when not given.
+    log_T : ndarray
+        ln T, finite everywhere (filled from T when not given).
     seconds : float
         Wall time of the solve itself.
     info : dict
@@ -66,10 +72,18 @@ class SteadyState:
     Q: np.ndarray = field(default_factory=lambda: np.empty(0))
     seconds: float = 0.0
     info: dict[str, Any] = field(default_factory=dict)
+    p: np.ndarray = field(default_factory=lambda: np.empty(0))
+    log_T: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     def __post_init__(self) -> None:
+        y = np.asarray(self.y, dtype=float)
+        if y.size and np.size(self.p) == 0 and self.scene.pressure_is_known:
+            self.p = np.asarray(self.scene.pressure(y), dtype=float)
+        if np.size(self.T) and np.size(self.log_T) == 0:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                self.log_T = np.log(np.asarray(self.T, dtype=float))
         if self.success:
-            arrays = (self.y, self.u, self.nu, self.T, self.Q)
+            arrays = (self.y, self.u, self.nu, self.T, self.Q, self.p, self.log_T)
             scalars = (self.delta, self.S, self.u_slip)
             if not (all(np.all(np.isfinite(a)) for a in arrays)
                     and all(math.isfinite(s) for s in scalars)):
@@ -100,13 +114,26 @@ class SteadyState:
 
     @property
     def nu_gap(self) -> np.ndarray:
-        """nu_c - nu at every point, from p/T without cancellation.
+        """nu_c - nu at every point, from p and ln T without cancellation.
 
         Deep in the bed ``nu`` equals ``nu_c`` in floating point; this stays
-        accurate (and positive) there.
+        accurate and positive there, down to where it underflows with T
+        (below about 1e-308: :attr:`log_nu_gap` is finite everywhere).
         """
-        from ..physics.closures import nu_from_pressure
-        return nu_from_pressure(self.scene.pressure(self.y), self.T, self.scene.material)[1]
+        return np.exp(self.log_nu_gap)
+
+    @property
+    def log_nu_gap(self) -> np.ndarray:
+        """ln(nu_c - nu) at every point, finite however small T is."""
+        from ..physics.closures import nu_from_log_temperature
+        with np.errstate(under="ignore"):
+            return nu_from_log_temperature(self.p, self.log_T, self.scene.material)[2]
+
+    @property
+    def T_underflow(self) -> float:
+        """Height below which T underflows to 0 (-inf when it does nowhere)."""
+        zero = np.nonzero(np.asarray(self.T) == 0.0)[0]
+        return float(self.y[zero[-1]]) if zero.size else -math.inf
 
     def summary(self) -> dict[str, Any]:
         """The scalar outcome as a JSON-ready dict (the CLI's ``--json`` keys).
