@@ -6,7 +6,9 @@ psi in [pi/12, pi/3]), half planar and half annular, solves each with every
 method asked for, checks the invariants of a successful state, and writes one
 JSON line per finished point to ``validation/results/stress_points.jsonl`` as it
 goes (a rerun skips the points already there), then a summary to
-``validation/results/stress_test.json``.
+``validation/results/stress_test.json`` (``--results DIR`` writes both elsewhere).
+Each row records the regime of the state (``info["regime"]`` of the BVP: a bed,
+no bed in a thin gap, or no fast flow).
 
     python validation/stress_test.py [--n 200] [--methods bvp,transient] [--seed 1]
 """
@@ -61,7 +63,8 @@ def run_point(p, method):
         return dict(p, method=method, outcome="rejected", message=str(exc), seconds=0.0)
     res = granflow.solve(sc, method=method)
     out = dict(p, method=method, seconds=time.perf_counter() - t0, message=res.message,
-               delta=res.delta if res.success else None, S=res.S if res.success else None)
+               delta=res.delta if res.success else None, S=res.S if res.success else None,
+               regime=res.info.get("regime") if res.success else None)
     if res.success:
         bad = check_invariants(res)
         out["outcome"] = "converged" if not bad else "invalid"
@@ -81,7 +84,8 @@ def summarise(rows):
                        ("annular", lambda r: r["scene"] == "annular"),
                        ("V<0.5", lambda r: r["V"] < 0.5), ("V>=0.5", lambda r: r["V"] >= 0.5),
                        ("h<10", lambda r: r["h"] < 10), ("h>=10", lambda r: r["h"] >= 10),
-                       ("g<1e-3", lambda r: r["scene"] == "planar" and r["g"] < 1e-3)):
+                       ("g<1e-3", lambda r: r["scene"] == "planar" and r["g"] < 1e-3),
+                       ("no-bed", lambda r: r.get("regime") == "no-bed")):
             sel = [r for r in rs if f(r)]
             if sel:
                 by[key] = dict(n=len(sel),
@@ -99,9 +103,12 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--methods", default="bvp")
     ap.add_argument("--fresh", action="store_true", help="ignore points already computed")
+    ap.add_argument("--results", type=Path, default=RESULTS,
+                    help="directory of the output files (default validation/results)")
     args = ap.parse_args(argv)
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    pts_file = RESULTS / "stress_points.jsonl"
+    results = args.results
+    results.mkdir(parents=True, exist_ok=True)
+    pts_file = results / "stress_points.jsonl"
     done = {}
     if pts_file.exists() and not args.fresh:
         for line in pts_file.read_text().splitlines():
@@ -132,7 +139,7 @@ def main(argv=None):
                                                 "psi", "outcome", "message")}
                              | {"violations": r.get("violations", [])}
                              for r in rows if r["outcome"] in ("failed", "invalid")][:50])
-    (RESULTS / "stress_test.json").write_text(json.dumps(summary, indent=1))
+    (results / "stress_test.json").write_text(json.dumps(summary, indent=1))
     for method, by in summary["summary"].items():
         for key, v in by.items():
             print(f"{method:10s} {key:8s} n={v['n']:4d} converged={v['converged']:.2f} "

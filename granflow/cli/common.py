@@ -62,6 +62,14 @@ OPTION_FLAGS = (
      "L in the bed flux (13)/(25): Eq. (7) with the fast-flow shear rate, or L of Eq. (16)"),
     ("--bed-flux", "bed_flux",
      "flux into the bed: (13)/(25) as printed, or continuous with the conductivity (5) at nu_E"),
+    ("--shear-rate", "shear_rate",
+     "annular: the shear rate u' as printed, or u' + u/r with the cylindrical divergence"),
+    ("--pressure", "pressure",
+     "annular: uniform as printed, or the centrifugal dp/dy = -nu u^2/r from p(0) = 1"),
+    ("--bed-energy", "bed_energy",
+     "the bed of (15)-(17) and (13)/(25), or the kinetic bed with (5) and (6), L of (16)"),
+    ("--correlation-prefactor", "correlation_prefactor",
+     "prefactor of Eq. (7): [4J/(15(1-eps^2))]^1/2 as printed, or with 2J"),
 )
 
 

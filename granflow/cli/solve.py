@@ -44,11 +44,15 @@ SOLVER_FLAGS = (
     ("--n-cells", "n_cells", positive_int, "number of cells of the fine zone"),
     ("--mode", "mode", str,
      "pseudo (pseudo-transient continuation) or physical (true start-up dynamics first)"),
+    ("--regime", "regime", str,
+     "the state with fast flow to seek: above a bed, or filling a thin gap (no-bed); "
+     "unset: a bed wherever the branch with one has not reached the fixed wall"),
 )
 
 #: Default of an option that its class leaves to the solver, in words.
 _SOLVER_CHOICE = {"max_steps": ", ".join(f"{n} {m}" for m, n in TransientOptions.MAX_STEPS.items()),
-                  "n_cells": f"spacing {DEFAULT_DX_FINE:g}"}
+                  "n_cells": f"spacing {DEFAULT_DX_FINE:g}",
+                  "regime": "by the rule"}
 
 
 def _methods_of(dest: str) -> tuple[str, ...]:
