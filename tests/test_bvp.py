@@ -408,3 +408,62 @@ def test_fast_branch_tends_to_the_no_fast_flow_state_as_delta_vanishes():
     bed_only = granflow.solve(sc.with_V(onset * (1 - 1e-9)))
     assert thin.S == pytest.approx(bed_only.S, rel=2e-2)
     assert thin.info["V"] == pytest.approx(onset, rel=2e-2)
+
+
+# -- inputs the package accepts (issue 13) ----------------------------------------------------------
+
+@pytest.mark.parametrize("g,delta", [(5.0, 1.637), (10.0, 1.161)])
+def test_strong_gravity_converges(g, delta):
+    # once a secant search that ran out of steps; the finite-volume method gives delta = 1.637 at g = 5
+    r = granflow.solve(Planar(g=g))
+    assert r.success, r.message
+    assert r.delta == pytest.approx(delta, abs=2e-3)
+    y, Y = fast_layer(r)
+    assert np.max(interval_defects(r.scene, y, Y, r.S)) < 1e-6
+    T_E, u_E, Q_E = interface_conditions(r.scene, r.delta, r.S)
+    assert Y[1, 0] == pytest.approx(u_E, rel=1e-6) and Y[2, 0] == pytest.approx(Q_E, rel=1e-6)
+
+
+def test_no_error_about_a_V_the_user_never_gave():
+    r = granflow.solve(Planar(g=20.0))          # once: "V = 1649.98... is out of range"
+    assert r.success or (r.status != 0 and "V = 1649" not in r.message)
+    # a prescribed delta whose V lies outside the accepted range fails, saying so
+    far = granflow.solve_bvp(Planar(g=20.0), delta=3.7)
+    assert not far.success and far.status != 0
+    assert "outside the accepted range" in far.message and far.info["V"] > 1e3
+
+
+@pytest.mark.parametrize("eps", [0.01, 0.05, 0.1, 0.2])
+@pytest.mark.parametrize("cls", [Planar, Annular])
+def test_small_effective_restitution(cls, eps):
+    # once a ZeroDivisionError in the bed-flux factor, where L of (7) vanishes in a dilute trial
+    mat = (granflow.PLANAR_PAPER if cls is Planar else granflow.ANNULAR_PAPER).replace(eps=eps)
+    r = granflow.solve(cls(material=mat))
+    assert r.success, r.message
+    assert 0 < r.delta < r.scene.h
+
+
+@pytest.mark.parametrize("cls,h", [(Planar, 2000.0), (Annular, 2000.0), (Planar, 1e4)])
+def test_deep_beds_keep_ln_T(cls, h):
+    r = granflow.solve(cls(h=h))               # fp_raise: no divide-by-zero warnings either
+    assert r.success
+    assert np.all(np.isfinite(r.log_T)) and np.all(np.diff(r.log_T[r.y < h - r.delta]) > 0)
+    assert np.all(np.isfinite(r.log_nu_gap))
+    # T underflows to 0 deep in the bed (e^-1069 at h = 2000); the result says where
+    assert np.any(r.T == 0.0) and r.info["T_underflow_below"] > 0
+    assert np.all(r.T[r.y > r.info["T_underflow_below"]] > 0)
+    lam = closures.bed_decay_length(r.scene.material)
+    top = np.nonzero(r.y < h - r.delta)[0][-1]          # ln T of (17) is linear in y, slope 1/lambda
+    assert r.log_T[0] == pytest.approx(r.log_T[top] - (r.y[top] - r.y[0]) / lam, rel=1e-12)
+
+
+def test_fast_flow_filling_a_thin_gap_and_very_fast_walls():
+    r = granflow.solve(Planar(h=10.0, V=8.0, g=0.0))
+    assert r.success and r.info["regime"] == "no-bed"
+    fast = granflow.solve(Annular(V=999.0))
+    assert fast.success and fast.info["regime"] == "bed" and fast.seconds < 30
+
+
+def test_guess_must_be_a_result():
+    with pytest.raises(TypeError, match="^guess must be a SteadyState"):
+        granflow.solve(Planar(), guess="x")

@@ -235,6 +235,17 @@ BAD_INPUTS = [
     (("planar", "--correlation-length", "bogus"), r"--correlation-length"),
     (("planar", "--bed-flux", "x"), r"--bed-flux"),
     (("planar", "--interface-L", "x"), r"--interface-L"),
+    (("annular", "--shear-rate", "x"), r"--shear-rate"),
+    (("annular", "--pressure", "x"), r"--pressure"),
+    (("planar", "--bed-energy", "x"), r"--bed-energy"),
+    (("planar", "--correlation-prefactor", "3J"), r"--correlation-prefactor"),
+    (("planar", "--bed-energy", "kinetic", "--bed-flux", "continuous"), r"bed_flux = 'continuous'"),
+    (("annular", "--shear-rate", "curvilinear", "--method", "transient"), r"shear_rate"),
+    (("planar", "--regime", "none"), r"--regime"),
+    (("planar", "--h", "-inf"), r"\bh = -inf"),
+    (("planar", "--V", "-1e3"), r"\bV = -1000"),
+    (("planar", "--profile", "/proc/x.csv"), r"--profile = '/proc/x.csv' cannot be written"),
+    (("planar", "--profile", ""), r"--profile = '' cannot be written"),
     (("planar", "--tol", "1"), r"\btol = 1"),
     (("planar", "--max-nodes", "0"), r"--max-nodes"),
     (("cylinder",), r"scene"),
@@ -402,3 +413,54 @@ def test_process_exit_codes():
                         stdin=subprocess.DEVNULL, timeout=120)
     assert ok.returncode == 0, ok.stderr
     assert one_json(ok.stdout)["delta"] == 0.0
+
+
+# --------------------------------------------------------------------------- issue 13
+def test_unwritable_profile_is_refused_before_any_solve(capsys, monkeypatch):
+    calls = []
+    monkeypatch.setattr(granflow.solvers, "solve", lambda *a, **k: calls.append(a))
+    for path in ("/proc/x.csv", ""):
+        code, out, err = run_cli(capsys, "solve", "planar", "--profile", path)
+        assert code == 2 and out == "" and err.count("\n") == 1
+    assert calls == []
+
+
+def test_checking_a_profile_path_leaves_no_file(capsys, tmp_path):
+    path = tmp_path / "p.csv"
+    common.check_output_path("--profile", str(path))
+    assert not path.exists()
+    path.write_text("kept")
+    common.check_output_path("--profile", str(path))
+    assert path.read_text() == "kept"
+
+
+def test_unknown_argument_is_reported_by_the_subcommand(capsys):
+    code, out, err = run_cli(capsys, "solve", "planar", "--bogus", "1")
+    assert code == 2 and out == ""
+    assert err.startswith("granflow solve: error: unrecognized arguments: --bogus 1")
+
+
+def test_strong_gravity_exits_0_or_1_never_2(capsys):
+    code, out, _ = run_cli(capsys, "solve", "planar", "--g", "20", "--json")
+    assert code in (0, 1)
+    assert one_json(out)["success"] is (code == 0)
+
+
+def test_variant_flags_reach_the_solver_and_the_json(capsys):
+    code, out, err = run_cli(capsys, "solve", "annular", "--shear-rate", "curvilinear",
+                             "--pressure", "centrifugal", "--bed-energy", "kinetic",
+                             "--correlation-prefactor", "2J", "--json")
+    assert code == 0, err
+    obj = one_json(out)
+    opt = granflow.ModelOptions(shear_rate="curvilinear", pressure="centrifugal",
+                                bed_energy="kinetic", correlation_prefactor="2J")
+    ref = granflow.solve(granflow.Annular(options=opt))
+    for key in ("shear_rate", "pressure", "bed_energy", "correlation_prefactor"):
+        assert obj[key] == getattr(opt, key)
+    assert obj["delta"] == pytest.approx(ref.delta, rel=1e-9) and obj["regime"] == "bed"
+    code, out, _ = run_cli(capsys, "solve", "planar", "--h", "3", "--V", "5", "--json")
+    assert code == 0 and one_json(out)["regime"] == "no-bed"
+    code, out, _ = run_cli(capsys, "solve", "--help")
+    for flag in ("--shear-rate", "--pressure", "--bed-energy", "--correlation-prefactor",
+                 "--regime"):
+        assert flag in out

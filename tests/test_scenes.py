@@ -163,3 +163,9 @@ def test_describe_is_plain():
     assert Annular().describe()["scene"] == "annular"
     m = Material(e=0.8)
     assert Planar(material=m).describe()["e"] == 0.8
+
+
+@pytest.mark.parametrize("name", ["h", "V", "g"])
+def test_booleans_are_not_numbers(name):
+    with pytest.raises(ValueError, match=f"^{name} must be a number, got True"):
+        Planar(**{name: True})

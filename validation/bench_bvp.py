@@ -4,6 +4,7 @@ Measures, for the planar (h = 70, g = 0.05) and annular (h = 50) scenes of the p
 
 * cold solve: no guess, at the paper's V (planar 2, annular 2.5);
 * warm solve: the same scene at V * 1.01, warm-started from the solution at V;
+* their ratio, cold / warm (goal: at most 5);
 * sweep: 50 values of V, each warm-started from the previous point (the first one cold);
   the time per point is the sweep's wall time divided by 50;
 * the tolerance trade-off: warm solve time and node count at tol = 1e-6, 1e-7, 1e-8 (default),
@@ -51,6 +52,8 @@ SCENES = {
 }
 SWEEP_POINTS = 50
 TARGET_WARM_MS = 20.0
+#: Goal for a cold solve, in warm solves.
+TARGET_COLD_OVER_WARM = 5.0
 
 
 def _timed(fn):
@@ -145,6 +148,7 @@ def main(argv=None) -> int:
     report = dict(
         description="granflow BVP benchmark: wall time per solve (median of repeats)",
         target_warm_ms=TARGET_WARM_MS,
+        target_cold_over_warm=TARGET_COLD_OVER_WARM,
         repeats=rep,
         sweep_points=SWEEP_POINTS,
         environment=dict(python=platform.python_version(), numpy=np.__version__, scipy=scipy.__version__,
@@ -176,6 +180,7 @@ def main(argv=None) -> int:
             warm=dict(ms=1e3 * statistics.median(warm_t), min_ms=1e3 * min(warm_t),
                       nodes=warm.info.get("nodes"), V=warm.scene.V, delta=warm.delta, S=warm.S,
                       success=bool(warm.success)),
+            cold_over_warm=statistics.median(cold_t) / statistics.median(warm_t),
             sweep=dict(V_range=list(V_range), ms_per_point=1e3 * statistics.median(sweep_t) / SWEEP_POINTS,
                        total_s=statistics.median(sweep_t),
                        converged=sum(r["success"] for r in rows),
@@ -212,6 +217,11 @@ def main(argv=None) -> int:
     report["warm_within_target"] = worst <= TARGET_WARM_MS
     print(f"\nworst warm solve {worst:.1f} ms (target <= {TARGET_WARM_MS:.0f} ms): "
           + ("met" if worst <= TARGET_WARM_MS else "NOT met"))
+    ratios = {name: d["cold_over_warm"] for name, d in report["scenes"].items()}
+    report["cold_within_target"] = max(ratios.values()) <= TARGET_COLD_OVER_WARM
+    print("cold / warm: " + ", ".join(f"{name} {r:.2f}" for name, r in ratios.items())
+          + f" (target <= {TARGET_COLD_OVER_WARM:g}): "
+          + ("met" if report["cold_within_target"] else "NOT met"))
 
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(report, indent=2) + "\n")

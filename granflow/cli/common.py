@@ -73,6 +73,12 @@ OPTION_FLAGS = (
 )
 
 
+#: What argparse takes for a negative number (a value) rather than a flag.
+_NEGATIVE_VALUE = re.compile(
+    r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$|^-[0-9.]*\*?\s*pi(/[0-9.]+)?$",
+    re.IGNORECASE)
+
+
 class UsageError(ValueError):
     """Bad input detected by the command line itself (exit code 2)."""
 
@@ -87,10 +93,22 @@ class ArgumentParser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("allow_abbrev", False)
         super().__init__(*args, **kwargs)
+        # values such as -inf, -nan, -1e5 or -pi/6 are values, not flags
+        self._negative_number_matcher = _NEGATIVE_VALUE
 
     def error(self, message: str):  # noqa: D401 - argparse API
         self.exit(EXIT_USAGE, f"{self.prog}: error: {one_line(message)} "
                               f"(see '{self.prog} --help')\n")
+
+    def parse_args(self, args=None, namespace=None):
+        """As argparse, but unknown arguments are reported by the subcommand that got them."""
+        parsed, extra = self.parse_known_args(args, namespace)
+        if extra:
+            command = getattr(parsed, "command", None)
+            prog = f"{self.prog} {command}" if command else self.prog
+            self.exit(EXIT_USAGE, f"{prog}: error: unrecognized arguments: {' '.join(extra)} "
+                                  f"(see '{prog} --help')\n")
+        return parsed
 
 
 def one_line(text: Any) -> str:
@@ -226,16 +244,31 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def check_output_path(flag: str, path: str | None) -> None:
-    """Raise UsageError when ``path`` cannot be written (checked before any solve)."""
+    """Raise UsageError when ``path`` cannot be written (checked before any solve).
+
+    The file is opened for appending, which is what tells (permissions,
+    read-only or virtual file systems, an empty name); a file that did not
+    exist before is removed again.
+    """
     if path is None:
         return
-    parent = os.path.dirname(os.path.abspath(path))
     if os.path.isdir(path):
         raise UsageError(f"{flag} = {path!r} is a directory: give a file name")
-    if not os.path.isdir(parent):
+    parent = os.path.dirname(os.path.abspath(path)) if path else ""
+    if path and not os.path.isdir(parent):
         raise UsageError(f"{flag} = {path!r}: the directory {parent!r} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise UsageError(f"{flag} = {path!r}: the directory {parent!r} is not writable")
+    existed = os.path.exists(path)
+    try:
+        with open(path, "a"):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise UsageError(f"{flag} = {path!r} cannot be written: {reason}") from None
+    if not existed:
+        try:
+            os.remove(path)
+        except OSError:
+            pass
 
 
 def jsonable(value: Any) -> Any:

@@ -15,6 +15,8 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
+import numpy as np
+
 from .coefficients import PSI_SINGULAR, wall_slip_coefficient
 
 __all__ = [
@@ -63,12 +65,14 @@ def check_range(name: str, value: float, low: float, high: float,
     name : str
         Parameter name as the user wrote it (used in the message).
     value : float
-        The value to check; NaN and inf are rejected.
+        The value to check; NaN, inf and booleans are rejected.
     low, high : float
         Allowed range.
     low_open, high_open : bool
         Whether each end is excluded.
     """
+    if isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):

@@ -111,7 +111,14 @@ def _assemble(prob: FastLayerProblem, sol, delta, S, opts, info, t0, status, mes
         seconds=time.perf_counter() - t0, info=info)
     res.info["fast_layer"] = dict(x=sol.x.copy(), y=sol.y.copy(), p=np.asarray(sol.p).copy()
                                   if sol.p is not None else np.empty(0), regime=prob.regime)
+    _note_underflow(res)
     return res
+
+
+def _note_underflow(res: SteadyState) -> None:
+    """Say where T underflows to 0 (deep in a thick bed); ``log_T`` keeps it there."""
+    if res.success and np.size(res.T) and np.any(res.T == 0.0):
+        res.info["T_underflow_below"] = res.T_underflow
 
 
 def _no_fast_flow_result(scene: Scene, opts, t0, message, V_on) -> SteadyState:
@@ -119,11 +126,13 @@ def _no_fast_flow_result(scene: Scene, opts, t0, message, V_on) -> SteadyState:
     st = no_fast_flow_state(scene, y)
     if not st["success"]:
         return _failure(scene, t0, STATUS_FAILED, "the state without fast flow: " + st["message"])
-    return SteadyState(success=True, status=STATUS_SUCCESS, message=message, method="bvp",
-                       scene=scene, delta=0.0, S=st["S"], u_slip=st["u_slip"], y=y, u=st["u"],
-                       nu=st["nu"], T=st["T"], Q=st["Q"], p=st["p"], log_T=st["log_T"],
-                       seconds=time.perf_counter() - t0,
-                       info=dict(onset_velocity=V_on, fast_flow=False, regime="no-fast-flow"))
+    res = SteadyState(success=True, status=STATUS_SUCCESS, message=message, method="bvp",
+                      scene=scene, delta=0.0, S=st["S"], u_slip=st["u_slip"], y=y, u=st["u"],
+                      nu=st["nu"], T=st["T"], Q=st["Q"], p=st["p"], log_T=st["log_T"],
+                      seconds=time.perf_counter() - t0,
+                      info=dict(onset_velocity=V_on, fast_flow=False, regime="no-fast-flow"))
+    _note_underflow(res)
+    return res
 
 
 def _failure(scene, t0, status, message, **info) -> SteadyState:
@@ -185,7 +194,7 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
             check_range("S", S, *S_RANGE)
             return _solve_prescribed_S(scene, float(S), guess, opts, t0)
         V_on = onset_velocity(scene)
-        if guess is None and math.isfinite(V_on) and scene.V <= V_on:
+        if guess is None and opts.regime is None and math.isfinite(V_on) and scene.V <= V_on:
             return _no_fast_flow_result(
                 scene, opts, t0, f"no fast flow: V = {scene.V:g} <= onset {V_on:.6g}", V_on)
         return _solve_prescribed_V(scene, guess, opts, t0, V_on)

@@ -24,7 +24,7 @@ from .bed_profiles import no_fast_flow_state
 from .bvp_bed import bed_region_guess
 from .bvp_problem import FastLayerProblem
 
-__all__ = ["CRUDE_TRIALS", "NO_BED_TRIALS", "crude_guess", "no_bed_guess", "shooting_guess",
+__all__ = ["CRUDE_TRIALS", "DELTA_TRIALS", "NO_BED_TRIALS", "crude_guess", "no_bed_guess", "shooting_guess",
            "guess_S", "coupled_guess"]
 
 _Z_BLOWUP = 8.0          # ln T beyond which an upward integration is abandoned
@@ -35,6 +35,9 @@ _CRUDE_NODES = 21
 #: None takes T_h from V (:func:`crude_guess`).
 CRUDE_TRIALS = ((0.3, 0.6, 10.0), (0.1, 0.3, 10.0), (0.1, 1.0, 3.0), (0.9, 0.6, 10.0),
                 (0.3, 1.0, 30.0), (0.1, 0.6, 30.0), (2.0, 0.8, None), (0.5, 0.8, None))
+#: (S, T_h / T_E) of the crude guesses of a prescribed delta (V unknown), in turn.
+DELTA_TRIALS = ((0.6, 10.0), (0.3, 10.0), (1.0, 3.0), (0.3, 3.0), (1.0, 30.0), (0.6, 100.0),
+                (2.0, 1000.0))
 #: (S, T / T of a uniform shear, T_h / T(0)) of the crude guesses tried in turn without a bed.
 NO_BED_TRIALS = ((0.5, 1.0, 2.0), (0.4, 1.0, 1.0), (0.7, 1.0, 3.0), (0.5, 0.3, 2.0),
                  (1.0, 1.0, 2.0))

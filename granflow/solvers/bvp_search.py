@@ -18,7 +18,7 @@ import numpy as np
 from scipy.integrate import solve_bvp as _scipy_solve_bvp
 
 from .bvp_bed import Finite
-from .bvp_guess import CRUDE_TRIALS, crude_guess, guess_S, shooting_guess
+from .bvp_guess import DELTA_TRIALS, crude_guess, guess_S, shooting_guess
 from .bvp_problem import FastLayerProblem
 
 __all__ = ["run", "solve_delta", "S_of", "continue_in_delta", "secant_in_delta", "crude_delta",
@@ -79,7 +79,7 @@ def continue_in_delta(prob, delta_from, x, Y, S, delta_to, opts):
             step = min(step * 1.2, 1.5)
         else:
             step = 1.0 + 0.5 * (step - 1.0)
-            if step < 1.001:
+            if step < 1.01:
                 break
     if sol.status == 0 and loose > opts.tol:
         sol = solve_delta(prob, d, sol.x, sol.y, S_of(sol), opts)
@@ -144,7 +144,7 @@ def secant_in_delta(prob: FastLayerProblem, opts, start, history):
     return f"secant iteration in delta did not reach V = {V:g} in {MAX_SECANT} steps"
 
 
-def crude_delta(prob: FastLayerProblem, delta, opts, trials=CRUDE_TRIALS):
+def crude_delta(prob: FastLayerProblem, delta, opts, trials=DELTA_TRIALS):
     """A prescribed-delta solution from crude guesses (a bed known in advance), or None.
 
     Returns (delta, x, Y, S) at the search tolerance.
@@ -152,7 +152,7 @@ def crude_delta(prob: FastLayerProblem, delta, opts, trials=CRUDE_TRIALS):
     if prob.coupled:
         return None
     fun, bc = prob.system(delta=delta)
-    for _, S0, r in trials:
+    for S0, r in trials:
         x, Y = crude_guess(prob, delta, S0, r)
         sol = run(fun, bc, x, Y, [math.log(S0)], max(opts.tol, SEARCH_TOL), opts.max_nodes)
         if sol.status == 0:
@@ -165,7 +165,7 @@ def sample_branch(prob: FastLayerProblem, opts, fractions=(0.05, 0.25, 0.5, 0.75
     (the samples that fail are left out)."""
     out = []
     for frac in fractions:
-        found = crude_delta(prob, frac * prob.h, opts, CRUDE_TRIALS[:2])
+        found = crude_delta(prob, frac * prob.h, opts, DELTA_TRIALS[:2])
         if found is not None:
             delta, _, Y, S = found
             out.append((delta, prob.wall_velocity(Y[:, -1], S)))

@@ -93,10 +93,11 @@ class BVPOptions(SolverOptions):
     bed_points : int
         Number of output points in the bed, in [2, 1e6].
     regime : {"bed", "no-bed"} or None
-        The state with fast flow to seek: above a bed, or filling the gap
-        (a thin gap) with Richman's conditions at both walls; None: the rule
-        of :mod:`granflow.solvers.bvp` (a bed wherever the branch with one has
-        not reached the fixed wall).
+        The state with fast flow to seek, also below the onset: above a bed,
+        or filling the gap (a thin gap) with Richman's conditions at both
+        walls; None: the rule of :mod:`granflow.solvers.bvp` (no fast flow up
+        to the onset, then a bed wherever the branch with one has not reached
+        the fixed wall).
     """
 
     tol: float = 1e-6

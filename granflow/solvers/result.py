@@ -140,6 +140,8 @@ class SteadyState:
 
         When the solver did not converge the state values are None: the last
         iterate of a failed run is not an answer (it stays in the attributes).
+        ``regime`` is the kind of state (``info["regime"]``: "bed", "no-bed",
+        "no-fast-flow"), None when the solver does not say.
         """
         d = self.scene.describe()
         ok = bool(self.success)
@@ -149,7 +151,7 @@ class SteadyState:
             S=_num(self.S) if ok else None, u_slip=_num(self.u_slip) if ok else None,
             u_wall=_num(self.u_wall) if ok else None, nu_wall=_num(self.nu_wall) if ok else None,
             T_wall=_num(self.T_wall) if ok else None, seconds=float(self.seconds),
-            g=getattr(self.scene, "g", 0.0),
+            g=getattr(self.scene, "g", 0.0), regime=self.info.get("regime") if ok else None,
         )
         return d
 
