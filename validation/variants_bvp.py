@@ -165,20 +165,27 @@ def regime_change(kind, h):
                            nu_max=_num(np.max(nobed.nu)) if nobed.success else None))
     if nobed.success:
         out["jump"] = dict(delta=h - bed.delta, S=nobed.S - bed.S, S_relative=nobed.S / bed.S - 1)
-    # the lowest V at which the state without bed has nu < nu_E everywhere (bisection in V)
-    lo, hi = 0.3 * V_fill, V_fill
-    if granflow.solve(cls(h=h, V=lo), regime="no-bed").success:
+    # the lowest V at which the state without bed has nu < nu_E everywhere: down by factors
+    # of 0.8 until it fails, then bisection
+    def exists(V):
+        return granflow.solve(cls(h=h, V=V), regime="no-bed").success
+
+    hi = V_fill
+    lo = 0.8 * hi
+    while lo > 0.05 and exists(lo):
+        hi, lo = lo, 0.8 * lo
+    if lo <= 0.05:
         out["no_bed_lower_end"] = None
-    else:
-        for _ in range(30):
-            mid = 0.5 * (lo + hi)
-            if granflow.solve(cls(h=h, V=mid), regime="no-bed").success:
-                hi = mid
-            else:
-                lo = mid
-            if hi - lo < 1e-4 * hi:
-                break
-        out["no_bed_lower_end"] = hi
+        return out
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        if exists(mid):
+            hi = mid
+        else:
+            lo = mid
+        if hi - lo < 1e-4 * hi:
+            break
+    out["no_bed_lower_end"] = hi
     return out
 
 
@@ -215,7 +222,8 @@ def main(argv=None) -> int:
     report["thin_curves"] = [dict(scene=k, h=h, points=thin_curve(k, h, np.geomspace(
         0.3, 30.0 if k == "annular" else 10.0, 12 if args.quick else 50)))
         for k in ("planar", "annular") for h in (3.0, 5.0, 8.0)]
-    report["regime_change"] = [regime_change(k, 5.0) for k in ("planar", "annular")]
+    report["regime_change"] = [regime_change(k, h) for k in ("planar", "annular")
+                               for h in (3.0, 5.0, 8.0)]
     hs = [2.0, 5.0, 10.0] if args.quick else [2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]
     grid = thin_grid(hs, Vs)
     report["thin_grid"] = dict(n=len(grid), converged=sum(r["valid"] for r in grid), rows=grid)
@@ -239,7 +247,7 @@ def main(argv=None) -> int:
     for r in report["curvilinear_limit"]["rows"]:
         print(f"  h = {r['h']:7g}  dV = {r['dV']:+.3e} (h dV = {r['h_dV']:+.4f})  "
               f"dS = {r['dS']:+.3e} (h dS = {r['h_dS']:+.4f})")
-    print("\nchange of regime at h = 5:")
+    print("\nchange of regime at h = 3, 5, 8:")
     for r in report["regime_change"]:
         print(f"  {r}")
     g = report["thin_grid"]

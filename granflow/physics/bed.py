@@ -1,4 +1,4 @@
-"""The analytic bed: temperature (17) and velocity (18)-(20), (27)-(29), and its closed-form variants.
+"""The analytic bed: temperature (17), velocity (18)-(20) and (27)-(29), and closed-form variants.
 
 The printed forms multiply exponentials of large arguments by exponential
 integrals of large arguments (small g, large h), which overflows. Here they are

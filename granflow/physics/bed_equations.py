@@ -134,7 +134,7 @@ def coupled_bed_size(options: ModelOptions) -> int:
 
 
 def coupled_bed_state(Y, S, mat: Material):
-    """w, T, u and p of the centrifugal bed from its unknowns (U, P, W, ...) and the wall stress S."""
+    """w, T, u and p of the centrifugal bed from its unknowns (U, P, W, ...) and the stress S."""
     U, P, W = Y[0], Y[1], Y[2]
     w = np.exp(W)
     CSw = bed_velocity_prefactor(mat) * S * w

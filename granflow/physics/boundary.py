@@ -78,12 +78,13 @@ def bed_flux_coefficient(L, mat: Material):
 
 
 def kinetic_bed_energy_flux(p_E, T_E, slope, mat: Material):
-    """Energy flux at the top of the kinetic bed: Q_E = -k T' = -4 M p_E rho_E T_E^1/2 / (pi^1/2 (1+e)).
+    """Energy flux at the top of the kinetic bed, Q_E = -k T'.
 
-    k is the conductivity (5) at the interface state and rho_E = w'/w of
-    w = T^1/2 there (k T' = 4 M p w' / ((1+e) pi^1/2)); rho_E = 1/l at uniform
-    pressure (:func:`granflow.physics.closures.kinetic_bed_decay_length`).
-    The ratio to (13)/(25) at rho_E = 1/l is (2(1+eps))^1/2 / (1+e).
+    Q_E = -4 M p_E rho_E T_E^1/2 / (pi^1/2 (1+e)): k is the conductivity (5)
+    at the interface state and rho_E = w'/w of w = T^1/2 there
+    (k T' = 4 M p w' / ((1+e) pi^1/2)); rho_E = 1/l at uniform pressure
+    (:func:`granflow.physics.closures.kinetic_bed_decay_length`). The ratio
+    to (13)/(25) at rho_E = 1/l is (2(1+eps))^1/2 / (1+e).
     """
     return -4.0 * M_coefficient(mat.e) * p_E * slope * np.sqrt(T_E) / (SQRT_PI * (1 + mat.e))
 

@@ -270,7 +270,7 @@ def shear_rate(du, u, curvature, options: ModelOptions | None = None):
 
 
 def velocity_gradient(gamma, u, curvature, options: ModelOptions | None = None):
-    """u' for the shear rate gamma: gamma, or gamma - u/r (curvilinear), inverting :func:`shear_rate`.
+    """u' for the shear rate gamma: gamma, or gamma - u/r (curvilinear); :func:`shear_rate` inverted.
 
     In the fast flow gamma = s/eta (Eq. 3); in the bed gamma = C (s/p) T^1/2 (Eqs. 14/26).
     """

@@ -198,11 +198,6 @@ class ModelOptions:
                         "kinetic bed draws -k T' with the conductivity (5), continuous at nu_E "
                         f"and without an interface L; leave {name} at {self._ALLOWED[name][0]!r}")
 
-    @property
-    def printed(self) -> bool:
-        """Whether every option is the printed equations' (the defaults)."""
-        return self == ModelOptions()
-
 
 @dataclass(frozen=True)
 class Material:

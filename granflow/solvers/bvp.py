@@ -51,10 +51,11 @@ from ..physics.material import check_range
 from ..scenes.base import V_RANGE, Scene
 from ..scenes.boundaries import S_RANGE, check_layout
 from . import bvp_search as search
-from .bed_profiles import bed_state, no_fast_flow_state, onset_velocity
-from .bvp_bed import coupled_bed_profiles, uniform_counterpart
+from .bed_profiles import onset_velocity
+from .bvp_bed import uniform_counterpart
 from .bvp_guess import CRUDE_TRIALS, NO_BED_TRIALS, coupled_guess, crude_guess, no_bed_guess
 from .bvp_problem import REGIMES, FastLayerProblem
+from .bvp_result import assemble, failure, no_fast_flow_result, status_of
 from .options import BVPOptions
 from .result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 
@@ -65,79 +66,6 @@ __all__ = ["solve_bvp", "BVPOptions"]
 #: A warm start hands on at most this many nodes: solve_bvp only ever adds
 #: nodes, so without resampling the mesh grows along a sweep.
 _WARM_NODES = 201
-
-
-def _status(sol) -> int:
-    return STATUS_SUCCESS if sol.status == 0 else (
-        STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED)
-
-
-# -- results ------------------------------------------------------------------------------------
-
-def _assemble(prob: FastLayerProblem, sol, delta, S, opts, info, t0, status, message):
-    """Profiles over [0, h] from a solution and its bed."""
-    sc, fl = prob.scene, prob.fl
-    nf = prob.nf
-    z, uf, Qf = sol.y[0], sol.y[1], sol.y[2]
-    yf = prob.y_of(sol.x, delta)
-    pf = sol.y[3] if fl.centrifugal else sc.pressure(yf)
-    st = fl.state(yf, z, S, pf)
-    u_h, _, u_B = fl.wall_values(z[-1], S, pf[-1] if fl.centrifugal else None)
-    parts = []
-    if prob.regime == "bed":
-        y_E = sc.h - delta
-        yb = np.linspace(0.0, y_E, opts.bed_points, endpoint=False)
-        if prob.coupled:
-            Yb = sol.sol(yb / y_E)[nf:] if sol.sol is not None else None
-            bed = coupled_bed_profiles(sc, yb, Yb, S, float(Qf[0]), float(z[0]))
-        else:
-            bed = bed_state(sc, yb, delta, S, float(np.exp(z[0])), float(Qf[0]))
-        parts.append((yb, bed))
-    fast = dict(u=uf, nu=st["nu"], T=st["T"], Q=Qf, p=np.asarray(pf, dtype=float), log_T=z)
-    parts.append((yf, fast))
-    cat = {k: np.concatenate([np.asarray(b[k], dtype=float) for _, b in parts])
-           for k in ("u", "nu", "T", "Q", "p", "log_T")}
-    y = np.concatenate([yy for yy, _ in parts])
-    info = dict(info, regime=prob.regime, nodes=int(sol.x.size),
-                max_rms_residual=float(np.max(sol.rms_residuals))
-                if getattr(sol, "rms_residuals", None) is not None else math.nan,
-                V_computed=prob.wall_velocity(sol.y[:, -1], S))
-    if prob.regime == "no-bed":
-        info["u_slip_bottom"] = float(uf[0])
-    res = SteadyState(
-        success=status == STATUS_SUCCESS, status=status, message=message, method="bvp",
-        scene=sc, delta=float(delta), S=float(S), u_slip=float(u_B), y=y,
-        u=cat["u"], nu=cat["nu"], T=cat["T"], Q=cat["Q"], p=cat["p"], log_T=cat["log_T"],
-        seconds=time.perf_counter() - t0, info=info)
-    res.info["fast_layer"] = dict(x=sol.x.copy(), y=sol.y.copy(), p=np.asarray(sol.p).copy()
-                                  if sol.p is not None else np.empty(0), regime=prob.regime)
-    _note_underflow(res)
-    return res
-
-
-def _note_underflow(res: SteadyState) -> None:
-    """Say where T underflows to 0 (deep in a thick bed); ``log_T`` keeps it there."""
-    if res.success and np.size(res.T) and np.any(res.T == 0.0):
-        res.info["T_underflow_below"] = res.T_underflow
-
-
-def _no_fast_flow_result(scene: Scene, opts, t0, message, V_on) -> SteadyState:
-    y = np.linspace(0.0, scene.h, opts.bed_points + 1)
-    st = no_fast_flow_state(scene, y)
-    if not st["success"]:
-        return _failure(scene, t0, STATUS_FAILED, "the state without fast flow: " + st["message"])
-    res = SteadyState(success=True, status=STATUS_SUCCESS, message=message, method="bvp",
-                      scene=scene, delta=0.0, S=st["S"], u_slip=st["u_slip"], y=y, u=st["u"],
-                      nu=st["nu"], T=st["T"], Q=st["Q"], p=st["p"], log_T=st["log_T"],
-                      seconds=time.perf_counter() - t0,
-                      info=dict(onset_velocity=V_on, fast_flow=False, regime="no-fast-flow"))
-    _note_underflow(res)
-    return res
-
-
-def _failure(scene, t0, status, message, **info) -> SteadyState:
-    return SteadyState(success=False, status=status, message=message, method="bvp", scene=scene,
-                       seconds=time.perf_counter() - t0, info=info)
 
 
 # -- the entry point ---------------------------------------------------------------------------
@@ -195,7 +123,7 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
             return _solve_prescribed_S(scene, float(S), guess, opts, t0)
         V_on = onset_velocity(scene)
         if guess is None and opts.regime is None and math.isfinite(V_on) and scene.V <= V_on:
-            return _no_fast_flow_result(
+            return no_fast_flow_result(
                 scene, opts, t0, f"no fast flow: V = {scene.V:g} <= onset {V_on:.6g}", V_on)
         return _solve_prescribed_V(scene, guess, opts, t0, V_on)
 
@@ -308,7 +236,7 @@ def _solve_prescribed_V(scene: Scene, guess, opts, t0, V_on) -> SteadyState:
             found = _cold(thin, opts) or _no_bed_from(scene, V_fill, opts)
             if found is not None:
                 return _done(thin, *found, opts, info, t0)
-            return _failure(scene, t0, STATUS_FAILED, f"V = {scene.V:g} is above V_fill = "
+            return failure(scene, t0, STATUS_FAILED, f"V = {scene.V:g} is above V_fill = "
                             f"{V_fill:.6g}, where the fast flow with a bed reaches the fixed wall, "
                             "and no state without bed was found", **info)
         # the search in delta, from the warm start or by shooting
@@ -327,16 +255,16 @@ def _solve_prescribed_V(scene: Scene, guess, opts, t0, V_on) -> SteadyState:
         if found is not None:
             return _done(thin, *found, opts, info, t0)
         if "bed" not in allowed:
-            return _failure(scene, t0, STATUS_FAILED, "no state without bed (nu < nu_E "
+            return failure(scene, t0, STATUS_FAILED, "no state without bed (nu < nu_E "
                             "everywhere) was found", **info)
     status = STATUS_NOT_CONVERGED if target.startswith("secant") else STATUS_FAILED
-    return _failure(scene, t0, status, target + _diagnose(prob, opts, V_on), **info)
+    return failure(scene, t0, status, target + _diagnose(prob, opts, V_on), **info)
 
 
 def _done(prob, sol, delta, S, opts, info, t0):
     message = "converged" if prob.regime == "bed" else \
         "converged (no bed: the fast flow fills the gap)"
-    return _assemble(prob, sol, delta, S, opts, info, t0, STATUS_SUCCESS, message)
+    return assemble(prob, sol, delta, S, opts, info, t0, STATUS_SUCCESS, message)
 
 
 def _fill_velocity(scene: Scene, opts) -> float:
@@ -420,33 +348,33 @@ def _solve_prescribed_delta(scene: Scene, delta, guess, opts, t0, crude_only=Fal
     if warm is None and prob.fl.centrifugal:
         warm, base = _from_uniform(prob, opts, delta=delta)
         if warm is None:
-            return _failure(scene, t0, STATUS_FAILED, "no state under the uniform pressure to "
+            return failure(scene, t0, STATUS_FAILED, "no state under the uniform pressure to "
                             f"start the centrifugal one from: {base.message}")
     if warm is None:
         warm = search.crude_delta(prob, delta, opts)
     if warm is None and not crude_only:
         warm = search.shooting_guess(prob, delta, search.guess_S(scene))
     if warm is None:
-        return _failure(scene, t0, STATUS_FAILED, "could not build an initial guess for "
+        return failure(scene, t0, STATUS_FAILED, "could not build an initial guess for "
                         f"delta = {delta:g}")
     d0, x, Y, S = warm
     sol, d = search.continue_in_delta(prob, d0, x, Y, S, delta, opts)
     if sol.status == 0 and abs(d - delta) > 1e-12 * delta:
-        return _failure(scene, t0, STATUS_FAILED, f"continuation in delta stalled at delta = "
+        return failure(scene, t0, STATUS_FAILED, f"continuation in delta stalled at delta = "
                         f"{d:g} before reaching {delta:g}")
-    status = _status(sol)
+    status = status_of(sol)
     if status != STATUS_SUCCESS:
-        return _failure(scene, t0, status, f"solve_bvp: {sol.message}")
+        return failure(scene, t0, status, f"solve_bvp: {sol.message}")
     S = search.S_of(sol)
     V = prob.wall_velocity(sol.y[:, -1], S)
     if not (math.isfinite(V) and V > 0):
-        return _failure(scene, t0, STATUS_FAILED, f"delta = {delta:g} gives a non-positive wall "
+        return failure(scene, t0, STATUS_FAILED, f"delta = {delta:g} gives a non-positive wall "
                         "velocity")
     if not V < V_RANGE[1]:
-        return _failure(scene, t0, STATUS_FAILED, f"delta = {delta:g} needs the wall velocity "
+        return failure(scene, t0, STATUS_FAILED, f"delta = {delta:g} needs the wall velocity "
                         f"V = {V:.6g}, outside the accepted range {V_RANGE}", V=V)
     prob2 = FastLayerProblem(scene.with_V(V), "bed")
-    return _assemble(prob2, sol, delta, S, opts, dict(mode="prescribed delta", V=V), t0, status,
+    return assemble(prob2, sol, delta, S, opts, dict(mode="prescribed delta", V=V), t0, status,
                      "converged (delta prescribed)")
 
 
@@ -458,7 +386,7 @@ def _solve_prescribed_S(scene: Scene, S_target: float, guess, opts, t0) -> Stead
     start = guess if _warm(prob, guess) is not None else _solve_prescribed_V(
         scene, None, opts, t0, onset_velocity(scene))
     if not start.success or start.delta <= 0 or start.info.get("regime") != "bed":
-        return _failure(scene, t0, STATUS_FAILED, "no fast-flow state with a bed to start the "
+        return failure(scene, t0, STATUS_FAILED, "no fast-flow state with a bed to start the "
                         "stress-driven search from: " + start.message)
     delta, x, Y, S = _warm(prob, start)
     pts = []
@@ -473,24 +401,24 @@ def _solve_prescribed_S(scene: Scene, S_target: float, guess, opts, t0) -> Stead
         new = float(min(max(new, 0.5 * delta), 2.0 * delta, 0.95 * scene.h))
         sol = search.solve_delta(prob, new, x, Y, S, opts, tol=max(opts.tol, search.SEARCH_TOL))
         if sol.status != 0:
-            return _failure(scene, t0, STATUS_FAILED, f"prescribed-delta BVP failed at delta = "
+            return failure(scene, t0, STATUS_FAILED, f"prescribed-delta BVP failed at delta = "
                             f"{new:g} while searching for S = {S_target:g}: {sol.message}")
         delta, x, Y, S = new, sol.x, sol.y, search.S_of(sol)
         pts.append((delta, S))
         if abs(S - S_target) <= 1e-3 * S_target:
             break
     else:
-        return _failure(scene, t0, STATUS_NOT_CONVERGED, f"secant iteration in delta did not reach "
+        return failure(scene, t0, STATUS_NOT_CONVERGED, f"secant iteration in delta did not reach "
                         f"S = {S_target:g} in {search.MAX_SECANT} steps (last S = {S:g})")
     sol = search.run(*prob.system(S=S_target), x, Y, [math.log(delta)], opts.tol, opts.max_nodes)
     delta = math.exp(float(sol.p[0])) if sol.status == 0 else math.nan
     if sol.status != 0 or not 0.0 < delta < scene.h:
-        return _failure(scene, t0, _status(sol) if sol.status != 0 else STATUS_FAILED,
+        return failure(scene, t0, status_of(sol) if sol.status != 0 else STATUS_FAILED,
                         f"stress-driven BVP: {sol.message}")
     V = prob.wall_velocity(sol.y[:, -1], S_target)
     if not 0.0 < V < V_RANGE[1]:
-        return _failure(scene, t0, STATUS_FAILED, f"S = {S_target:g} needs the wall velocity "
+        return failure(scene, t0, STATUS_FAILED, f"S = {S_target:g} needs the wall velocity "
                         f"V = {V:.6g}, outside the accepted range {V_RANGE}", V=V)
     prob2 = FastLayerProblem(scene.with_V(V), "bed")
-    return _assemble(prob2, sol, delta, S_target, opts, dict(mode="prescribed S", V=V), t0,
+    return assemble(prob2, sol, delta, S_target, opts, dict(mode="prescribed S", V=V), t0,
                      STATUS_SUCCESS, "converged (S prescribed)")
