@@ -30,7 +30,9 @@ is computed, and for V >= V_fill the state without bed is the answer (the
 branch with a bed has ended); below V_fill a search in delta for a state with
 a bed comes first. Both states can exist at one V (below V_fill the state
 without bed may already have nu < nu_E everywhere): the option
-``regime="bed"`` or ``"no-bed"`` asks for one of them.
+``regime="bed"`` or ``"no-bed"`` asks for one of them, and a warm start
+(``guess``) continues the state of its guess, in its regime, wherever that
+state exists (as it follows one branch of the states with a bed).
 
 Cold start: the full problem is tried from crude straight-line guesses
 (:mod:`.bvp_guess`) first; only when every one fails, a guess by shooting from
@@ -184,7 +186,7 @@ def _cold_trials(prob: FastLayerProblem, opts):
     return None
 
 
-def _from_uniform(prob: FastLayerProblem, opts, guess=None, **mode):
+def _from_uniform(prob: FastLayerProblem, opts, **mode):
     """Centrifugal: the uniform-pressure solution (same V, delta or S) extended to the full unknowns."""
     base = solve_bvp(uniform_counterpart(prob.scene), guess=None, **mode, **opts.__dict__)
     if not base.success or base.delta <= 0:
