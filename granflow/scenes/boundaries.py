@@ -245,6 +245,7 @@ class ErodibleBed(Boundary):
 #: option name; a method not listed solves every value.
 METHOD_OPTIONS = {
     "transient": {"shear_rate": ("planar",), "pressure": ("uniform",), "bed_energy": ("paper",)},
+    "sharp": {"shear_rate": ("planar",), "pressure": ("uniform",), "bed_energy": ("paper",)},
 }
 
 
