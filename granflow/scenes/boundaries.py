@@ -260,7 +260,8 @@ def check_layout(scene, method: str) -> None:
         value = getattr(scene.options, name)
         if value not in allowed:
             raise ValueError(f"method {method!r} does not solve the option {name} = {value!r} "
-                             f"(it solves {', '.join(map(repr, allowed))}): use method='bvp'")
+                             f"(it solves {', '.join(map(repr, allowed))}); the BVP (method='bvp') solves "
+                             "every option")
     problems = []
     top, bottom, interface = scene.top, scene.bottom, scene.interface
     if not (isinstance(top, BumpyWall) and top.normal == 1 and top.position == scene.h):

@@ -39,7 +39,7 @@ import numpy as np
 
 from ...physics import boundary, closures
 from ...scenes.base import Scene
-from ...scenes.boundaries import DRIVES, THERMAL_CONDITIONS
+from ...scenes.boundaries import DRIVES, THERMAL_CONDITIONS, check_layout
 from .grid import Layout
 
 __all__ = ["SharpModel", "BOTTOM_CONDITIONS", "FREE"]
@@ -90,6 +90,7 @@ class SharpModel:
             raise ValueError("free = 'V' needs drive = 'velocity'")
         if drive == "stress" and S is None:
             raise ValueError("drive = 'stress' needs the wall stress S")
+        check_layout(scene, "sharp")
         self.scene, self.layout = scene, layout
         self.mat, self.opt = scene.material, scene.options
         self.drive, self.free, self.bottom = drive, free, bottom

@@ -25,6 +25,7 @@ from ...physics.material import check_range
 from ...scenes.boundaries import DRIVES
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 from .grid import build_layout
+from ...scenes.boundaries import check_layout
 from .model import BOTTOM_CONDITIONS, SharpModel
 from .steady import initial_state, newton, wall_values
 
@@ -169,6 +170,10 @@ def _check_state(state):
     if state.method != "bvp":
         raise ValueError(f"state must come from method='bvp' (the sharp model is linearised about "
                          f"the BVP state), got method={state.method!r}")
+    if state.info.get("regime") == "no-bed":
+        raise ValueError("state has no bed (the fast flow fills the gap): the sharp model joins a "
+                         "fast flow to a bed and does not describe it")
+    check_layout(state.scene, "sharp")
     if state.delta > 0 and "fast_layer" not in state.info:
         raise ValueError("state has fast flow but no fast_layer solution in its info")
 
