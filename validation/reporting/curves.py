@@ -199,9 +199,10 @@ METHOD_TEXT = ("Curves: the branch traced by `granflow.branch` (pseudo-arclength
                "state without fast flow (delta = 0), which exists for V <= {onset}.")
 
 
-def figures(page: Page, sw: VSweep, *, v_paper, V_max, numbers, title, caption):
+def figures(page: Page, sw: VSweep, *, v_paper, V_max, numbers, title, caption, overlay=None):
     """The delta(V) and S(V) figures of a scene: traced branch, prescribed-V points,
-    the delta = 0 state and the transient points."""
+    the delta = 0 state and the transient points; ``overlay(ax, kind)``, if given,
+    draws more curves on each (kind "delta" or "S") before the legend."""
     f = sw.fast
     for kind, n in zip(("delta", "S"), numbers):
         fig, ax = plt.subplots(figsize=(5.6, 4))
@@ -218,6 +219,8 @@ def figures(page: Page, sw: VSweep, *, v_paper, V_max, numbers, title, caption):
             ax.plot([V for V, _ in trs], [getattr(r, kind) for _, r in trs], "s", color="C0",
                     mfc="none", label="transient")
         ax.axvline(v_paper[0], color="C3", lw=0.8, ls=":", label=v_paper[1])
+        if overlay is not None:
+            overlay(ax, kind)
         ax.set_xlabel(r"$V$")
         ax.set_ylabel(r"$\delta$" if kind == "delta" else r"$S$")
         ax.set_xlim(0, V_max)
