@@ -64,9 +64,45 @@ def test_report_states_machine_and_versions(quick_report):
 def test_report_sections_present(quick_report):
     mod, out, text, built = quick_report
     for heading in ("## Claims of sections 2.3 and 3.3", "## Transcription choices",
-                    "## Grid convergence and work-precision", "## Branches and stability",
-                    "## Numerical stress test"):
+                    "## Grid convergence and work-precision",
+                    "## Branches and stability", "## Numerical stress test"):
         assert heading in text
+
+
+def _table(section, first_cell, nth=0):
+    """The rows (lists of cells) of the nth Markdown table whose header starts with first_cell."""
+    lines = section.splitlines()
+    start = [i for i, r in enumerate(lines) if r.startswith(f"| {first_cell} |")][nth]
+    rows = []
+    for r in lines[start + 2:]:
+        if not r.startswith("|"):
+            break
+        rows.append([c.strip() for c in r.strip().strip("|").split("|")])
+    return rows
+
+
+def test_variants_table_has_every_variant_and_its_methods(quick_report):
+    """One row per variant and scene; the transient is named where it accepts the variant."""
+    mod, out, text, built = quick_report
+    from granflow.scenes.boundaries import check_layout
+    from reporting import variants
+    section = text.split("## Transcription choices")[1].split("\n## ")[0]
+    rows = _table(section, "variant")
+    assert [(r[0], r[1]) for r in rows] == [(v.name, k) for v in variants.VARIANTS
+                                            for k in ("planar", "annular")]
+    for v, r in zip([v for v in variants.VARIANTS for _ in (0, 1)], rows):
+        try:
+            check_layout(variants.scene_of(r[1], v), "transient")
+            accepted = True
+        except ValueError:
+            accepted = False
+        assert r[2] == ("bvp, transient" if accepted else "bvp"), r
+        assert (r[8] == "refused") == (not accepted), r
+        assert float(r[3]) > 0 and float(r[4]) > 0, r
+    # the second table: thresholds and maxima, one row per variant and scene, with the onset
+    limits = _table(section, "variant", 1)
+    assert [(r[0], r[1]) for r in limits] == [(r[0], r[1]) for r in rows]
+    assert all(float(r[2]) > 0 for r in limits)
 
 
 def test_claims_table_marks(quick_report):
@@ -74,8 +110,10 @@ def test_claims_table_marks(quick_report):
     section = text.split("## Claims of sections 2.3 and 3.3")[1].split("\n## ")[0]
     rows = [r for r in section.splitlines() if r.startswith("| ") and "---" not in r][1:]
     # planar: onset, delta(V), delta(g), S(V), S(g), exponential bed, Fig. 7 (two);
-    # annular: slip, exponential bed, concavity, delta(h, V), onset, delta maximum, S maximum
-    assert len(rows) >= 15
+    # annular: slip, exponential bed, concavity, delta(h, V), onset, delta maximum, S maximum;
+    # under the variants: the thresholds, the annular maximum
+    assert len(rows) >= 17
+    assert any("under any variant" in r for r in rows)
     for r in rows:
         cells = [c.strip() for c in r.strip("|").split("|")]
         assert cells[2] in mod.MARKS, r
@@ -190,3 +228,32 @@ def test_claims_follow_their_inputs():
     assert "not monotone" in claims.planar_S_rises_with_g(bumpy).numbers
     with pytest.raises(ValueError, match="mark"):
         claims.Claim("2.3", "a claim", "maybe", "1")
+
+
+def _outcome(kind, onset, V=None, delta=None, folds=()):
+    """A variant's outcome as the claims read it, from given values."""
+    from reporting import variants
+    from reporting.curves import FastBranch
+    fast = None
+    if V is not None:
+        V, delta = np.asarray(V, float), np.asarray(delta, float)
+        fast = FastBranch(V, delta, delta / 10, [], SimpleNamespace(folds=list(folds)))
+    return variants.Outcome(variants.Variant("v", "v"), kind, None, None, None, onset, fast)
+
+
+def test_variant_claims_follow_their_inputs():
+    _load_report()
+    from reporting import claims, variants
+    far = [_outcome("planar", 0.42), _outcome("annular", 0.38)]
+    c = claims.variants_thresholds(variants.VariantRuns(far, quick=True))
+    assert c.mark == claims.NOT_REPRODUCED and "0.42 (1.68 times)" in c.numbers
+    near = far + [_outcome("annular", 0.11)]
+    assert claims.variants_thresholds(variants.VariantRuns(near, True)).mark == claims.PARTLY
+    rising = _outcome("annular", 0.38, V=[0.4, 1.0, 2.5, 5.0, 9.9], delta=[0.1, 3, 7, 11, 16])
+    c = claims.variants_annular_maximum(variants.VariantRuns([rising], True))
+    assert c.mark == claims.NOT_REPRODUCED and "16 (v, V = 9.9)" in c.numbers
+    top = SimpleNamespace(kind="delta_max", branch=1, V=2.5)
+    peaked = _outcome("annular", 0.1, V=[0.4, 1.0, 2.5, 5.0, 9.9], delta=[0.1, 5, 7, 6.5, 6.4],
+                      folds=[top])
+    c = claims.variants_annular_maximum(variants.VariantRuns([rising, peaked], True))
+    assert c.mark == claims.REPRODUCED and "7 at V = 2.5 (interior maximum)" in c.numbers

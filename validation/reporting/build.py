@@ -79,19 +79,23 @@ def build(out_dir: Path | str = HERE, quick: bool = False, results: Path = RESUL
         return page, done, result
 
     head, _, _ = run("Header", header.section, quick)
+    # the variants first: the delta(V), S(V) figures draw them and the claims read them
+    var_page, _, var = run("Transcription choices and model variants", variants.section, quick,
+                           transient)
     figure_sections = [run("Figs. 2 and 9", profiles.section, quick, transient),
-                       run("Figs. 3-6", planar.section, quick, transient),
+                       run("Figs. 3-6", planar.section, quick, transient, var),
                        run("Fig. 7", siavoshi.section, quick, transient),
-                       run("Figs. 10 and 11", annular.section, quick, transient)]
+                       run("Figs. 10 and 11", annular.section, quick, transient, var)]
     if all(done for _, done, _ in figure_sections):
         found = claims.all_claims(*(result for _, _, result in figure_sections),
-                                  claims.stability_note(results / "stability_study.json"))
+                                  claims.stability_note(results / "stability_study.json"),
+                                  var)
         claims_page, _, _ = run("Claims of sections 2.3 and 3.3", claims.section, found)
     else:
         claims_page = Page(fig_dir)
         claims_page.add("## Claims of sections 2.3 and 3.3\n\nNot evaluated: a figure section "
                         "failed.\n")
-    rest = [run("Transcription choices of the reading notes", variants.section, quick),
+    rest = [(var_page, None, None),
             run("Grid convergence and work-precision", convergence.section, quick),
             run("Sections from validation/results", external.section, results)]
     pages = [head, claims_page] + [p for p, _, _ in figure_sections] + [p for p, _, _ in rest]

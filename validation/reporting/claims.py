@@ -22,6 +22,7 @@ from .diagnostics import bed_exponential_fit, concavity
 from .planar import PlanarSweeps
 from .profiles import Profile, Profiles
 from .siavoshi import Case
+from .variants import NEAR, PAPER_ONSET, V_RANGE, VariantRuns
 
 
 @dataclass(frozen=True)
@@ -285,9 +286,65 @@ def annular_falling_branch(sw: VSweep, note: str) -> Claim:
                  "their maximum) may be unstable", NOT_CHECKED, txt + "; " + note)
 
 
+# -- the same claims under the variants -----------------------------------------------------
+def _closest(outs, paper: float):
+    """The outcome whose onset or lowest fast V is nearest the paper's threshold, and that V."""
+    def dist(o):
+        return min(abs(o.onset - paper), abs(o.threshold - paper))
+    o = min(outs, key=dist)
+    V = o.onset if abs(o.onset - paper) <= abs(o.threshold - paper) else o.threshold
+    return o, V
+
+
+def variants_thresholds(var: VariantRuns) -> Claim:
+    near = {k: [o for o in var.of(k) if o.near_paper()] for k in ("planar", "annular")}
+    parts = []
+    for k in ("planar", "annular"):
+        outs, p = var.of(k), PAPER_ONSET[k]
+        o, V = _closest(outs, p)
+        th = [x.threshold for x in outs]
+        parts.append(f"{k}: thresholds {fmt(min(th))} to {fmt(max(th))} over {len(outs)} "
+                     f"variants, closest to the paper's {p:g} the {o.variant.key} variant with "
+                     f"{fmt(V)} ({fmt(V / p, 3)} times)")
+    n = sum(bool(v) for v in near.values())
+    traced = sum(o.fast is not None for o in var.outcomes)
+    return Claim("2.3, 3.3 / Figs. 3, 10", "The thresholds V = 0.25 (planar) and 0.1 (annular), "
+                 "under any variant of the model", REPRODUCED if n == 2 else
+                 (PARTLY if n else NOT_REPRODUCED),
+                 f"{'no' if not n else n} variant{'s' if n != 1 else ''} within "
+                 f"{fmt(100 * NEAR)} %: " + "; ".join(parts)
+                 + f" (threshold: the lowest V with fast flow where traced, {traced} of "
+                   f"{len(var.outcomes)} rows, else the onset)")
+
+
+def variants_annular_maximum(var: VariantRuns) -> Claim:
+    outs = [o for o in var.of("annular") if o.fast is not None]
+    if not outs:
+        return Claim("3.3 / Figs. 10, 11", "A maximum of delta and S near V = 2.5, under any "
+                     "variant of the model", NOT_CHECKED, "no annular variant was traced "
+                     "(0 rows)")
+    found = [(o, w, o.maximum(w)) for o in outs for w in ("delta", "S") if o.maximum(w).interior]
+    near = [x for x in found if abs(x[2].V - 2.5) < 1.0]
+    dmax = [(o, o.maximum("delta")) for o in outs]
+    lo, hi = min(dmax, key=lambda x: x[1].value), max(dmax, key=lambda x: x[1].value)
+    txt = (", ".join(f"{o.variant.key}: {w} {m.text()}" for o, w, m in found) if found else
+           f"none of the {len(outs)} traced variants has an interior maximum of delta or S over "
+           f"V in [{V_RANGE[0]:g}, {V_RANGE[1]:g}]")
+    return Claim("3.3 / Figs. 10, 11", "A maximum of delta and S near V = 2.5, under any variant "
+                 "of the model", REPRODUCED if near else (PARTLY if found else NOT_REPRODUCED),
+                 txt + f"; the largest delta ranges from {fmt(lo[1].value)} ({lo[0].variant.key}, "
+                 f"V = {fmt(lo[1].V)}) to {fmt(hi[1].value)} ({hi[0].variant.key}, V = "
+                 f"{fmt(hi[1].V)})")
+
+
 def all_claims(profiles: Profiles, planar: PlanarSweeps, siavoshi: list[Case], annular: VSweep,
-               note: str) -> list[Claim]:
-    """Every claim, in the order of the table."""
+               note: str, variants: VariantRuns | None = None) -> list[Claim]:
+    """Every claim, in the order of the table (the last two under the variants, when given)."""
+    if variants is None:
+        last = [Claim("2.3, 3.3", "The thresholds and the annular maximum under the variants",
+                      NOT_CHECKED, "0 variants: the variants section failed")]
+    else:
+        last = [variants_thresholds(variants), variants_annular_maximum(variants)]
     return [planar_threshold(planar.V), planar_delta_rises_with_V(planar.V),
             planar_delta_falls_with_g(planar), planar_S_rises_with_V(planar.V),
             planar_S_rises_with_g(planar), planar_exponential_bed(profiles),
@@ -295,14 +352,15 @@ def all_claims(profiles: Profiles, planar: PlanarSweeps, siavoshi: list[Case], a
             annular_slip(profiles), annular_exponential_bed(profiles), annular_concavity(profiles),
             annular_delta_grows_with_h_and_V(profiles), annular_threshold(annular),
             annular_delta_maximum(annular), annular_S_maximum(annular),
-            annular_falling_branch(annular, note)]
+            annular_falling_branch(annular, note)] + last
 
 
 def section(page: Page, claims: list[Claim]) -> None:
     page.add("## Claims of sections 2.3 and 3.3\n")
     page.add("Each claim is checked with the default model (printed equations, B = pi/(12 sqrt 2)) "
-             "by the BVP, with numbers from this run. Marks: reproduced / partly / not reproduced "
-             "/ not checkable.\n")
+             "by the BVP, with numbers from this run; the last two rows check the thresholds and "
+             "the annular maximum under every variant of the variants section. Marks: reproduced "
+             "/ partly / not reproduced / not checkable.\n")
     page.table(["section / figure", "claim of the paper", "mark", "numbers behind the mark"],
                [c.row() for c in claims])
     counts = {m: sum(c.mark == m for c in claims) for m in MARKS}

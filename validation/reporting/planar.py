@@ -12,6 +12,7 @@ from granflow import Planar
 
 from .common import Page, Progress, TransientRuns, fmt, ok
 from .curves import METHOD_TEXT, VSweep, figures, solves
+from .variants import overlay, variants_text
 
 #: Upper end of the traced V range (beyond the figure's V = 6).
 V_TRACE = 6.5
@@ -65,14 +66,18 @@ def _g_figures(page: Page, out: PlanarSweeps) -> None:
                   " against g, planar, h = 70, V = 2")
 
 
-def section(page: Page, quick: bool, transient: TransientRuns) -> PlanarSweeps:
-    """Figs. 3-6; returns the sweeps."""
+def section(page: Page, quick: bool, transient: TransientRuns, variants=None) -> PlanarSweeps:
+    """Figs. 3-6, with the model variants of ``variants`` (a :class:`VariantRuns`, or None)
+    on Figs. 3 and 5; returns the sweeps of the default model."""
     out = compute(quick, transient)
     sw = out.V
+    outs = variants.overlaid("planar") if variants is not None else []
     page.add("## Figs. 3 and 5 — planar delta(V) and S(V), h = 70, g = 0.05\n")
-    page.add(METHOD_TEXT.format(onset=fmt(sw.onset)) + " " + sw.text() + "\n")
+    page.add(METHOD_TEXT.format(onset=fmt(sw.onset)) + " " + sw.text() + " "
+             + variants_text(outs, variants, "planar") + "\n")
     figures(page, sw, v_paper=(0.25, "paper's onset $V=0.25$"), V_max=6, numbers=(3, 5),
-            title="planar, $h=70$, $g=0.05$", caption="planar, h = 70, g = 0.05")
+            title="planar, $h=70$, $g=0.05$", caption="planar, h = 70, g = 0.05, with the "
+            "model variants", overlay=overlay(outs, 6.0))
     page.add("## Figs. 4 and 6 — planar delta(g) and S(g), h = 70, V = 2\n")
     page.add(f"BVP solves at {len(out.g)} values of g, each warm-started from the state at "
              "g = 0.05.\n")
