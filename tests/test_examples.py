@@ -64,7 +64,7 @@ def test_report_states_machine_and_versions(quick_report):
 def test_report_sections_present(quick_report):
     mod, out, text, built = quick_report
     for heading in ("## Claims of sections 2.3 and 3.3", "## Transcription choices",
-                    "## Grid convergence and work-precision",
+                    "## Thin gaps", "## Grid convergence and work-precision",
                     "## Branches and stability", "## Numerical stress test"):
         assert heading in text
 
@@ -103,6 +103,24 @@ def test_variants_table_has_every_variant_and_its_methods(quick_report):
     limits = _table(section, "variant", 1)
     assert [(r[0], r[1]) for r in limits] == [(r[0], r[1]) for r in rows]
     assert all(float(r[2]) > 0 for r in limits)
+
+
+def test_thin_gap_section_reports_the_change_of_regime(quick_report):
+    """V_fill of the table separates the states with and without bed of independent solves,
+    and the jump of S it reports is the one between them."""
+    mod, out, text, built = quick_report
+    import granflow
+    section = text.split("## Thin gaps")[1].split("\n## ")[0]
+    assert "figures/thin_gap_delta_S_V.png" in section
+    row = next(r for r in _table(section, "scene") if r[0] == "planar" and r[1] == "5")
+    V_fill = float(row[2].split()[0])
+    jump = float(row[5].split()[0])
+    below = granflow.solve(granflow.Planar(h=5.0, V=0.99 * V_fill))
+    above = granflow.solve(granflow.Planar(h=5.0, V=1.01 * V_fill))
+    assert below.info["regime"] == "bed" and 0.9 * 5.0 < below.delta < 5.0
+    assert above.info["regime"] == "no-bed" and above.delta == 5.0
+    assert abs((above.S - below.S) - jump) < 0.2 * abs(jump)
+    assert "delta is continuous at V_fill" in section
 
 
 def test_claims_table_marks(quick_report):

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import (annular, claims, convergence, external, header, planar, profiles, siavoshi,
-               variants)
+               thin_gap, variants)
 from .common import HERE, RESULTS, Page, TransientRuns
 
 #: The scripts whose results the report reads, run first by ``--all`` (each
@@ -95,7 +95,7 @@ def build(out_dir: Path | str = HERE, quick: bool = False, results: Path = RESUL
         claims_page = Page(fig_dir)
         claims_page.add("## Claims of sections 2.3 and 3.3\n\nNot evaluated: a figure section "
                         "failed.\n")
-    rest = [(var_page, None, None),
+    rest = [(var_page, None, None), run("Thin gaps", thin_gap.section, quick, transient),
             run("Grid convergence and work-precision", convergence.section, quick),
             run("Sections from validation/results", external.section, results)]
     pages = [head, claims_page] + [p for p, _, _ in figure_sections] + [p for p, _, _ in rest]
