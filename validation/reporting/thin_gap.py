@@ -116,6 +116,8 @@ def _lowest_no_bed(c: ThinCase, quick: bool) -> None:
             else:
                 lo = mid
     c.lower, c.lower_step, c.lowest = hi, hi - lo if math.isfinite(lo) else math.nan, state
+    if hi < c.no_bed[0][0]:
+        c.no_bed.insert(0, (hi, state))         # the curve starts where the state does
     if math.isfinite(lo) and not quick:
         r = granflow.solve(c.scene(hi), regime="bed")
         c.below = r if ok(r) else None
@@ -213,6 +215,14 @@ def _lower_text(c: ThinCase) -> str:
     return f"{fmt(c.lower)} (+-{fmt(c.lower_step, 2)})"
 
 
+def _no_bed_state_text(c: ThinCase) -> str:
+    """Why there is no state with a bed at the lowest V of the state without bed."""
+    V_low = c.fast.lowest()[0]
+    if math.isfinite(c.lower_step) and math.isfinite(V_low) and c.lower < V_low:
+        return f"none (the branch with a bed reaches down to V = {fmt(V_low)} only)"
+    return "n/a"
+
+
 def _jump_row(c: ThinCase) -> list[str]:
     if not c.fills:
         top = float(np.max(c.fast.delta)) if len(c.fast) else math.nan
@@ -226,7 +236,7 @@ def _jump_row(c: ThinCase) -> list[str]:
             f"{fmt(Sn0 - Sb0, 4)}",
             f"{fmt(c.h * (1 - q1), 2)} over dV = {fmt(c.dV_fill, 2)}",
             _lower_text(c),
-            fmt(below.delta) if below is not None else "n/a",
+            fmt(below.delta) if below is not None else _no_bed_state_text(c),
             fmt(below.S - c.lowest.S if below is not None else math.nan, 3)]
 
 
@@ -305,6 +315,7 @@ def _text(cases: list[ThinCase]) -> str:
                   f"with a bed has delta = {fmt(c.below.delta)}: delta jumps there by "
                   f"{fmt(c.h - c.below.delta)} and S by {fmt(c.below.S - c.lowest.S, 3)}")
         elif math.isfinite(c.lower) and c.lower < V1:
-            s += f"; the state without bed exists below V_fill too (lowest V: {_lower_text(c)})"
+            s += (f"; the state without bed exists below V_fill too (lowest V: {_lower_text(c)}; "
+                  f"state with a bed there: {_no_bed_state_text(c)})")
         parts.append(s)
     return "Measured in this run: " + "; ".join(parts) + "."
