@@ -17,8 +17,8 @@ V_TRACE = 12.0
 def compute(quick: bool, transient: TransientRuns) -> VSweep:
     sc = Annular(h=50.0, V=2.5)
     prog = Progress(2, "annular sweeps (Figs. 10-11)")
-    Vs = np.concatenate((np.linspace(0.5, 2.5, 5 if quick else 17),
-                         np.linspace(2.75, 10.0, 5 if quick else 30)))
+    Vs = np.concatenate((np.linspace(0.5, 2.5, 3 if quick else 17),
+                         np.linspace(2.75, 10.0, 3 if quick else 30)))
     sw = VSweep.compute(sc, V_TRACE, Vs, quick=quick)
     prog.step(2)
     Vt = [0.3, 0.5, 1.0, 1.5, 2.5, 4.0, 6.0, 8.0, 10.0] if not quick else [2.5]

@@ -33,10 +33,10 @@ class PlanarSweeps:
 def compute(quick: bool, transient: TransientRuns) -> PlanarSweeps:
     sc = Planar(h=70.0, V=2.0, g=0.05)
     prog = Progress(3, "planar sweeps (Figs. 3-6)")
-    Vs = np.linspace(0.6, 6.0, 8 if quick else 28)
+    Vs = np.linspace(0.6, 6.0, 5 if quick else 28)
     sw = VSweep.compute(sc, V_TRACE, Vs, quick=quick)
     prog.step(2)
-    gs = np.geomspace(0.005, 1.0, 10 if quick else 30)
+    gs = np.geomspace(0.005, 1.0, 6 if quick else 30)
     base = granflow.solve(sc)
     g_grid = solves(sc, gs, "g", guess=lambda g: base if ok(base) else None)
     prog.step()

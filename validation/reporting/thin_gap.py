@@ -34,8 +34,10 @@ FILL = (0.999, 0.9999)
 NEAR_FILL = 0.9
 #: V of the transient solves of each scene (full mode).
 V_TRANSIENT = dict(planar=(0.5, 1.0, 2.0, 5.0, 10.0), annular=(0.5, 2.0, 5.0, 10.0, 30.0))
-#: In quick mode (the test subset): the only case, its one transient solve.
+#: In quick mode (the test subset): the only case, its one transient solve, and the
+#: delta/h of the prescribed-delta solves that stand for the traced branch with a bed.
 QUICK_CASE, QUICK_TRANSIENT = ("planar", 5.0), 2.0
+QUICK_DELTAS = (0.05, 0.2, 0.4, 0.6, 0.8, 0.95)
 #: Thin-gap tolerances of issue 12: delta within 0.02, S within 2e-3.
 TOL_DELTA, TOL_S = 0.02, 2e-3
 #: Bisection steps for the lowest V of the state without bed, and the steps down (by a
@@ -123,11 +125,20 @@ def _lowest_no_bed(c: ThinCase, quick: bool) -> None:
         c.below = r if ok(r) else None
 
 
+def _delta_grid(sc) -> FastBranch:
+    """Quick mode: the branch with a bed from BVP solves at prescribed delta (not traced)."""
+    good = [r for r in (granflow.solve_bvp(sc, delta=q * sc.h) for q in QUICK_DELTAS) if ok(r)]
+    V, d, S = (np.array([getattr(r, k) if k != "V" else r.info["V"] for r in good])
+               for k in ("V", "delta", "S"))
+    return FastBranch(V, d, S, good, None)
+
+
 def compute_case(kind: str, h: float, quick: bool, transient: TransientRuns) -> ThinCase:
     t0 = time.perf_counter()
     sc = (Planar if kind == "planar" else Annular)(h=h, V=1.0)
     lo, hi = V_SPAN[kind]
-    fast = trace(sc, hi, quick=quick, delta_min=1e-3, max_step=0.5, probe=0)
+    fast = (trace(sc, hi, delta_min=1e-3, max_step=0.5, probe=0) if not quick
+            else _delta_grid(sc))
     filled = ([(q, granflow.solve_bvp(sc, delta=q * h)) for q in FILL]
               if len(fast) and np.max(fast.delta) >= NEAR_FILL * h else [])
     c = ThinCase(kind, h, fast, filled, [], [])
@@ -264,8 +275,10 @@ def section(page: Page, quick: bool, transient: TransientRuns) -> list[ThinCase]
     which = "; ".join(f"{k} h = {', '.join(fmt(c.h) for c in cases if c.kind == k)}"
                       for k in ("planar", "annular") if any(c.kind == k for c in cases))
     page.add(f"BVP, default model, computed in this run for {which} (planar with g = 0.05; "
-             "annular with the inner radius equal to h). The branch "
-             "with a bed is traced by `granflow.branch` (which stops at delta = 0.95 h) and "
+             "annular with the inner radius equal to h). The branch with a bed is traced by "
+             "`granflow.branch` (which stops at delta = 0.95 h"
+             + ("; in quick mode it is not traced but solved at delta/h = "
+                + ", ".join(f"{q:g}" for q in QUICK_DELTAS) if quick else "") + ") and "
              "continued by prescribed-delta solves at delta = "
              f"{', '.join(f'{q:g}' for q in FILL)} h; "
              "its end, where the fast flow reaches the fixed wall, is V_fill (the V at "
