@@ -9,7 +9,7 @@ import pytest
 import granflow
 from granflow.scenes.boundaries import DRIVES
 from granflow.solvers import METHODS, BVPOptions, TransientOptions
-from granflow.solvers.options import BOTTOM_CONDITIONS, MODES
+from granflow.solvers.options import BOTTOM_CONDITIONS, ENGINES, MODES
 
 
 def test_defaults_and_names():
@@ -22,7 +22,12 @@ def test_defaults_and_names():
     assert TransientOptions(mode="physical").max_steps == 3000
     assert TransientOptions(max_steps=7.0).max_steps == 7 and isinstance(
         TransientOptions(max_steps=7.0).max_steps, int)
-    assert TransientOptions.CHOICES == {"mode": MODES, "bottom": BOTTOM_CONDITIONS, "drive": DRIVES}
+    assert TransientOptions.CHOICES == {"engine": ENGINES, "mode": MODES,
+                                        "bottom": BOTTOM_CONDITIONS, "drive": DRIVES}
+    assert TransientOptions().engine == "numpy" and TransientOptions().max_seconds == float("inf")
+    fipy = TransientOptions(engine="fipy")
+    assert fipy.max_steps == TransientOptions.FIPY_MAX_STEPS
+    assert fipy.max_seconds == TransientOptions.FIPY_MAX_SECONDS
 
 
 @pytest.mark.parametrize("cls,kw,start", [
@@ -41,6 +46,10 @@ def test_defaults_and_names():
     (TransientOptions, dict(growth=3.0), "growth "),
     (TransientOptions, dict(dt0=-1.0), "dt0 "),
     (TransientOptions, dict(rtol=1.0), "rtol "),
+    (TransientOptions, dict(engine="petsc"), "engine "),
+    (TransientOptions, dict(engine="fipy", mode="physical"), "mode "),
+    (TransientOptions, dict(sweeps=0), "sweeps "),
+    (TransientOptions, dict(max_seconds=0.0), "max_seconds "),
 ])
 def test_bad_options_name_the_parameter(cls, kw, start):
     with pytest.raises(ValueError) as err:

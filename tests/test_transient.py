@@ -227,23 +227,6 @@ def test_delta_varies_continuously_with_V():
     assert np.max(np.abs(deltas - fit)) < 0.01 * 0.25
 
 
-def test_fipy_term_assembly_matches_the_model():
-    """FiPy's DiffusionTerm assembly on the same Grid1D gives the model's residuals."""
-    from granflow.solvers.transient.fipy_terms import fipy_residuals
-    sc = Planar(h=15.0, V=1.5, g=0.1)
-    res = solve_transient(sc, dx_fine=0.2)
-    m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.2))
-    x = res.info["state"].copy()
-    rng = np.random.default_rng(3)
-    x[: m.n] *= 1.0 + 0.05 * rng.standard_normal(m.n)
-    x[m.n:] += 0.05 * rng.standard_normal(m.n)
-    ev = m.evaluate(x)
-    ru, rE = fipy_residuals(m, x)
-    mu, mE = ev.R_u * m.r_c2 * m.dx, ev.R_E * m.dx
-    assert np.max(np.abs(ru - mu)) <= 1e-10 * np.max(np.abs(mu))
-    assert np.max(np.abs(rE - mE)) <= 1e-10 * np.max(np.abs(mE))
-
-
 def test_coloured_jacobian_equals_column_by_column():
     from granflow.solvers.transient.stepping import _fd_steps, jacobian
     sc = Annular(h=8.0, V=1.2)

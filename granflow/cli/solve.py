@@ -8,6 +8,7 @@ Examples
     granflow solve annular --V 1 --json            # one JSON object on stdout
     granflow solve planar --g 0.5 --profile p.csv  # profiles y, u, nu, T, Q to a CSV file
     granflow solve annular --method transient      # the finite-volume solver
+    granflow solve annular --method transient --engine fipy   # stepped by FiPy's sweeps
 
 Exit codes: 0 converged, 1 the solver did not converge (the output says why),
 2 bad input (one line on stderr naming the parameter).
@@ -44,6 +45,9 @@ SOLVER_FLAGS = (
     ("--n-cells", "n_cells", positive_int, "number of cells of the fine zone"),
     ("--mode", "mode", str,
      "pseudo (pseudo-transient continuation) or physical (true start-up dynamics first)"),
+    ("--engine", "engine", str,
+     "numpy (Newton steps on the NumPy assembly of the terms, fast) or fipy (FiPy's sweeps "
+     "of the FiPy terms, pseudo mode only)"),
 )
 
 #: Default of an option that its class leaves to the solver, in words.

@@ -19,11 +19,13 @@ from typing import Any, ClassVar
 from ..physics.material import Range
 from ..scenes.boundaries import DRIVES, S_RANGE, THERMAL_CONDITIONS
 
-__all__ = ["SolverOptions", "BVPOptions", "TransientOptions", "MODES", "BOTTOM_CONDITIONS",
-           "DEFAULT_DX_FINE", "DEFAULT_GROWTH"]
+__all__ = ["SolverOptions", "BVPOptions", "TransientOptions", "MODES", "ENGINES",
+           "BOTTOM_CONDITIONS", "DEFAULT_DX_FINE", "DEFAULT_GROWTH"]
 
 #: Time-stepping modes of the transient solver.
 MODES = ("pseudo", "physical")
+#: Engines of the transient solver: the NumPy Newton steps, or FiPy's sweeps of the FiPy terms.
+ENGINES = ("numpy", "fipy")
 #: Conditions on T at the fixed wall where the bed reaches it.
 BOTTOM_CONDITIONS = THERMAL_CONDITIONS
 #: Default spacing of the fine zone of the transient mesh, in grain diameters.
@@ -113,6 +115,12 @@ class TransientOptions(SolverOptions):
 
     Attributes
     ----------
+    engine : {"numpy", "fipy"}
+        ``"numpy"``: implicit pseudo steps solved by Newton with the coloured
+        finite-difference Jacobian of the NumPy assembly of the terms (fast,
+        the default). ``"fipy"``: the FiPy equations of the same terms
+        stepped by FiPy's sweeps and linear solver (it carries terms given
+        only in FiPy form; pseudo mode only).
     mode : {"pseudo", "physical"}
         Pseudo-transient continuation with local time steps, or time-accurate
         physical steps (the true start-up) followed by continuation.
@@ -128,7 +136,13 @@ class TransientOptions(SolverOptions):
         Convergence on the largest relative residual of the cell balances, in
         (1e-14, 1e-2).
     max_steps : int or None
-        Budget of time steps, in [1, 1e6] (None: ``MAX_STEPS`` of the mode).
+        Budget of time steps, in [1, 1e6] (None: ``MAX_STEPS`` of the mode,
+        ``FIPY_MAX_STEPS`` for the FiPy engine).
+    sweeps : int
+        FiPy engine: sweeps per pseudo step, in [1, 100].
+    max_seconds : float or None
+        Wall-time budget of the stepping in seconds, in (0, inf) (None: none for the
+        NumPy engine, ``FIPY_MAX_SECONDS`` for the FiPy engine).
     n_cells : int or None
         Cells of the fine zone, in [4, 1e6] (None: spacing ``dx_fine``).
     fine_depth, dx_fine, growth, dx_max : float or None
@@ -150,12 +164,15 @@ class TransientOptions(SolverOptions):
         Physical mode: time budget, in units d (rho_p/P)^1/2.
     """
 
+    engine: str = "numpy"
     mode: str = "pseudo"
     bottom: str | None = None
     drive: str = "velocity"
     S: float | None = None
     tol: float = 1e-9
     max_steps: int | None = None
+    sweeps: int = 3
+    max_seconds: float | None = None
     n_cells: int | None = None
     fine_depth: float | None = None
     dx_fine: float | None = None
@@ -170,12 +187,17 @@ class TransientOptions(SolverOptions):
     LABEL: ClassVar[str] = "transient"
     #: Default budget of time steps by mode.
     MAX_STEPS: ClassVar[dict[str, int]] = {"pseudo": 400, "physical": 3000}
-    CHOICES: ClassVar[dict[str, tuple]] = {"mode": MODES, "bottom": BOTTOM_CONDITIONS,
-                                           "drive": DRIVES}
+    #: Default budget of pseudo steps and of wall time of the FiPy engine.
+    FIPY_MAX_STEPS: ClassVar[int] = 2000
+    FIPY_MAX_SECONDS: ClassVar[float] = 600.0
+    CHOICES: ClassVar[dict[str, tuple]] = {"engine": ENGINES, "mode": MODES,
+                                           "bottom": BOTTOM_CONDITIONS, "drive": DRIVES}
     RANGES: ClassVar[dict[str, Range]] = {
         "S": Range(*S_RANGE),
         "tol": Range(1e-14, 1e-2),
         "max_steps": Range(1, 1e6, False, False),
+        "sweeps": Range(1, 100, False, False),
+        "max_seconds": Range(0.0, math.inf),
         "n_cells": Range(4, 1e6, False, False),
         "fine_depth": Range(0.0, math.inf),
         "dx_fine": Range(0.0, 1.0, high_open=False),
@@ -186,12 +208,19 @@ class TransientOptions(SolverOptions):
         "physical_until": Range(0.0, 1.0),
         "t_end": Range(0.0, math.inf),
     }
-    INTEGERS: ClassVar[tuple[str, ...]] = ("max_steps", "n_cells")
+    INTEGERS: ClassVar[tuple[str, ...]] = ("max_steps", "n_cells", "sweeps")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.drive == "stress" and self.S is None:
             raise ValueError("drive = 'stress' needs the wall stress S")
+        if self.engine == "fipy" and self.mode != "pseudo":
+            raise ValueError(f"mode = {self.mode!r} is not allowed with engine = 'fipy': the FiPy "
+                             "engine steps in pseudo time only (mode = 'pseudo')")
         if self.max_steps is None:
-            object.__setattr__(self, "max_steps", self.MAX_STEPS[self.mode])
+            steps = self.FIPY_MAX_STEPS if self.engine == "fipy" else self.MAX_STEPS[self.mode]
+            object.__setattr__(self, "max_steps", steps)
+        if self.max_seconds is None:
+            limit = self.FIPY_MAX_SECONDS if self.engine == "fipy" else math.inf
+            object.__setattr__(self, "max_seconds", limit)
         object.__setattr__(self, "remesh", bool(self.remesh))

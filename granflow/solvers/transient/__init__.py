@@ -1,4 +1,4 @@
-"""granflow's finite-volume transient solver (FiPy mesh, implicit steps, Newton).
+"""granflow's finite-volume transient solver (FiPy mesh, the balances as terms, two engines).
 
 The time-dependent momentum and fluctuation-energy equations are discretised
 on a FiPy ``Grid1D`` over the whole gap [0, h] (fine and uniform at the
@@ -12,21 +12,34 @@ interface in :mod:`.interface`, the discrete helpers in :mod:`.discrete`; the
 steppers in :mod:`.stepping`; the entry point is :func:`solve_transient`, its
 options :class:`granflow.solvers.options.TransientOptions`.
 
-How FiPy is used, and why the Newton solve is our own
------------------------------------------------------
-FiPy provides the mesh and its geometry (cell centres, faces, volumes) and
-the finite-volume assembly: :mod:`.fipy_terms` writes the two balances with
-``DiffusionTerm`` (face coefficients), boundary fluxes and sources, and the
-tests check that FiPy's ``justResidualVector`` equals the model's residual to
-round-off. The nonlinear solve does not use FiPy sweeps: evaluating the FiPy
-terms costs far more per residual than the vectorised NumPy residual (the
-benchmark validation/bench_transient.py measures both), a Newton step needs some fifteen
-residuals for its coloured finite-difference Jacobian, and sweeps would lag
-coefficients that vary by fifteen decades instead of converging
-quadratically. The benchmark reports the solve times, as ratios to the BVP.
+The balances as terms, and the two engines
+------------------------------------------
+Each balance is a short list of term objects (:mod:`.terms`): the face fluxes
+(:class:`~.momentum_terms.StressFlux`, :class:`~.energy_terms.EnergyFlux`),
+the cell sources (:class:`~.energy_terms.Production`,
+:class:`~.energy_terms.Dissipation`, :class:`~.energy_terms.BedSink`,
+:class:`~.momentum_terms.BodyForce`) and the boundary terms
+(:class:`~.momentum_terms.WallSlip`, the Robin form of (11);
+:class:`~.energy_terms.WallEnergySupply`, (12); the fixed wall,
+:class:`~.momentum_terms.FixedWallVelocity` and
+:class:`~.energy_terms.FixedWallTemperature`). Each term assembles itself
+for NumPy and as real FiPy terms (``DiffusionTerm`` with face coefficients
+from the closures at the faces, ``ImplicitSourceTerm`` for the linearised
+sources, constraints and boundary-flux divergences), and the two assemblies
+agree to round-off (``tests/test_terms.py``). Two engines step them:
 
-FiPy is imported with ``FIPY_SOLVERS=scipy`` unless the environment already
-chooses a solver suite.
+* ``engine="numpy"`` (default): implicit pseudo steps solved by Newton with
+  the coloured finite-difference Jacobian of the NumPy residual
+  (:mod:`.stepping`), about 0.2 ms per residual and 0.15 s per solve from
+  rest for the paper's cases.
+* ``engine="fipy"``: the FiPy equations stepped by FiPy's sweeps and
+  linear solver (:mod:`.fipy_engine`), with the same stopping rule and the
+  same switch at nu_E; tens of times slower (validation/bench_transient.py
+  measures both), it carries terms written in FiPy form alone
+  (``examples/add_a_term.py``).
+
+granflow sets nothing in FiPy's environment: FiPy picks its solver suite as
+it documents (a user's ``FIPY_SOLVERS`` first).
 
 Public names
 ------------
@@ -36,19 +49,34 @@ solve_transient
 TransientModel
     The discretised physics: ``residual(state)``, ``mass(state)`` (physical
     mass, d(state)/dt = residual/mass), ``run(t_end, state0, dt0)`` for
-    physical-time evolution, ``profiles``, ``interface_flux``.
+    physical-time evolution, ``profiles``, ``interface_flux``; its balances
+    ``momentum`` and ``energy`` (tuples of :class:`Term`).
+Term
+    Base of the terms; subclass it to add a term (``terms=`` of
+    :func:`solve_transient`).
+FipyAssembly
+    The balances as FiPy equations on the model's mesh.
 jacobian
     Sparse finite-difference Jacobian of ``TransientModel.residual`` (coloured).
 """
 
-from ..options import BOTTOM_CONDITIONS, MODES, TransientOptions
+from ..options import BOTTOM_CONDITIONS, ENGINES, MODES, TransientOptions
 from . import stepping
+from .energy_terms import (BedSink, Dissipation, EnergyFlux, FixedWallTemperature, Production,
+                           WallEnergySupply)
 from .evaluation import Evaluation
+from .fipy_engine import fipy_pseudo_transient
+from .fipy_terms import FipyAssembly
 from .mesh import TransientMesh, build_mesh, default_mesh
-from .model import TransientModel
+from .model import TransientModel, default_terms
+from .momentum_terms import BodyForce, FixedWallVelocity, StressFlux, WallSlip
 from .solve import solve_transient
 from .stepping import integrate, jacobian, pseudo_transient
+from .terms import Term
 
 __all__ = ["solve_transient", "TransientModel", "TransientMesh", "TransientOptions", "Evaluation",
            "build_mesh", "default_mesh", "jacobian", "integrate", "pseudo_transient", "stepping",
-           "MODES", "BOTTOM_CONDITIONS"]
+           "fipy_pseudo_transient", "FipyAssembly", "Term", "default_terms", "StressFlux",
+           "WallSlip", "FixedWallVelocity", "BodyForce", "EnergyFlux", "WallEnergySupply",
+           "FixedWallTemperature", "Production", "Dissipation", "BedSink",
+           "MODES", "ENGINES", "BOTTOM_CONDITIONS"]

@@ -1,4 +1,4 @@
-"""The sub-cell interface of the finite-volume model: crossings, fast fractions, series flux.
+"""The switch at nu_E of the finite-volume model: crossings, fast fractions, bed conductivities.
 
 The switch function D = phi - ln T_switch(y) (D > 0: fast) is known at the
 nodes (cell centres and the moving wall). In a segment between two nodes where
@@ -6,10 +6,15 @@ it changes sign the interface y_E lies inside the segment: it is placed where
 the two one-sided slopes of phi carry the same energy flux (the conductivity
 jumps at nu_E by the ratio bed / fast), the face in that segment carries the
 series combination of its bed part and its fast part, and the two half cells
-of the segment are fast in proportion. delta, S and the fluxes then vary
+of the segment are fast in proportion (the series flux is the energy-flux
+term's, :class:`.energy_terms.EnergyFlux`). delta, S and the fluxes then vary
 continuously with the state. The bed on each side of a crossing has the
 uniform conductivity that draws the paper's flux (13)/(25) at the crossing
 (the erodible bed of the scene, :class:`granflow.scenes.boundaries.ErodibleBed`).
+
+Both assemblies (NumPy and FiPy) locate the switch with these functions, each
+from its own cell values and momentum fluxes; ``geom`` is the model's
+geometry or the FiPy assembly's, which has the same attribute names.
 """
 
 from __future__ import annotations
@@ -20,9 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...physics import closures
-from .discrete import steep_factor
 
-__all__ = ["Crossing", "L_MIN", "locate_crossing", "interface_conductivity", "series_flux",
+__all__ = ["Crossing", "Switch", "L_MIN", "locate_switch", "locate_crossing",
+           "interface_conductivity", "wall_conductivity",
            "fast_part", "fast_fractions", "bed_conductivities", "top_interface"]
 
 #: Guard on the correlation length: L = 0 (no shear) would make Gamma infinite.
@@ -55,6 +60,59 @@ class Crossing:
     up: bool
     kappa: float
     ratio: float
+
+
+@dataclass(slots=True)
+class Switch:
+    """Where the cells are fast (nu < nu_E) at one state, and the bed conductivities.
+
+    Attributes
+    ----------
+    fastn : ndarray of bool (n + 1)
+        Fast nodes (the cell centres and the moving wall).
+    crossings : list of Crossing
+        The interfaces, from the bottom up.
+    kappa : ndarray (n)
+        Bed conductivity of each cell's bed region.
+    kappa_wall : float or None
+        That of a bed reaching the moving wall (None if none does).
+    fast_frac : ndarray (n)
+        Fast fraction of each cell.
+    """
+
+    fastn: np.ndarray
+    crossings: list
+    kappa: np.ndarray
+    kappa_wall: float | None
+    fast_frac: np.ndarray
+
+
+def locate_switch(geom, phi, phi_h: float, F, wall) -> Switch:
+    """The switch at nu_E for cell values phi, the wall value phi_h and momentum fluxes F.
+
+    ``geom`` is the model's geometry (or the FiPy assembly's, with the same
+    attribute names); ``wall`` the wall state (for a bed reaching the wall).
+    D = phi - ln T_switch > 0 marks a fast node; a sign change between two
+    nodes is a crossing (:func:`locate_crossing`).
+    """
+    Dn = np.empty(phi.size + 1)
+    Dn[:-1] = phi - geom.phisw_n[:-1]
+    Dn[-1] = phi_h - geom.phisw_n[-1]
+    fastn = Dn > 0
+    seg_cross = np.nonzero(fastn[:-1] != fastn[1:])[0]       # segment k: nodes k, k + 1
+    crossings = [locate_crossing(geom, int(k), Dn, F, up=bool(fastn[k + 1])) for k in seg_cross]
+    kappa, kappa_wall = bed_conductivities(geom.yf[:-1], crossings,
+                                           lambda: wall_conductivity(geom, wall))
+    return Switch(fastn=fastn, crossings=crossings, kappa=kappa, kappa_wall=kappa_wall,
+                  fast_frac=fast_fractions(geom, fastn, crossings))
+
+
+def wall_conductivity(geom, wall) -> float:
+    """Bed conductivity when the bed reaches the moving wall: (13)/(25) with the wall's state."""
+    bed = geom.bed
+    L_w = max(float(bed.correlation_length(wall.nu_h, wall.T_h, wall.du_h, L_fast=wall.L_h)), L_MIN)
+    Q_w = float(bed.energy_flux(geom.p_h, wall.T_h, L_w))
+    return bed.conductivity(Q_w, wall.T_h, geom.lam)
 
 
 def interface_conductivity(model, yE: float, F) -> tuple[float, float]:
@@ -107,36 +165,6 @@ def locate_crossing(model, k: int, Dn, F, up: bool) -> Crossing:
         theta = min(max(theta, 0.0), 1.0)
     yE = y0 + theta * dy
     return Crossing(k=k, yE=float(yE), theta=theta, up=up, kappa=kappa, ratio=ratio)
-
-
-def series_flux(model, c: Crossing, phi, kappa_bed: float) -> float:
-    """Energy flux at the face inside the segment of crossing c: bed and fast parts in series."""
-    k = c.k
-    if k + 1 >= model.n:
-        return math.nan
-    phin_k, phin_k1 = phi[k], phi[k + 1]
-    yfk = model.yf[k + 1]
-    ya, yb = model.yc[k], model.yc[k + 1]
-    th_b = c.theta if c.up else 1.0 - c.theta
-    th_f = 1.0 - th_b
-    if c.up:
-        y_bed = ya + th_b * (yfk - ya)
-        y_fast = yb - th_f * (yb - yfk)
-    else:
-        y_fast = ya + th_f * (yfk - ya)
-        y_bed = yb - th_b * (yb - yfk)
-    wb = (y_bed - ya) / (yb - ya)
-    wf = (y_fast - ya) / (yb - ya)
-    boost = float(steep_factor(phin_k1 - phin_k))
-    T_bed = math.exp(phin_k + wb * (phin_k1 - phin_k)) * boost
-    T_fast = math.exp(phin_k + wf * (phin_k1 - phin_k)) * boost
-    p_fast = model.p_c[k] + wf * (model.p_c[k + 1] - model.p_c[k])
-    mat = model.mat
-    A_b = kappa_bed * T_bed
-    A_f = float(closures.conductivity(closures.nu2g0_from_pressure(p_fast, T_fast, mat),
-                                      T_fast, mat)) * T_fast
-    res = th_b / A_b + th_f / A_f
-    return -(phin_k1 - phin_k) / ((yb - ya) * res)
 
 
 def fast_part(a, b, yE, up):

@@ -7,23 +7,21 @@ interface where nu crosses nu_E, and coarsens geometrically (ratio
 Deep in the bed ln T is linear in y, and the discrete bed operator is exact
 for that profile (see :mod:`.model`), so coarse bed cells cost no accuracy.
 
-FiPy is imported with ``FIPY_SOLVERS=scipy`` unless the user set another
-solver suite, which keeps it quiet and free of optional dependencies.
+granflow leaves FiPy's configuration to FiPy: it sets nothing in the
+environment, so FiPy picks its solver suite as it documents (a user's
+``FIPY_SOLVERS`` first); the FiPy engine then uses that suite's LU solver
+(:func:`.fipy_terms.linear_solver`).
 """
 
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
+from fipy import Grid1D
 
-os.environ.setdefault("FIPY_SOLVERS", "scipy")
-
-from fipy import Grid1D  # noqa: E402  (after the solver choice)
-
-from ...physics.material import check_range  # noqa: E402
-from ..options import DEFAULT_DX_FINE, DEFAULT_GROWTH, TransientOptions  # noqa: E402
+from ...physics.material import check_range
+from ..options import DEFAULT_DX_FINE, DEFAULT_GROWTH, TransientOptions
 
 __all__ = ["TransientMesh", "build_mesh", "default_mesh", "default_fine_depth",
            "DEFAULT_DX_FINE", "DEFAULT_GROWTH"]

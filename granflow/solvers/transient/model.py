@@ -41,6 +41,11 @@ physical time the bed relaxes towards (15) with the physical mass (3/2) rho nu.
 
 Discretisation
 --------------
+Each piece below is one term object of :mod:`.momentum_terms` or
+:mod:`.energy_terms`, which assembles it for NumPy (:meth:`evaluate` sums
+the terms) and as FiPy terms (:class:`.fipy_terms.FipyAssembly`); the list
+of a balance is :func:`default_terms`, and ``terms=`` adds to it.
+
 * Unknowns per cell: u_i and phi_i = ln T_i; the flat state vector is
   ``[u_0 .. u_{n-1}, phi_0 .. phi_{n-1}]``.
 * Momentum face stress s_f = eta_eff (u_{i+1} - u_i)/(y_{i+1} - y_i): eta_eff
@@ -81,15 +86,33 @@ from ...physics import closures
 from ...scenes.base import Scene
 from ...scenes.boundaries import check_layout
 from ..options import BOTTOM_CONDITIONS, MODES, TransientOptions
-from .discrete import log_mean_exp, one_sided_weights, steep_factor
+from .assembly import NumpyAssembly
+from .discrete import one_sided_weights
+from .energy_terms import (BedSink, Dissipation, EnergyFlux, FixedWallTemperature, Production,
+                           WallEnergySupply)
 from .evaluation import Evaluation
-from .interface import (L_MIN, bed_conductivities, fast_fractions, locate_crossing,
-                        series_flux)
+from .interface import locate_switch
 from .mesh import DEFAULT_DX_FINE, TransientMesh, default_mesh
+from .momentum_terms import BodyForce, FixedWallVelocity, StressFlux, WallSlip
+from .terms import Term, split_terms
 
-__all__ = ["TransientModel", "BOTTOM_CONDITIONS", "MODES", "default_mesh"]
+__all__ = ["TransientModel", "BOTTOM_CONDITIONS", "MODES", "default_mesh", "default_terms"]
 
 _TINY = 1e-300
+
+
+def default_terms(scene: Scene, slope: float, drive: str = "velocity",
+                  S: float | None = None) -> tuple[Term, ...]:
+    """The terms of the paper's balances for a scene, momentum first.
+
+    ``slope`` is d(ln T)/dy at the fixed wall (:meth:`FixedBumpyWall.log_temperature_slope`).
+    """
+    momentum = [StressFlux(), WallSlip(drive, S), FixedWallVelocity(scene.bottom.velocity)]
+    if scene.has_body_force:
+        momentum.append(BodyForce(scene))
+    energy = [EnergyFlux(), WallEnergySupply(), FixedWallTemperature(slope), Production(),
+              Dissipation(), BedSink()]
+    return tuple(momentum + energy)
 
 
 class TransientModel:
@@ -117,11 +140,18 @@ class TransientModel:
         wall velocity V = u(h) + u_B is an outcome (``profiles(...)["V"]``).
     S : float
         The wall stress for ``drive="stress"``, in (0, 10).
+    terms : sequence of Term, optional
+        Terms added to the balances (after the paper's, :func:`default_terms`).
+
+    Attributes
+    ----------
+    momentum, energy : tuple of Term
+        The terms of each balance (:mod:`.terms`); the residual is their sum.
     """
 
     def __init__(self, scene: Scene, mesh_or_n_cells=None, mode: str = "pseudo",
                  bottom: str | None = None, fine_depth: float | None = None,
-                 drive: str = "velocity", S: float | None = None):
+                 drive: str = "velocity", S: float | None = None, terms=()):
         if not isinstance(scene, Scene):
             raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
         check_layout(scene, "transient")
@@ -144,10 +174,10 @@ class TransientModel:
         if abs(mesh.h - scene.h) > 1e-9 * scene.h:
             raise ValueError(f"mesh length {mesh.h:g} differs from the gap h = {scene.h:g}")
         self.mesh = mesh
-        self._setup()
+        self._setup(tuple(terms) if terms is not None else ())
 
     # ------------------------------------------------------------------ set-up
-    def _setup(self) -> None:
+    def _setup(self, extra) -> None:
         sc, mat, me = self.scene, self.scene.material, self.mesh
         self.mat = mat
         self.opt = sc.options
@@ -178,12 +208,25 @@ class TransientModel:
         # interpolation weight of each interior face between its two centres
         self.w_face = (yf[1:-1] - yc[:-1]) / (yc[1:] - yc[:-1])
         self.dyc = yc[1:] - yc[:-1]
+        self.d_lo = np.concatenate(([yc[0]], self.dyc))  # node distance across faces 0 .. n-1
         # second-order one-sided derivative at y = h from (h, y_{n-1}, y_{n-2})
         self.alpha = one_sided_weights(sc.h, yc[-1], yc[-2])
         # the fixed wall: its velocity and d(ln T)/dy where the bed reaches it
         self.u_0 = self.wall0.velocity
         self.slope0 = self.wall0.log_temperature_slope(self.lam, self.bottom)
         self.nu_E = mat.nu_E
+        # the balances as lists of terms, and the constraints their boundary terms state
+        split = split_terms(default_terms(sc, self.slope0, self.drive, self.S_drive) + extra)
+        self.momentum, self.energy = split["momentum"], split["energy"]
+        self.u_bottom = self.grad_bottom = None
+        for t in self.momentum + self.energy:
+            kind = t.constraint
+            if kind is not None and kind[1] == "bottom":
+                if kind[0] == "value" and t.balance == "momentum":
+                    self.u_bottom = kind[2]
+                elif kind[0] == "gradient" and t.balance == "energy":
+                    self.grad_bottom = kind[2]
+        self.numpy_ready = all(t.has_numpy for t in self.momentum + self.energy)
         self.counters = dict(residual_calls=0, fast_cells=0, cells=0)
 
     @property
@@ -194,6 +237,13 @@ class TransientModel:
     def split(self, state):
         x = np.asarray(state, dtype=float)
         return x[: self.n], x[self.n:]
+
+    def require_numpy(self) -> None:
+        """Raise a ValueError if a term has no NumPy assembly (the FiPy engine carries it)."""
+        missing = [t.name for t in self.momentum + self.energy if not t.has_numpy]
+        if missing:
+            raise ValueError(f"the term(s) {missing} have no NumPy assembly: solve with "
+                             "engine='fipy', which carries them")
 
     # ------------------------------------------------------------------ states
     def rest_state(self, T_scale: float = 0.5) -> np.ndarray:
@@ -211,135 +261,37 @@ class TransientModel:
         return np.concatenate((uc, phic))
 
     # ------------------------------------------------------------------ core
-    def _moving_wall(self, u, phi):
-        """Values at the moving wall: phi_h, T_h, u_h, u'_h, S, u_B (Robin or stress condition)."""
-        top, mat = self.top, self.mat
-        phi_h = phi[-1] + (self.h - self.yc[-1]) * (phi[-1] - phi[-2]) / self.dyc[-1]
-        T_h = math.exp(phi_h)
-        eta_h = float(closures.viscosity(self.p_h, T_h, mat))
-        a0, a1, a2 = self.alpha
-        if self.drive == "velocity":
-            # slip (11) as a Robin condition: u_h + ell u'_h = V
-            ell = float(top.slip_length(T_h, eta_h, self.p_wall))
-            u_h = (self.V - ell * (a1 * u[-1] + a2 * u[-2])) / (1.0 + ell * a0)
-            du_h = a0 * u_h + a1 * u[-1] + a2 * u[-2]
-            S = eta_h * du_h
-        else:
-            # prescribed stress: eta_h u'_h = S (Neumann); V = u_h + u_B is an outcome
-            S = self.S_drive
-            du_h = S / eta_h
-            u_h = (du_h - a1 * u[-1] - a2 * u[-2]) / a0
-        u_B = float(top.slip(S, T_h, self.p_wall))
-        return phi_h, T_h, u_h, du_h, S, u_B
-
-    def _wall_kappa(self, nu_h, T_h, du_h, L_h) -> float:
-        """Bed conductivity when the bed reaches the moving wall: (13)/(25) with the wall's state."""
-        L_w = max(float(self.bed.correlation_length(nu_h, T_h, du_h, L_fast=L_h)), L_MIN)
-        Q_w = float(self.bed.energy_flux(self.p_h, T_h, L_w))
-        return self.bed.conductivity(Q_w, T_h, self.lam)
-
     def evaluate(self, state, full: bool = False) -> Evaluation:
         """All discrete quantities at a state (fluxes, sources, residual, interface...).
 
-        With ``full`` the magnitudes of the terms of each balance
-        (``scale_u``, ``scale_E``) are included.
+        The NumPy assembly of the terms: momentum terms, the switch at nu_E
+        (:func:`.interface.locate_switch`), energy terms. With ``full`` the
+        magnitudes of the terms of each balance (``scale_u``, ``scale_E``) are included.
         """
-        n = self.n
-        mat, opt = self.mat, self.opt
-        u, phi = self.split(state)
+        a = NumpyAssembly(self, state, full)
         self.counters["residual_calls"] += 1
-        T = np.exp(phi)
-        # ---- moving wall (y = h)
-        phi_h, T_h, u_h, du_h, S, u_B = self._moving_wall(u, phi)
-        nu_h, _ = closures.nu_from_pressure(self.p_h, T_h, mat)
-        D = phi - self.phisw_n[:-1]
-        D_h = phi_h - self.phisw_n[-1]
-        # Eq. (7) at the wall, also when the bed reaches it: the delta -> 0 limit of the
-        # fast-flow wall condition (as in the BVP's state without fast flow)
-        L_h = max(float(closures.correlation_length(nu_h, T_h, du_h, mat, opt)), L_MIN)
-        Q_B = float(self.top.energy_supply(S, u_B, T_h, L_h, self.p_wall))
-        # ---- fixed wall (y = 0)
-        phi_0 = phi[0] - self.yc[0] * self.slope0
-        # ---- momentum fluxes F = r^2 s at faces
-        phi_face = phi[:-1] + self.w_face * (phi[1:] - phi[:-1])
-        sqT_eff = log_mean_exp(0.5 * phi[:-1], 0.5 * phi[1:])
-        eta_f = closures.viscosity(self.p_f[1:-1], sqT_eff ** 2, mat)
-        s_f = eta_f * (u[1:] - u[:-1]) / self.dyc
-        sqT0_eff = float(log_mean_exp(0.5 * phi_0, 0.5 * phi[0]))
-        s_0 = float(closures.viscosity(self.p_f[0], sqT0_eff ** 2, mat)) * (u[0] - self.u_0) / self.yc[0]
-        F = np.empty(n + 1)
-        F[0] = self.r_f2[0] * s_0
-        F[1:-1] = self.r_f2[1:-1] * s_f
-        F[-1] = self.r_f2[-1] * S
-        R_u = (F[1:] - F[:-1]) / (self.r_c2 * self.dx)
-        if self.f_c is not None:
-            R_u = R_u + self.f_c
-        # ---- switch: crossings between nodes (centres + wall), bed conductivities
-        Dn = np.append(D, D_h)
-        fastn = Dn > 0
-        seg_cross = np.nonzero(fastn[:-1] != fastn[1:])[0]      # segment k: nodes k, k+1
-        # centre stress and shear rate (used by sources and the interface)
-        s_c = 0.5 * (F[:-1] + F[1:]) / self.r_c2
-        crossings = [locate_crossing(self, int(k), Dn, F, up=bool(fastn[k + 1])) for k in seg_cross]
-        kappa_c, kappa_wall = bed_conductivities(self.yf[:-1], crossings,
-                                                 lambda: self._wall_kappa(nu_h, T_h, du_h, L_h))
-        fast_frac = fast_fractions(self, fastn, crossings)
-        # ---- energy fluxes at faces
-        Q = np.empty(n + 1)
-        Q[-1] = self.top.energy_flux(Q_B)
-        T_face = np.exp(phi_face) * steep_factor(phi[1:] - phi[:-1])
-        dphi = (phi[1:] - phi[:-1]) / self.dyc
-        fast_face = fastn[:-2] & fastn[1:-1]
-        k_face = kappa_c[1:].copy()             # bed on both sides: the region of the upper cell
-        jf = np.nonzero(fast_face)[0]           # fast closures only on fast faces
-        if jf.size:
-            k_face[jf] = closures.conductivity(
-                closures.nu2g0_from_pressure(self.p_f[1:-1][jf], T_face[jf], mat), T_face[jf], mat)
-        Q[1:-1] = -k_face * T_face * dphi
-        for c in crossings:
-            if c.k + 1 < n:
-                Q[c.k + 1] = series_flux(self, c, phi, kappa_c[c.k] if c.up else kappa_c[c.k + 1])
-        T0 = math.exp(phi_0)
-        if fastn[0]:
-            k0 = float(closures.conductivity(closures.nu2g0_from_pressure(self.p_f[0], T0, mat), T0, mat))
-        else:
-            k0 = kappa_c[0]
-        Q[0] = -k0 * T0 * self.slope0
-        # ---- sources
-        idx = np.nonzero(fast_frac > 0)[0]
-        P = np.zeros(n)
-        G = np.zeros(n)
-        self.counters["fast_cells"] += idx.size
+        for t in self.momentum:
+            t.numpy(a)
+        w = a.wall
+        a.switch = sw = locate_switch(self, a.phi, w.phi_h, a.F, w)
+        for t in self.energy:
+            t.numpy(a)
+        n = self.n
+        self.counters["fast_cells"] += int(np.count_nonzero(sw.fast_frac > 0))
         self.counters["cells"] += n
-        if idx.size:
-            Ti, pi = T[idx], self.p_c[idx]
-            eta_i = closures.viscosity(pi, Ti, mat)
-            du_i = s_c[idx] / eta_i
-            nu_i, _ = closures.nu_from_pressure(pi, Ti, mat)
-            L_i = np.maximum(closures.correlation_length(nu_i, Ti, du_i, mat, opt), L_MIN)
-            n2g_i = closures.nu2g0_from_pressure(pi, Ti, mat)
-            P[idx] = s_c[idx] * du_i
-            G[idx] = closures.dissipation(n2g_i, Ti, L_i, mat)
-        # bed sink: integral of T over the cell with the exponential interpolant
-        phi_lo = np.empty(n)
-        phi_lo[0] = phi_0
-        phi_lo[1:] = phi_face
-        phi_hi = np.empty(n)
-        phi_hi[:-1] = phi_face
-        phi_hi[-1] = phi_h
-        Tint = self.half_lo * log_mean_exp(phi_lo, phi) + self.half_hi * log_mean_exp(phi, phi_hi)
-        sink = (1.0 - fast_frac) * kappa_c * Tint / (self.lam ** 2 * self.dx)
-        src = fast_frac * (P - G) - sink
-        R_E = -(Q[1:] - Q[:-1]) / self.dx + src
-        ev = Evaluation(R_u=R_u, R_E=R_E, F=F, Q=Q, S=S, u_h=u_h, u_B=u_B, T_h=T_h, phi_h=phi_h,
-                        nu_h=float(nu_h), Q_B=Q_B, L_h=L_h, crossings=crossings, kappa=kappa_c,
-                        kappa_wall=kappa_wall, fast_frac=fast_frac, T=T, P=P, G=G, sink=sink, T0=T0)
+        F, Q = a.F, a.Q
+        R_u = (F[1:] - F[:-1]) / (self.r_c2 * self.dx) + a.src_u
+        R_E = -(Q[1:] - Q[:-1]) / self.dx + a.src_E
+        zeros = np.zeros(n)
+        ev = Evaluation(R_u=R_u, R_E=R_E, F=F, Q=Q, S=w.S, u_h=w.u_h, u_B=w.u_B, T_h=w.T_h,
+                        phi_h=w.phi_h, nu_h=w.nu_h, Q_B=w.Q_B, L_h=w.L_h,
+                        crossings=sw.crossings, kappa=sw.kappa, kappa_wall=sw.kappa_wall,
+                        fast_frac=sw.fast_frac, T=a.T, P=zeros if a.P is None else a.P,
+                        G=zeros if a.G is None else a.G, sink=zeros if a.sink is None else a.sink,
+                        T0=math.exp(a.phi_f[0]))
         if full:
-            ev.scale_u = (np.abs(F[1:]) + np.abs(F[:-1])) / (self.r_c2 * self.dx)
-            if self.f_c is not None:
-                ev.scale_u = ev.scale_u + np.abs(self.f_c)
-            ev.scale_E = ((np.abs(Q[1:]) + np.abs(Q[:-1])) / self.dx
-                          + fast_frac * (P + G) + sink)
+            ev.scale_u = (np.abs(F[1:]) + np.abs(F[:-1])) / (self.r_c2 * self.dx) + a.mag_u
+            ev.scale_E = (np.abs(Q[1:]) + np.abs(Q[:-1])) / self.dx + a.mag_E
         return ev
 
     # ------------------------------------------------------------------ public API

@@ -14,6 +14,7 @@ from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, Steady
 from ..options import TransientOptions
 from .mesh import DEFAULT_GROWTH, default_fine_depth, default_mesh
 from .model import TransientModel
+from .fipy_engine import fipy_pseudo_transient
 from .stepping import integrate, pseudo_transient
 
 log = logging.getLogger(__name__)
@@ -23,7 +24,7 @@ __all__ = ["solve_transient"]
 _MAX_REMESH = 2
 
 
-def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=None,
+def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=None, terms=(),
                     **options) -> SteadyState:
     """Steady state of a scene by time stepping the finite-volume equations.
 
@@ -42,9 +43,15 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         the cell centres.
     callback : callable, optional
         Called after each step with a dict (step, dt, residual, delta, S).
+    terms : sequence of Term, optional
+        Terms added to the model's balances (:mod:`.terms`); a term written
+        in FiPy form only is carried by ``engine="fipy"`` alone.
     **options
         The fields of :class:`granflow.solvers.options.TransientOptions`, with
-        their defaults and ranges there: ``mode`` ("pseudo": pseudo-transient
+        their defaults and ranges there: ``engine`` ("numpy": Newton steps on
+        the NumPy assembly of the terms, the default; "fipy": FiPy's sweeps of
+        the FiPy equations of the same terms, ``sweeps`` per step, bounded by
+        ``max_steps`` and ``max_seconds``), ``mode`` ("pseudo": pseudo-transient
         continuation with local time steps, the fastest; "physical":
         time-accurate implicit steps with the physical mass rho nu,
         (3/2) rho nu, the true start-up in units d (rho_p/P)^1/2, until the
@@ -69,13 +76,16 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     Returns
     -------
     SteadyState
-        method "transient"; ``info`` holds steps, residual, n_cells,
-        converged, remeshes, history and the final state vector ``state``.
+        method "transient"; ``info`` holds engine, steps, sweeps (FiPy sweeps,
+        0 for the NumPy engine), residual, n_cells, converged, remeshes,
+        history and the final state vector ``state`` (and ``fipy_suite``, the
+        FiPy solver suite, for the FiPy engine).
     """
     t0 = time.perf_counter()
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
     opts = TransientOptions.from_kwargs(**options)
+    engine = opts.engine
     mode, tol, max_steps, n_cells = opts.mode, opts.tol, opts.max_steps, opts.n_cells
     bottom = scene.bottom.thermal if opts.bottom is None else opts.bottom
     drive, S_drive = opts.drive, opts.S
@@ -99,14 +109,27 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     if dx_max is not None:
         mesh_kw["dx_max"] = check_range("dx_max", dx_max, 0.0, scene.h, high_open=False)
     mesh = default_mesh(scene, **mesh_kw)
-    model = TransientModel(scene, mesh, mode=mode, bottom=bottom, drive=drive, S=S_drive)
+    model = TransientModel(scene, mesh, mode=mode, bottom=bottom, drive=drive, S=S_drive, terms=terms)
+    if engine == "numpy":
+        model.require_numpy()
     x0 = _initial_state(model, initial)
     x0 = _perturb(model, x0, perturbation)
     total_steps = 0
+    total_sweeps = 0
     calls = 0
     remeshes = 0
     history = []
     physical = None
+    deadline = t0 + opts.max_seconds
+
+    def relax(model, x0, steps_left, warm):
+        budget = dict(tol=tol, max_steps=steps_left, callback=callback,
+                      dt0=_first_step(dt0, mode, warm),
+                      max_seconds=max(deadline - time.perf_counter(), 0.0))
+        if engine == "fipy":
+            return fipy_pseudo_transient(model, x0, sweeps=opts.sweeps, **budget)
+        return pseudo_transient(model, x0, **budget)
+
     with np.errstate(all="ignore"):
         if mode == "physical":
             times, states, physical = integrate(
@@ -120,10 +143,9 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
                 log.info("physical stepping failed (%s); continuing with continuation steps",
                          physical["message"])
         for attempt in range(_MAX_REMESH + 1):
-            out = pseudo_transient(model, x0, tol=tol, max_steps=max(max_steps - total_steps, 0),
-                                   dt0=_first_step(dt0, mode, initial is not None or attempt > 0),
-                                   callback=callback)
+            out = relax(model, x0, max(max_steps - total_steps, 0), initial is not None or attempt > 0)
             total_steps += out["steps"]
+            total_sweeps += out.get("sweeps", 0)
             history.extend(out["history"])
             if not out["converged"] or not remesh or attempt == _MAX_REMESH:
                 break
@@ -137,7 +159,8 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
                      prof["delta"], mesh.fine_depth)
             mesh_kw["fine_depth"] = depth
             mesh = default_mesh(scene, **mesh_kw)
-            new = TransientModel(scene, mesh, mode=mode, bottom=bottom, drive=drive, S=S_drive)
+            new = TransientModel(scene, mesh, mode=mode, bottom=bottom, drive=drive, S=S_drive,
+                                 terms=terms)
             x0 = new.state_from_profiles(prof["y"], prof["u"], prof["T"])
             calls += model.counters["residual_calls"]
             model = new
@@ -148,19 +171,23 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     if converged:
         status = STATUS_SUCCESS
         message = (f"converged: relative residual {out['residual']:.2e} < tol {tol:g} after "
-                   f"{total_steps} steps" + (f" ({remeshes} remesh)" if remeshes else ""))
+                   f"{total_steps} steps" + (f" ({total_sweeps} FiPy sweeps)" if engine == "fipy" else "")
+                   + (f" ({remeshes} remesh)" if remeshes else ""))
         if prof["delta"] >= scene.h * (1 - 1e-9):
             message += ("; the fast flow fills the whole gap (no bed): the bottom condition "
                         f"({bottom!r}) then acts on the fast flow, outside the paper's model")
-    elif total_steps >= max_steps:
+    elif total_steps >= max_steps or out.get("budget"):
         status, message = STATUS_NOT_CONVERGED, out["message"]
     else:
         status, message = STATUS_FAILED, out["message"]
-    info = dict(steps=total_steps, residual=out["residual"], n_cells=model.n, converged=converged,
+    info = dict(engine=engine, steps=total_steps, sweeps=total_sweeps, residual=out["residual"],
+                n_cells=model.n, converged=converged,
                 remeshes=remeshes, mode=mode, bottom=bottom, drive=drive, V=prof["V"], fine_depth=mesh.fine_depth,
                 dx_fine=mesh.dx_fine, growth=mesh_kw.get("growth", DEFAULT_GROWTH),
                 dx_max=mesh_kw.get("dx_max", scene.decay_length), history=history, rejected=out.get("rejected", 0),
                 state=x.copy(), y_E=prof["y_E"], residual_calls=calls + model.counters["residual_calls"])
+    if engine == "fipy":
+        info["fipy_suite"] = out.get("suite")
     if physical is not None:
         info["physical_time"] = float(physical["t"])
         info["physical_steps"] = int(physical["steps"])

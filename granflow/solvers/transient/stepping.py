@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 
 import numpy as np
 import scipy.sparse as sp
@@ -131,13 +132,17 @@ def _norm(rel):
 
 
 def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e12,
-                     ser_cap=4.0, callback=None, max_retries=12, jac_age=5):
+                     ser_cap=4.0, callback=None, max_retries=12, jac_age=5, max_seconds=math.inf):
     """Pseudo-transient continuation to the steady state of ``model`` from x0.
+
+    Bounded by ``max_steps`` steps and ``max_seconds`` of wall time.
 
     Returns
     -------
-    dict with x, converged, steps, residual (max relative), history, message.
+    dict with x, converged, steps, residual (max relative), history, message,
+    budget (True when a budget ran out).
     """
+    t_start = time.perf_counter()
     x = np.asarray(x0, dtype=float).copy()
     if dt0 is None:
         dt0 = 10.0 if model.mode == "pseudo" else 1.0
@@ -155,9 +160,16 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     rejected = 0
     message = ""
     J, age, improving = None, 0, True
+    budget = False
     for steps in range(1, max_steps + 1):
         if rmax < tol:
             steps -= 1
+            break
+        if time.perf_counter() - t_start > max_seconds:
+            steps -= 1
+            budget = True
+            message = (f"not converged: relative residual {rmax:.2e} when the time budget of "
+                       f"{max_seconds:g} s ran out")
             break
         if J is None or age >= jac_age or not improving:
             J = jacobian(model, x, R, ev)
@@ -216,9 +228,10 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     if converged:
         message = f"converged: relative residual {rmax:.2e} < tol {tol:g} after {steps} steps"
     elif not message:
+        budget = True
         message = f"not converged: relative residual {rmax:.2e} after {steps} steps (max_steps)"
     return dict(x=x, converged=converged, steps=steps, residual=rmax, history=history,
-                message=message, rejected=rejected, ev=ev)
+                message=message, rejected=rejected, ev=ev, budget=budget and not converged)
 
 
 def _newton_implicit_euler(model, x_old, M, dt, x_guess, tol_newton, max_iter, J=None):

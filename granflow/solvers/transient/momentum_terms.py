@@ -1,0 +1,182 @@
+"""The terms of the momentum balance, nu du/dt = r^-2 d/dy (r^2 eta du/dy) + f.
+
+Each term assembles itself for NumPy (:meth:`numpy`) and for FiPy
+(:meth:`fipy`, :meth:`refresh`); see :mod:`.terms`. In FiPy the balance is
+written times r^2 (``DiffusionTerm`` with the face coefficient r_f^2 eta_f,
+sources times r_c^2), so its residual is the NumPy one times r_c^2 dx.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ...physics import closures
+from .assembly import WallState, wall_correlation_length
+from .discrete import log_mean_exp
+from .terms import Term
+
+__all__ = ["StressFlux", "WallSlip", "FixedWallVelocity", "BodyForce"]
+
+
+class StressFlux(Term):
+    """The shear stress s = eta u' through the faces, Eq. (3) with (2) (= (14)/(26) in the bed).
+
+    At each face between two nodes (cell centres, or the fixed wall and the
+    first centre where u is constrained) eta is the viscosity
+    :func:`~granflow.physics.closures.viscosity` at T_eff, with T_eff^1/2 the
+    logarithmic mean of the two nodes' T^1/2: the exact harmonic mean of
+    1/eta ~ T^1/2 for ln T linear between them, so the bed velocity,
+    u' ~ T^1/2, is exact on coarse cells. The flux is r_f^2 eta (u_b - u_a)/d.
+    """
+
+    balance = "momentum"
+    name = "shear stress"
+
+    def numpy(self, a) -> None:
+        m = a.m
+        u, phi = a.u, a.phi
+        lo = np.empty(m.n)                   # ln T below each face 0 .. n-1
+        lo[0] = a.phi_f[0]
+        lo[1:] = phi[:-1]
+        sqT = log_mean_exp(0.5 * lo, 0.5 * phi)
+        eta = closures.viscosity(m.p_f[:-1], sqT * sqT, m.mat)
+        ulo = np.empty(m.n)
+        ulo[0] = 0.0 if m.u_bottom is None else m.u_bottom
+        ulo[1:] = u[:-1]
+        a.F[:-1] = m.r_f2[:-1] * eta * (u - ulo) / m.d_lo
+        if m.u_bottom is None:
+            a.F[0] = 0.0                     # a boundary-flux term supplies it
+
+    def fipy(self, f):
+        from fipy import DiffusionTerm, FaceVariable
+        self._coeff = FaceVariable(mesh=f.mesh, value=0.0)
+        return DiffusionTerm(coeff=self._coeff, var=f.u)
+
+    def refresh(self, f) -> None:
+        below, above = f.face_neighbours(f.phi.value, f.phi_face)
+        sqT = log_mean_exp(0.5 * below, 0.5 * above)
+        self._coeff.setValue(f.r_f2 * closures.viscosity(f.p_f, sqT * sqT, f.mat))
+
+    def fipy_flux(self, f):
+        """The face fluxes r^2 s of the current FiPy state (zero where the face is not assembled)."""
+        return np.asarray(self._coeff.value) * np.asarray(f.u.faceGrad.value)[0]
+
+
+class WallSlip(Term):
+    """The moving bumpy wall at y = h: Richman's slip (11) as a Robin condition.
+
+    With the slip length l of the wall (u_B = l u'), u_h + l u'_h = V, and
+    the second-order one-sided derivative u'_h = a0 u_h + a1 u_{n-1} +
+    a2 u_{n-2}, eliminating u_h (FiPy's recipe for a Robin condition) gives
+    the wall flux r_h^2 eta_h (a0 V + a1 u_{n-1} + a2 u_{n-2}) / (1 + l a0).
+    T_h is phi extrapolated linearly to the wall. Under ``drive="stress"``
+    the wall flux is r_h^2 S (a Neumann condition) and V = u_h + u_B is an
+    outcome.
+
+    In FiPy the part in u_{n-1} is an ``ImplicitSourceTerm`` on the wall
+    cell and the rest an explicit boundary flux (the divergence of a face
+    vector on the wall face), as in FiPy's documented Robin condition; the
+    u_{n-2} part is lagged by one sweep.
+    """
+
+    balance = "momentum"
+    name = "wall slip (11)"
+
+    def __init__(self, drive: str = "velocity", S: float | None = None):
+        self.drive = drive
+        self.S = S
+
+    def _state(self, g, phi_h, u1, u2) -> WallState:
+        """The wall state from phi_h and the two top cells' u (``g``: model or FiPy assembly)."""
+        top, mat = g.top, g.mat
+        T_h = math.exp(phi_h)
+        eta_h = float(closures.viscosity(g.p_h, T_h, mat))
+        a0, a1, a2 = g.alpha
+        if self.drive == "velocity":
+            ell = float(top.slip_length(T_h, eta_h, g.p_wall))
+            u_h = (top.velocity - ell * (a1 * u1 + a2 * u2)) / (1.0 + ell * a0)
+            du_h = a0 * u_h + a1 * u1 + a2 * u2
+            S = eta_h * du_h
+        else:
+            S = self.S
+            du_h = S / eta_h
+            u_h = (du_h - a1 * u1 - a2 * u2) / a0
+        u_B = float(top.slip(S, T_h, g.p_wall))
+        nu_h, _ = closures.nu_from_pressure(g.p_h, T_h, mat)
+        L_h = wall_correlation_length(nu_h, T_h, du_h, mat, g.opt)
+        return WallState(phi_h, T_h, eta_h, u_h, du_h, S, u_B, float(nu_h), L_h)
+
+    def numpy(self, a) -> None:
+        m = a.m
+        a.wall = w = self._state(m, float(a.phi_f[-1]), a.u[-1], a.u[-2])
+        a.F[-1] = m.r_f2[-1] * w.S
+
+    def fipy(self, f):
+        from fipy import FaceVariable, ImplicitSourceTerm
+        self._g = FaceVariable(mesh=f.mesh, rank=1, value=0.0)     # explicit wall flux
+        self._c = FaceVariable(mesh=f.mesh, rank=1, value=0.0)     # its coefficient of u_{n-1}
+        return self._g.divergence, ImplicitSourceTerm(coeff=self._c.divergence, var=f.u)
+
+    def refresh(self, f) -> None:
+        u = f.u.value
+        T_h = math.exp(f.phi_face[-1])
+        eta_h = float(closures.viscosity(f.p_h, T_h, f.mat))
+        a0, a1, a2 = f.alpha
+        if self.drive == "velocity":
+            ell = float(f.top.slip_length(T_h, eta_h, f.p_wall))
+            w = f.r_h2 * eta_h / (1.0 + ell * a0)
+            g, c = w * (a0 * f.top.velocity + a2 * u[-2]), w * a1
+        else:
+            g, c = f.r_h2 * self.S, 0.0
+        self._g.setValue(f.on_top_face(g))
+        self._c.setValue(f.on_top_face(c))
+
+    def fipy_flux(self, f):
+        """The wall flux r_h^2 S of the current FiPy state; sets the wall state ``f.wall``."""
+        u = f.u.value
+        f.wall = w = self._state(f, float(f.phi_face[-1]), float(u[-1]), float(u[-2]))
+        out = np.zeros(f.n + 1)
+        out[-1] = f.r_h2 * w.S
+        return out
+
+
+class FixedWallVelocity(Term):
+    """The fixed wall at y = 0 where the bed reaches it: u(0) = its velocity (no slip).
+
+    A value constraint: the stress flux of the bottom face takes it (FiPy:
+    ``u.constrain``).
+    """
+
+    balance = "momentum"
+    name = "fixed wall velocity"
+
+    def __init__(self, velocity: float = 0.0):
+        self.velocity = float(velocity)
+        self.constraint = ("value", "bottom", self.velocity)
+
+    def numpy(self, a) -> None:
+        """Nothing to add: :class:`StressFlux` applies the constraint on the bottom face."""
+
+    def fipy(self, f):
+        f.u.constrain(self.velocity, f.mesh.facesLeft)
+        return None
+
+
+class BodyForce(Term):
+    """A body force f(y) along the flow per unit volume (the scene's :meth:`~Scene.body_force`)."""
+
+    balance = "momentum"
+    name = "body force"
+
+    def __init__(self, scene):
+        self.scene = scene
+
+    def numpy(self, a) -> None:
+        a.add_source("momentum", a.m.f_c)
+
+    def fipy(self, f):
+        from fipy import CellVariable
+        force = np.asarray(self.scene.body_force(f.yc), dtype=float)
+        return CellVariable(mesh=f.mesh, value=f.w_u * force)

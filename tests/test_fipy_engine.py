@@ -1,0 +1,93 @@
+"""The FiPy engine: FiPy's sweeps of the FiPy terms, against the NumPy engine on the same mesh.
+
+The paper's cases and the whole benchmark sweep, against the BVP too, are in
+validation/bench_transient.py; here a small gap keeps it fast.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import granflow
+from granflow.cli import main as cli_main
+from granflow.scenes import Annular, Planar
+from granflow.solvers.transient import solve_transient
+from granflow.solvers.transient.fipy_terms import linear_solver, solver_suite
+
+SMALL = dict(dx_fine=0.25)
+
+
+@pytest.fixture(scope="module")
+def both():
+    sc = Annular(h=8.0, V=1.2)
+    return (solve_transient(sc, **SMALL), solve_transient(sc, engine="fipy", **SMALL))
+
+
+def test_fipy_engine_converges_from_rest_to_the_numpy_engines_state(both):
+    a, b = both
+    assert a.success and b.success, (a.message, b.message)
+    assert b.info["n_cells"] == a.info["n_cells"] and b.info["fine_depth"] == a.info["fine_depth"]
+    assert abs(b.delta - a.delta) <= 1e-3 * max(a.delta, 1.0)
+    assert abs(b.S / a.S - 1.0) <= 1e-4
+    assert b.info["residual"] < 1e-9                      # the same stopping rule
+    np.testing.assert_allclose(b.u, a.u, rtol=1e-6, atol=1e-9 * a.scene.V)
+    np.testing.assert_allclose(np.log(b.T), np.log(a.T), atol=1e-6)
+
+
+def test_fipy_engine_reports_engine_and_sweeps(both):
+    a, b = both
+    assert a.info["engine"] == "numpy" and a.info["sweeps"] == 0
+    assert b.info["engine"] == "fipy" and b.method == "transient"
+    assert b.info["sweeps"] == 3 * b.info["steps"] > 0             # three sweeps per step
+    assert b.info["fipy_suite"] == solver_suite()
+    assert "FiPy sweeps" in b.message
+
+
+def test_fipy_engine_warm_started_from_the_numpy_state_needs_few_steps(both):
+    a, _ = both
+    c = solve_transient(a.scene, engine="fipy", initial=a, **SMALL)
+    assert c.success and c.info["steps"] <= 3, c.message
+    assert c.S == pytest.approx(a.S, rel=1e-9)
+
+
+@pytest.mark.parametrize("budget,words", [(dict(max_steps=3), "after 3 steps"),
+                                          (dict(max_seconds=1e-3), "time budget")])
+def test_fipy_engine_is_bounded_and_says_why(budget, words):
+    res = solve_transient(Planar(h=10.0, V=1.0), engine="fipy", **SMALL, **budget)
+    assert res.success is False and res.status == 1
+    assert "not converged" in res.message and words in res.message
+    assert res.info["steps"] <= 3
+    assert math.isfinite(res.S) and math.isfinite(res.delta)
+    assert np.all(np.isfinite(res.u)) and np.all(np.isfinite(res.T))
+
+
+def test_physical_mode_is_refused_by_the_fipy_engine():
+    with pytest.raises(ValueError, match="engine = 'fipy'"):
+        solve_transient(Planar(), engine="fipy", mode="physical")
+
+
+def test_the_cli_takes_the_engine(capsys):
+    code = cli_main(["solve", "planar", "--h", "10", "--V", "0.1", "--method", "transient",
+                     "--engine", "fipy", "--max-steps", "2", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 1 and not out["success"] and "not converged" in out["message"]
+    assert out["info"]["engine"] == "fipy" and out["info"]["sweeps"] == 6
+
+
+def test_fipy_is_configured_without_touching_the_environment():
+    """Importing the solver sets no FIPY_SOLVERS; a user's choice is what FiPy loads."""
+    code = ("import os, granflow.solvers.transient as t, fipy.solvers as s; "
+            "from granflow.solvers.transient.fipy_terms import linear_solver; "
+            "print(os.environ.get('FIPY_SOLVERS'), s.solver_suite, type(linear_solver()).__module__)")
+    env = {k: v for k, v in __import__("os").environ.items() if k != "FIPY_SOLVERS"}
+    out = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True,
+                         text=True, env=env, check=True).stdout.split()
+    assert out[0] == "None"
+    assert out[2].startswith(f"fipy.solvers.{out[1]}")
+    assert type(linear_solver()).__module__.startswith(f"fipy.solvers.{solver_suite()}")
+    assert granflow.solvers.METHODS["transient"].options.CHOICES["engine"] == ("numpy", "fipy")
