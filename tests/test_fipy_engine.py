@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import json
 import math
+import runpy
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +22,7 @@ from granflow.solvers.transient import solve_transient
 from granflow.solvers.transient.fipy_terms import linear_solver, solver_suite
 
 SMALL = dict(dx_fine=0.25)
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 @pytest.fixture(scope="module")
@@ -91,3 +94,27 @@ def test_fipy_is_configured_without_touching_the_environment():
     assert out[2].startswith(f"fipy.solvers.{out[1]}")
     assert type(linear_solver()).__module__.startswith(f"fipy.solvers.{solver_suite()}")
     assert granflow.solvers.METHODS["transient"].options.CHOICES["engine"] == ("numpy", "fipy")
+
+
+def test_add_a_term_example(monkeypatch, tmp_path, capsys):
+    """The example's FiPy-only term, checked against the same term assembled by NumPy."""
+    monkeypatch.setenv("GRANFLOW_QUICK", "1")
+    monkeypatch.setenv("GRANFLOW_OUTPUT", str(tmp_path))
+    ns = runpy.run_path(str(EXAMPLES / "add_a_term.py"), run_name="__main__")
+    assert (tmp_path / "add_a_term.png").stat().st_size > 1000
+    assert "engine='fipy'" in ns["refused"] and "side-wall dissipation" in capsys.readouterr().out
+    plain, (r,) = ns["plain"], ns["results"]
+    res, W = r["res"], r["W"]
+    assert plain.success and res.success, (plain.message, res.message)
+    assert res.delta < plain.delta and res.S > plain.S           # the walls cool the fast flow
+
+    class WithNumpy(ns["SideWallDissipation"]):
+        def numpy(self, a):            # the same sink, assembled by NumPy
+            m = a.m
+            a.add_source("energy", -self.K * a.switch.fast_frac * m.p_c * np.sqrt(a.T))
+
+    sc = res.scene
+    by_numpy = solve_transient(sc, terms=[WithNumpy(W, sc.material)], initial=res, **ns["MESH"])
+    assert by_numpy.success, by_numpy.message
+    assert abs(by_numpy.delta - res.delta) <= 1e-3 * max(res.delta, 1.0)
+    assert abs(by_numpy.S / res.S - 1.0) <= 1e-4
