@@ -7,20 +7,27 @@ validation/results/transient_benchmark.json; a table is printed.
 
 1. Accuracy sweep (issue 3): both paper sets over V in [0.7, 5], g in
    [0.05, 0.5], h from 30 to 200, and the delta = 0 states (planar V = 0.2, the
-   Fig. 7 cases V = 0.0015, g = 0.24, h = 4, 7, 10): default resolution, from rest.
+   Fig. 7 cases V = 0.0015, g = 0.24, h = 4, 7, 10): default resolution, from rest,
+   with both engines (NumPy Newton steps and FiPy sweeps).
    Criteria: delta within max(1e-3 delta, 0.01), S within 1e-3 relative, u within
-   1e-3 V in the fast flow and 1e-2 relative in the bed down to u/V = 1e-6.
+   1e-3 V in the fast flow and 1e-2 relative in the bed down to u/V = 1e-6; the
+   FiPy engine also against the NumPy engine on the same mesh: delta within
+   1e-3 max(delta, 1), S within 1e-4 relative.
 2. Grid convergence: five or more resolutions (fine spacing, bed growth and
-   largest bed cell refined together), errors against a tight BVP, fitted orders.
-3. Work-precision: error in S against run time for the transient solver at those
-   resolutions and for the BVP at several tolerances, and the transient/BVP time
-   ratio at equal accuracy.
-4. Speed at the default resolution: from rest, warm-started from the solution at
-   a neighbouring V (V - 0.1), the residual and its share of fast cells, and
-   what the skips save (coloured Jacobian against a column-by-column one;
-   Jacobian reuse between steps; warm start), and the FiPy-term residual for
-   comparison.
+   largest bed cell refined together), errors against a tight BVP, fitted
+   orders; both engines at each resolution.
+3. Work-precision: error in S against run time for both engines at those
+   resolutions (and the FiPy engine's sweeps) and for the BVP at several
+   tolerances, and the time ratios at equal accuracy.
+4. Speed at the default resolution: from rest (both engines and the BVP,
+   alternated in the same run), warm-started from the solution at a
+   neighbouring V (V - 0.1), the residual of each assembly and its share of
+   fast cells, and what the skips save (coloured Jacobian against a
+   column-by-column one; Jacobian reuse between steps; warm start).
 5. Physical mode from rest against pseudo mode.
+
+Timings are single-threaded when run as below (OPENBLAS_NUM_THREADS=1);
+the load average of the machine is recorded before and after.
 """
 
 from __future__ import annotations
@@ -45,7 +52,7 @@ from granflow.solvers.bvp import solve_bvp  # noqa: E402
 from granflow.solvers.fast_layer import FastLayer  # noqa: E402
 from granflow.solvers.transient import TransientModel, default_mesh, solve_transient  # noqa: E402
 from granflow.solvers.transient import stepping  # noqa: E402
-from granflow.solvers.transient.fipy_terms import fipy_residuals  # noqa: E402
+from granflow.solvers.transient.fipy_terms import FipyAssembly  # noqa: E402
 
 RESULTS = os.path.join(HERE, "results", "transient_benchmark.json")
 
@@ -120,20 +127,34 @@ def sweep_cases(quick):
     return cases
 
 
+def _passed(res, ref, e):
+    tol_d = max(1e-3 * ref.delta, 0.01)
+    return bool(res.success and e and e["delta"] <= tol_d and e["S"] <= 1e-3
+                and e["u_fast"] <= 1e-3 and e["u_bed"] <= 1e-2)
+
+
 def run_sweep(quick):
     rows = []
     for label, sc in sweep_cases(quick):
         ref, t_bvp = timed(lambda: solve_bvp(sc))
         res, t_fv = timed(lambda: solve_transient(sc))
+        fp, t_fp = timed(lambda: solve_transient(sc, engine="fipy"))
         e = errors(res, ref) if res.success and ref.success else {}
-        tol_d = max(1e-3 * ref.delta, 0.01)
-        ok = bool(res.success and e and e["delta"] <= tol_d and e["S"] <= 1e-3
-                  and e["u_fast"] <= 1e-3 and e["u_bed"] <= 1e-2)
+        ef = errors(fp, ref) if fp.success and ref.success else {}
+        same = bool(fp.success and res.success and fp.info["n_cells"] == res.info["n_cells"]
+                    and abs(fp.delta - res.delta) <= 1e-3 * max(res.delta, 1.0)
+                    and abs(fp.S / res.S - 1.0) <= 1e-4)
         rows.append(dict(set=label, scene=sc.kind, h=sc.h, V=sc.V, g=getattr(sc, "g", 0.0),
                          delta_bvp=ref.delta, S_bvp=ref.S, delta=res.delta, S=res.S,
                          success=bool(res.success), steps=res.info.get("steps"),
                          n_cells=res.info.get("n_cells"), remeshes=res.info.get("remeshes"),
-                         t_transient=t_fv, t_bvp=t_bvp, errors=e, delta_tol=tol_d, passed=ok))
+                         t_transient=t_fv, t_bvp=t_bvp, errors=e,
+                         delta_tol=max(1e-3 * ref.delta, 0.01), passed=_passed(res, ref, e),
+                         fipy=dict(success=bool(fp.success), delta=fp.delta, S=fp.S, seconds=t_fp,
+                                   steps=fp.info.get("steps"), sweeps=fp.info.get("sweeps"),
+                                   errors=ef, passed=_passed(fp, ref, ef), same_as_numpy=same,
+                                   delta_diff=abs(fp.delta - res.delta),
+                                   S_rel_diff=abs(fp.S / res.S - 1.0), message=fp.message)))
     return rows
 
 
@@ -151,28 +172,34 @@ def fitted_order(hs, errs):
 
 
 def run_convergence(quick):
-    levels = (0.25, 0.5, 1.0, 2.0, 4.0) if not quick else (0.25, 0.5, 1.0, 2.0, 4.0)
+    levels = (0.25, 0.5, 1.0, 2.0, 4.0)
     out = []
     for sc in (Planar(h=70, V=2.0, g=0.05), Annular(h=50, V=2.5)):
         ref = solve_bvp(sc, tol=1e-10, max_nodes=200000)
         lam = sc.decay_length
-        pts = []
+        pts, fipy_pts = [], []
         for r in levels:
-            kw = refined(r)
-            res, t = timed(lambda: solve_transient(sc, dx_max=min(lam / r, 4 * lam), tol=1e-11, **kw))
+            kw = dict(refined(r), dx_max=min(lam / r, 4 * lam), tol=1e-11)
+            res, t = timed(lambda: solve_transient(sc, **kw))
             e = errors(res, ref)
             pts.append(dict(level=r, dx_fine=kw["dx_fine"], n_cells=res.info["n_cells"],
                             success=bool(res.success), seconds=t, **{f"err_{k}": v for k, v in e.items()}))
+            fp, t = timed(lambda: solve_transient(sc, engine="fipy", **kw))
+            e = errors(fp, ref)
+            fipy_pts.append(dict(level=r, dx_fine=kw["dx_fine"], n_cells=fp.info["n_cells"],
+                                 success=bool(fp.success), seconds=t, sweeps=fp.info["sweeps"],
+                                 steps=fp.info["steps"], err_S=e["S"], err_delta=e["delta"],
+                                 S_rel_diff_numpy=abs(fp.S / res.S - 1.0)))
         hs = [p["dx_fine"] for p in pts]
         orders = {k: fitted_order(hs, [p[f"err_{k}"] for p in pts])
                   for k in ("delta", "S", "u_fast", "u_bed", "lnT_fast")}
         out.append(dict(scene=sc.kind, h=sc.h, V=sc.V, delta_ref=ref.delta, S_ref=ref.S,
-                        points=pts, orders=orders))
+                        points=pts, fipy_points=fipy_pts, orders=orders))
     return out
 
 
 def run_work_precision(conv):
-    """Error in S against time, both methods, and the time ratio at equal accuracy."""
+    """Error in S against time: both engines and the BVP, and the time ratios at equal accuracy."""
     out = []
     for c in conv:
         sc = Planar(h=70, V=2.0, g=0.05) if c["scene"] == "planar" else Annular(h=50, V=2.5)
@@ -184,12 +211,21 @@ def run_work_precision(conv):
                                 err_delta=abs(res.delta - ref.delta), success=bool(res.success)))
         fv_pts = [dict(dx_fine=p["dx_fine"], seconds=p["seconds"], err_S=p["err_S"],
                        err_delta=p["err_delta"]) for p in c["points"]]
-        ratios = {}
+        fipy_pts = [dict(dx_fine=p["dx_fine"], seconds=p["seconds"], sweeps=p["sweeps"],
+                         err_S=p["err_S"], err_delta=p["err_delta"], success=p["success"])
+                    for p in c.get("fipy_points", [])]
+        ratios, fipy_ratios, at_equal = {}, {}, []
         for target in (1e-3, 1e-4, 1e-5):
-            tf = _time_at(fv_pts, target)
-            tb = _time_at(bvp_pts, target)
+            tf, tb, tp = _time_at(fv_pts, target), _time_at(bvp_pts, target), _time_at(fipy_pts, target)
             ratios[f"{target:g}"] = (tf / tb) if (tf and tb) else None
-        out.append(dict(scene=c["scene"], transient=fv_pts, bvp=bvp_pts, time_ratio_at_err_S=ratios))
+            fipy_ratios[f"{target:g}"] = (tp / tb) if (tp and tb) else None
+            best = min((p for p in fipy_pts if p["success"] and p["err_S"] <= target),
+                       key=lambda p: p["seconds"], default=None)
+            at_equal.append(dict(err_S=target, bvp_s=tb, numpy_s=tf, fipy_s=tp,
+                                 fipy_sweeps=None if best is None else best["sweeps"]))
+        out.append(dict(scene=c["scene"], transient=fv_pts, fipy=fipy_pts, bvp=bvp_pts,
+                        time_ratio_at_err_S=ratios, fipy_time_ratio_at_err_S=fipy_ratios,
+                        at_equal_error=at_equal))
     return out
 
 
@@ -200,18 +236,38 @@ def _time_at(pts, target):
 
 
 def run_speed(repeat):
+    """From rest at the default resolution: NumPy engine, FiPy engine and BVP, alternated."""
     out = []
     for sc, V_near in ((Planar(h=70, V=2.0, g=0.05), 1.9), (Annular(h=50, V=2.5), 2.4)):
-        cold, t_cold = timed(lambda: solve_transient(sc), repeat=repeat)
+        best = dict(numpy=math.inf, fipy=math.inf, bvp=math.inf)
+        cold = fp = None
+        for _ in range(repeat):           # alternated, so that the load hits all three alike
+            cold, t = timed(lambda: solve_transient(sc))
+            best["numpy"] = min(best["numpy"], t)
+            fp, t = timed(lambda: solve_transient(sc, engine="fipy"))
+            best["fipy"] = min(best["fipy"], t)
+            _, t = timed(lambda: solve_bvp(sc))
+            best["bvp"] = min(best["bvp"], t)
         near = solve_transient(sc.with_V(V_near))
         warm, t_warm = timed(lambda: solve_transient(sc, initial=near), repeat=repeat)
         near_bvp = solve_bvp(sc.with_V(V_near))
         warm_b, t_warm_b = timed(lambda: solve_transient(sc, initial=near_bvp), repeat=repeat)
-        bvp, t_bvp = timed(lambda: solve_bvp(sc), repeat=repeat)
-        out.append(dict(scene=sc.kind, V=sc.V, from_rest_s=t_cold, steps_from_rest=cold.info["steps"],
+        fp_warm, t_fp_warm = timed(lambda: solve_transient(sc, engine="fipy", initial=near),
+                                   repeat=repeat)
+        out.append(dict(scene=sc.kind, V=sc.V, from_rest_s=best["numpy"],
+                        steps_from_rest=cold.info["steps"],
+                        fipy_from_rest_s=best["fipy"], fipy_steps=fp.info["steps"],
+                        fipy_sweeps=fp.info["sweeps"],
+                        fipy_ms_per_sweep=1e3 * best["fipy"] / max(fp.info["sweeps"], 1),
+                        fipy_over_numpy=best["fipy"] / best["numpy"],
+                        fipy_over_bvp=best["fipy"] / best["bvp"],
+                        numpy_over_bvp=best["numpy"] / best["bvp"],
+                        fipy_delta_diff=abs(fp.delta - cold.delta),
+                        fipy_S_rel_diff=abs(fp.S / cold.S - 1.0),
                         warm_from_transient_s=t_warm, steps_warm=warm.info["steps"],
                         warm_from_bvp_s=t_warm_b, steps_warm_bvp=warm_b.info["steps"],
-                        bvp_s=t_bvp, n_cells=cold.info["n_cells"],
+                        fipy_warm_from_transient_s=t_fp_warm, fipy_sweeps_warm=fp_warm.info["sweeps"],
+                        bvp_s=best["bvp"], n_cells=cold.info["n_cells"],
                         residual_calls_from_rest=cold.info["residual_calls"]))
     return out
 
@@ -245,7 +301,14 @@ def run_skips():
             J[:, j] = (m.residual(xp) - R0) / h[j]
         return J
     Jd, t_dense = timed(dense)
-    _, t_fipy = timed(lambda: fipy_residuals(m, x), repeat=3)
+    f = FipyAssembly(m)
+    f.set_state(x)
+    f.evaluation()
+
+    def fipy_residual():
+        f.set_state(x)
+        return f.evaluation()
+    _, t_fipy = timed(fipy_residual, repeat=20)
     Jc = stepping.jacobian(m, x).toarray()
     jac_diff = float(np.max(np.abs(Jc - Jd)) / np.max(np.abs(Jd)))
     # Jacobian reuse in the pseudo-time steps (default: refreshed every 3 steps or when
@@ -268,7 +331,7 @@ def run_skips():
                 jacobian_lag_same_S=abs(lag[1][3] / lag[3][3] - 1.0),
                 residual_fast_cells_only_ms=t_skip * 1e3, fast_cell_fraction=frac_fast, n_cells=m.n,
                 jacobian_coloured_ms=t_col * 1e3, jacobian_column_by_column_ms=t_dense * 1e3,
-                jacobian_max_relative_difference=jac_diff, fipy_terms_residual_ms=t_fipy * 1e3,
+                jacobian_max_relative_difference=jac_diff, fipy_assembly_residual_ms=t_fipy * 1e3,
                 annular_gravity="p(y), r(y) and ln T_switch(y) are computed once per model, so "
                                 "neither scene evaluates pressure or gravity terms inside a step")
 
@@ -290,7 +353,9 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="fewer sweep cases and repeats")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    out = dict(granflow=granflow.__version__, quick=args.quick)
+    out = dict(granflow=granflow.__version__, quick=args.quick,
+               environment=dict(cpu_count=os.cpu_count(), load_average_before=os.getloadavg(),
+                                blas_threads=os.environ.get("OPENBLAS_NUM_THREADS")))
     out["sweep"] = run_sweep(args.quick)
     out["convergence"] = run_convergence(args.quick)
     out["work_precision"] = run_work_precision(out["convergence"])
@@ -298,52 +363,64 @@ def main(argv=None):
     out["skips"] = run_skips()
     out["physical"] = run_physical()
     out["total_seconds"] = time.perf_counter() - t0
+    out["environment"]["load_average_after"] = os.getloadavg()
     os.makedirs(os.path.dirname(RESULTS), exist_ok=True)
     with open(RESULTS, "w") as fh:
         json.dump(out, fh, indent=1, default=float)
     report(out)
-    return 0 if all(r["passed"] for r in out["sweep"]) else 1
+    return 0 if all(r["passed"] and r["fipy"]["passed"] and r["fipy"]["same_as_numpy"]
+                    for r in out["sweep"]) else 1
 
 
 def report(out):
-    print("Accuracy sweep (default resolution, from rest)")
+    print("Accuracy sweep (default resolution, from rest): NumPy engine | FiPy engine")
     print(f"{'set':17s} {'h':>5s} {'V':>6s} {'g':>5s} {'delta_bvp':>9s} {'d_err':>8s} {'S_err':>8s} "
-          f"{'u_fast':>8s} {'u_bed':>8s} {'t_fv':>6s} {'t_bvp':>6s} ok")
+          f"{'u_fast':>8s} {'u_bed':>8s} {'t_fv':>6s} {'t_bvp':>6s} ok | {'d_err':>8s} {'S_err':>8s} "
+          f"{'dS_np':>8s} {'t_fipy':>6s} {'sweeps':>6s} ok")
     for r in out["sweep"]:
         e = r["errors"] or {}
+        f = r["fipy"]
+        ef = f["errors"] or {}
         print(f"{r['set']:17s} {r['h']:5.0f} {r['V']:6.4g} {r['g']:5.3g} {r['delta_bvp']:9.4f} "
               f"{e.get('delta', math.nan):8.1e} {e.get('S', math.nan):8.1e} {e.get('u_fast', math.nan):8.1e} "
               f"{e.get('u_bed', math.nan):8.1e} {r['t_transient']:6.2f} {r['t_bvp']:6.2f} "
-              f"{'yes' if r['passed'] else 'NO'}")
+              f"{'yes' if r['passed'] else 'NO'} | {ef.get('delta', math.nan):8.1e} "
+              f"{ef.get('S', math.nan):8.1e} {f['S_rel_diff']:8.1e} {f['seconds']:6.2f} {f['sweeps']:6d} "
+              f"{'yes' if f['passed'] and f['same_as_numpy'] else 'NO'}")
     print("\nGrid convergence against a tight BVP")
     for c in out["convergence"]:
         print(f"{c['scene']} h={c['h']:g} V={c['V']:g}")
         print(f"  {'dx_fine':>8s} {'cells':>6s} {'d_err':>9s} {'S_err':>9s} {'u_fast':>9s} {'u_bed':>9s} "
-              f"{'lnT':>9s} {'sec':>6s}")
-        for p in c["points"]:
+              f"{'lnT':>9s} {'sec':>6s} {'fipy sec':>8s} {'sweeps':>6s} {'fipy S_err':>10s}")
+        for p, q in zip(c["points"], c["fipy_points"]):
             print(f"  {p['dx_fine']:8.4f} {p['n_cells']:6d} {p['err_delta']:9.2e} {p['err_S']:9.2e} "
-                  f"{p['err_u_fast']:9.2e} {p['err_u_bed']:9.2e} {p['err_lnT_fast']:9.2e} {p['seconds']:6.2f}")
+                  f"{p['err_u_fast']:9.2e} {p['err_u_bed']:9.2e} {p['err_lnT_fast']:9.2e} {p['seconds']:6.2f} "
+                  f"{q['seconds']:8.2f} {q['sweeps']:6d} {q['err_S']:10.2e}")
         print("  fitted orders: " + ", ".join(f"{k} {v:.2f}" for k, v in c["orders"].items()))
-    print("\nWork-precision (error in S) and transient/BVP time ratio at equal accuracy")
+    print("\nWork-precision (error in S): time at equal error")
     for w in out["work_precision"]:
         print(f"{w['scene']}: BVP " + ", ".join(f"tol {p['tol']:.0e}: {p['err_S']:.1e} in {p['seconds']:.3f}s"
                                                for p in w["bvp"]))
-        print(f"{'':9s}FV  " + ", ".join(f"dx {p['dx_fine']:.3g}: {p['err_S']:.1e} in {p['seconds']:.2f}s"
-                                         for p in w["transient"]))
-        print("   time ratio transient/BVP at err_S <= " + ", ".join(
-            f"{k}: {'n/a' if v is None else f'{v:.1f}'}" for k, v in w["time_ratio_at_err_S"].items()))
-    print("\nSpeed at the default resolution")
+        for a in w["at_equal_error"]:
+            fmt = lambda v: "n/a" if v is None else f"{v:.3f}s"      # noqa: E731
+            print(f"   err_S <= {a['err_S']:.0e}: BVP {fmt(a['bvp_s'])}, NumPy engine {fmt(a['numpy_s'])}, "
+                  f"FiPy engine {fmt(a['fipy_s'])} ({a['fipy_sweeps']} sweeps)")
+    print("\nSpeed at the default resolution (best of the alternated repeats)")
     for s in out["speed"]:
-        print(f"{s['scene']} V={s['V']:g}: from rest {s['from_rest_s']:.2f}s ({s['steps_from_rest']} steps, "
-              f"{s['n_cells']} cells), warm from V-0.1 (transient) {s['warm_from_transient_s']:.3f}s "
-              f"({s['steps_warm']} steps), warm from BVP {s['warm_from_bvp_s']:.3f}s "
-              f"({s['steps_warm_bvp']} steps), BVP {s['bvp_s']:.3f}s")
+        print(f"{s['scene']} V={s['V']:g}: from rest NumPy {s['from_rest_s']:.3f}s ({s['steps_from_rest']} steps, "
+              f"{s['n_cells']} cells), FiPy {s['fipy_from_rest_s']:.2f}s ({s['fipy_steps']} steps, "
+              f"{s['fipy_sweeps']} sweeps, {s['fipy_ms_per_sweep']:.1f} ms per sweep), BVP {s['bvp_s']:.3f}s; "
+              f"FiPy/NumPy {s['fipy_over_numpy']:.0f}x, FiPy/BVP {s['fipy_over_bvp']:.0f}x, "
+              f"NumPy/BVP {s['numpy_over_bvp']:.2f}x; warm from V-0.1: NumPy {s['warm_from_transient_s']:.3f}s "
+              f"({s['steps_warm']} steps), FiPy {s['fipy_warm_from_transient_s']:.2f}s "
+              f"({s['fipy_sweeps_warm']} sweeps); warm from BVP {s['warm_from_bvp_s']:.3f}s "
+              f"({s['steps_warm_bvp']} steps)")
     k = out["skips"]
     print(f"\nSkips: residual {k['residual_fast_cells_only_ms']:.3f} ms with fast closures only in "
           f"fast cells ({100 * k['fast_cell_fraction']:.0f}% of {k['n_cells']}); Jacobian coloured "
           f"{k['jacobian_coloured_ms']:.1f} ms vs column by column {k['jacobian_column_by_column_ms']:.0f} ms "
-          f"(max rel. difference {k['jacobian_max_relative_difference']:.1e}); the same residual through "
-          f"FiPy terms {k['fipy_terms_residual_ms']:.1f} ms")
+          f"(max rel. difference {k['jacobian_max_relative_difference']:.1e}); the same residual by the FiPy "
+          f"assembly {k['fipy_assembly_residual_ms']:.1f} ms")
     print(f"Jacobian reuse: from rest {k['jacobian_lagged_s']:.3f}s ({k['jacobian_lagged_steps']} steps, "
           f"{k['jacobian_lagged_residual_calls']} residuals) vs fresh every step "
           f"{k['jacobian_every_step_s']:.3f}s ({k['jacobian_every_step_steps']} steps, "
@@ -354,8 +431,12 @@ def report(out):
               f"{s['steps'] - s['physical_steps']} continuation steps); |delta - delta_pseudo| = "
               f"{s['delta_diff']:.1e}, |S/S_pseudo - 1| = {s['S_diff']:.1e}")
     n_ok = sum(r["passed"] for r in out["sweep"])
-    print(f"\n{n_ok}/{len(out['sweep'])} sweep cases within the issue-3 tolerances; "
-          f"total {out['total_seconds']:.0f}s")
+    n_fp = sum(r["fipy"]["passed"] and r["fipy"]["same_as_numpy"] for r in out["sweep"])
+    env = out.get("environment", {})
+    print(f"\n{n_ok}/{len(out['sweep'])} sweep cases within the issue-3 tolerances (NumPy engine), "
+          f"{n_fp}/{len(out['sweep'])} for the FiPy engine (and agreeing with the NumPy engine); "
+          f"total {out['total_seconds']:.0f}s; load average before {env.get('load_average_before')}, "
+          f"after {env.get('load_average_after')}")
 
 
 if __name__ == "__main__":

@@ -15,28 +15,48 @@ from .common import Page, fmt, fmt_list, label_convergence_axes, written
 
 
 def _sweep_table(page: Page, sweep: list[dict]) -> None:
+    def fipy_cols(r):
+        f = r.get("fipy")
+        if not f:
+            return ["", "", "", "", ""]
+        e = f.get("errors") or {}
+        return [fmt(e.get("delta"), 2), fmt(e.get("S"), 2), fmt(f.get("seconds"), 3),
+                fmt(f.get("sweeps")), fmt(bool(f.get("passed")) and bool(f.get("same_as_numpy")))]
+
     rows = [[r.get("set"), r.get("scene"), fmt(r.get("h")), fmt(r.get("V")), fmt(r.get("g")),
              fmt(r.get("delta_bvp")), fmt(r.get("delta")),
              fmt(abs(r["delta"] - r["delta_bvp"]) if r.get("success") else None, 2),
              fmt(abs(r["S"] - r["S_bvp"]) / r["S_bvp"] if r.get("success") else None, 2),
              fmt(r.get("t_transient"), 3), fmt(r.get("t_bvp"), 3), fmt(r.get("passed"))]
-            for r in sweep]
-    page.add("Accuracy against the BVP at the default resolution (tolerance on delta: "
-             "max(1e-3 delta, 0.01); on S: 1e-3 relative):\n")
+            + fipy_cols(r) for r in sweep]
+    page.add("Accuracy against the BVP at the default resolution, from rest, both engines "
+             "(tolerance on delta: max(1e-3 delta, 0.01); on S: 1e-3 relative; the FiPy engine "
+             "passes when it also agrees with the NumPy engine on the same mesh: delta within "
+             "1e-3 max(delta, 1), S within 1e-4 relative):\n")
     page.table(["set", "scene", "h", "V", "g", "delta BVP", "delta transient", "|d delta|",
-                "|dS|/S", "transient [s]", "BVP [s]", "passed"], rows)
-    page.add(f"{sum(bool(r.get('passed')) for r in sweep)} of {len(sweep)} cases pass.\n")
+                "|dS|/S", "NumPy engine [s]", "BVP [s]", "passed", "FiPy |d delta|", "FiPy |dS|/S",
+                "FiPy engine [s]", "FiPy sweeps", "FiPy passed"], rows)
+    n_fipy = sum(bool((r.get("fipy") or {}).get("passed")) and bool((r.get("fipy") or {}).get("same_as_numpy"))
+                 for r in sweep)
+    page.add(f"{sum(bool(r.get('passed')) for r in sweep)} of {len(sweep)} cases pass with the NumPy "
+             f"engine, {n_fipy} of {len(sweep)} with the FiPy engine.\n")
 
 
 def _convergence_tables(page: Page, conv: list[dict]) -> None:
     for c in conv:
         keys = [k for k in c["points"][0] if k.startswith("err_")]
+        fipy = c.get("fipy_points") or [{} for _ in c["points"]]
         tab = [[fmt(q.get("dx_fine"), 3), fmt(q.get("n_cells")), fmt(q.get("seconds"), 3)]
-               + [fmt(q.get(k), 3) for k in keys] for q in c["points"]]
-        tab.append(["fitted order", "", ""] + [fmt(c.get("orders", {}).get(k[4:]), 3) for k in keys])
+               + [fmt(q.get(k), 3) for k in keys]
+               + [fmt(f.get("seconds"), 3), fmt(f.get("sweeps")), fmt(f.get("err_S"), 3)]
+               for q, f in zip(c["points"], fipy)]
+        tab.append(["fitted order", "", ""] + [fmt(c.get("orders", {}).get(k[4:]), 3) for k in keys]
+                   + ["", "", ""])
         page.add(f"Grid convergence, {c['scene']} (h = {fmt(c.get('h'))}, V = {fmt(c.get('V'))}; "
-                 f"reference delta = {fmt(c.get('delta_ref'), 6)}, S = {fmt(c.get('S_ref'), 6)}):\n")
-        page.table(["dx fine", "cells", "seconds"] + keys, tab)
+                 f"reference delta = {fmt(c.get('delta_ref'), 6)}, S = {fmt(c.get('S_ref'), 6)}; "
+                 "seconds: NumPy engine, then the FiPy engine with its sweeps):\n")
+        page.table(["dx fine", "cells", "seconds"] + keys + ["FiPy seconds", "FiPy sweeps", "FiPy err_S"],
+                   tab)
 
 
 def _convergence_figure(page: Page, p: Path, conv: list[dict], wp: list[dict]) -> list:
@@ -53,20 +73,39 @@ def _convergence_figure(page: Page, p: Path, conv: list[dict], wp: list[dict]) -
     for w in wp:
         mk = "o" if w["scene"] == "planar" else "s"
         tr = [(q["seconds"], q["err_S"]) for q in w.get("transient", []) if q.get("err_S")]
+        fp = [(q["seconds"], q["err_S"]) for q in w.get("fipy", []) if q.get("err_S")]
         bv = [(q["seconds"], max(q["err_S"], 1e-16)) for q in w.get("bvp", [])
               if q.get("success", True) and q.get("err_S") is not None]
         if tr:
-            axes[1].loglog(*zip(*sorted(tr)), mk + "-", label=f"{w['scene']}, transient")
+            axes[1].loglog(*zip(*sorted(tr)), mk + "-", label=f"{w['scene']}, NumPy engine")
+        if fp:
+            axes[1].loglog(*zip(*sorted(fp)), mk + "-.", label=f"{w['scene']}, FiPy engine")
         if bv:
             axes[1].loglog(*zip(*sorted(bv)), mk + "--", mfc="none", label=f"{w['scene']}, BVP")
-        for err, ratio in (w.get("time_ratio_at_err_S") or {}).items():
-            ratios.append([w["scene"], err, fmt(ratio, 3)])
+        for a in w.get("at_equal_error") or []:
+            tb, tn, tf = a.get("bvp_s"), a.get("numpy_s"), a.get("fipy_s")
+            ratios.append([w["scene"], fmt(a.get("err_S"), 1), fmt(tb, 3), fmt(tn, 3), fmt(tf, 3),
+                           fmt(a.get("fipy_sweeps")),
+                           fmt(tn / tb if tn and tb else None, 3), fmt(tf / tb if tf and tb else None, 3),
+                           fmt(tf / tn if tf and tn else None, 3)])
+        if not w.get("at_equal_error"):
+            for err, ratio in (w.get("time_ratio_at_err_S") or {}).items():
+                ratios.append([w["scene"], err, "", "", "", "", fmt(ratio, 3), "", ""])
     label_convergence_axes(axes, "error against the BVP", "transient grid convergence",
                            "work-precision")
     page.save(fig, "transient_benchmark_convergence.png",
               f"From {p.name}: grid convergence of the transient solver (left) and "
-              "work-precision of both methods (right)")
+              "work-precision of the BVP and of both transient engines (right)")
     return ratios
+
+
+def _speed_table(page: Page, speed: list[dict]) -> None:
+    """Speed measures as rows, one column per scene."""
+    keys = [k for k in speed[0] if not isinstance(speed[0][k], (dict, list, str))]
+    page.add("Speed at the default resolution (seconds unless named otherwise; from rest, the "
+             "best of repeats in which the NumPy engine, the FiPy engine and the BVP alternate):\n")
+    page.table(["measure"] + [f"{r.get('scene')} V = {fmt(r.get('V'))}" for r in speed],
+               [[k] + [fmt(r.get(k), 3) for r in speed] for k in keys])
 
 
 def transient_benchmark(page: Page, p: Path) -> bool:
@@ -76,21 +115,26 @@ def transient_benchmark(page: Page, p: Path) -> bool:
         sweep, conv, wp = data["sweep"], data["convergence"], data["work_precision"]
     except (OSError, KeyError, json.JSONDecodeError):
         return False
+    env = data.get("environment") or {}
     page.add(f"### Transient benchmark (from `validation/results/{p.name}`, written {written(p)}"
              f"{', quick run' if data.get('quick') else ''}; "
-             f"{fmt(data.get('total_seconds'), 3)} s)\n")
+             f"{fmt(data.get('total_seconds'), 3)} s"
+             + (f"; {env.get('cpu_count')} CPU(s), BLAS threads {env.get('blas_threads')}, load "
+                f"average before {fmt_list(env.get('load_average_before') or [], 3)}, after "
+                f"{fmt_list(env.get('load_average_after') or [], 3)}" if env else "") + ")\n")
     try:
         _sweep_table(page, sweep)
         _convergence_tables(page, conv)
         ratios = _convergence_figure(page, p, conv, wp)
         if ratios:
-            page.add("Transient/BVP time ratio at equal error of S:\n")
-            page.table(["scene", "error of S", "time ratio"], ratios)
+            page.add("Time at equal error of S (the fastest run of each method reaching it; the "
+                     "two transient engines solve the same discrete equations, so they reach "
+                     "the same error on the same mesh):\n")
+            page.table(["scene", "error of S", "BVP [s]", "NumPy engine [s]", "FiPy engine [s]",
+                        "FiPy sweeps", "NumPy / BVP", "FiPy / BVP", "FiPy / NumPy"], ratios)
         speed = data.get("speed") or []
         if speed:
-            keys = [k for k in speed[0] if not isinstance(speed[0][k], (dict, list))]
-            page.add("Speed (seconds):\n")
-            page.table(keys, [[fmt(r.get(k), 3) for k in keys] for r in speed])
+            _speed_table(page, speed)
         skips = data.get("skips") or {}
         if skips:
             page.add("What the skips save:\n")
