@@ -9,7 +9,7 @@ import pytest
 import granflow
 from granflow.physics import boundary, closures
 from granflow.scenes import Annular, Planar
-from granflow.solvers.transient import TransientModel, default_mesh, solve_transient
+from granflow.solvers.transient import TransientModel, TransientOptions, default_mesh, solve_transient
 
 
 def _delta_tol(delta):
@@ -243,3 +243,32 @@ def test_coloured_jacobian_equals_column_by_column():
         xp[j] += h[j]
         Jd[:, j] = (m.residual(xp) - R0) / h[j]
     assert np.max(np.abs(J - Jd)) <= 1e-12 * np.max(np.abs(Jd))
+
+
+def test_fine_mesh_from_rest_is_reached_by_mesh_sequencing():
+    """1600 fine cells from rest: the states at 4x and 16x coarser spacings start the solve."""
+    sc = Planar(h=70.0, V=2.0, g=0.05)
+    res = solve_transient(sc, n_cells=1600)
+    assert res.success, res.message
+    assert res.info["n_cells"] >= 1600
+    levels = res.info["sequence"]
+    assert [lv["success"] for lv in levels] == [True, True]
+    assert levels[0]["dx_fine"] == pytest.approx(0.1) and levels[1]["dx_fine"] < 0.05
+    assert sum(lv["steps"] for lv in levels) < res.info["steps"] < TransientOptions.MAX_STEPS["pseudo"]
+    # the same discrete state as a warm start on that mesh
+    warm = solve_transient(sc, n_cells=1600, fine_depth=res.info["fine_depth"],
+                           initial=solve_transient(sc))
+    assert warm.info["n_cells"] == res.info["n_cells"]
+    assert res.delta == pytest.approx(warm.delta, abs=1e-6)
+    assert res.S == pytest.approx(warm.S, rel=1e-8)
+
+
+def test_physical_time_under_a_stress_that_stops_the_wall_fails_without_raising():
+    """A stress-driven wall below its steady stress comes to rest: T at the wall collapses."""
+    sc = Planar(h=10.0, V=0.5, g=0.05)
+    res = solve_transient(sc, dx_fine=0.25)
+    mesh = default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.25)
+    m = TransientModel(sc, mesh, mode="physical", drive="stress", S=0.3 * res.S)
+    t, xs, info = m.run(1e4, res.info["state"], dt0=1e-3, max_steps=5000, rtol=0.1)
+    assert info["status"] == "failed" and "time step fell" in info["message"]
+    assert info["steps"] < 5000 and np.all(np.isfinite(xs)) and t[-1] < 1e4

@@ -11,7 +11,8 @@ import numpy as np
 from ...physics.material import check_range
 from ...scenes.base import Scene
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
-from ..options import TransientOptions
+from ..options import DEFAULT_DX_FINE, TransientOptions
+from . import resolution
 from .mesh import DEFAULT_GROWTH, default_fine_depth, default_mesh
 from .model import TransientModel
 from .fipy_engine import fipy_pseudo_transient
@@ -61,12 +62,18 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         balances), ``max_steps``, ``bottom``, ``drive`` and ``S`` (with
         ``drive="stress"`` the result's ``scene.V`` is the wall velocity
         reached), the mesh (``n_cells``, ``fine_depth``, ``dx_fine``,
-        ``growth``, ``dx_max``), ``dt0``, ``remesh`` (if the interface leaves
-        the fine zone the mesh is rebuilt around it and the solve continues),
+        ``growth``, ``dx_max``), ``dt0``,
+        ``remesh`` (if the interface leaves the fine zone the mesh is
+        rebuilt around it and the solve continues),
         and for the physical mode ``rtol``, ``physical_until`` and ``t_end``.
 
     Notes
     -----
+    From rest, a fine zone finer than half the default spacing is reached by
+    mesh sequencing: the steady state on a mesh four times coarser (reached
+    the same way) starts the solve; ``info["sequence"]`` lists those levels,
+    whose steps count in ``info["steps"]`` and in the budget.
+
     A warm start from a transient result of the same gap reuses its mesh
     (``info["fine_depth"]``, ``info["dx_fine"]``) and its state vector, so the
     model of a result is ``TransientModel(scene, default_mesh(scene,
@@ -95,14 +102,30 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     same_mesh = (isinstance(initial, SteadyState) and initial.method == "transient"
                  and "fine_depth" in initial.info and initial.scene.h == scene.h
                  and n_cells is None and growth is None and dx_max is None)
+    known = (initial.delta if isinstance(initial, SteadyState) and initial.success
+             and math.isfinite(initial.delta) else None)
     if same_mesh:
         # warm start from a transient solution: keep its mesh (and its state vector)
         fine_depth = initial.info["fine_depth"] if fine_depth is None else fine_depth
         dx_fine = initial.info["dx_fine"] if dx_fine is None else dx_fine
     if fine_depth is None:
-        fine_depth = default_fine_depth(scene)
-        if isinstance(initial, SteadyState) and initial.success and math.isfinite(initial.delta):
-            fine_depth = min(scene.h, max(initial.delta * 1.3 + 3.0, 4.0))
+        fine_depth = default_fine_depth(scene) if known is None else resolution.fine_depth_for(scene, known)
+    sequence = []
+    if initial is None and perturbation is None and mode == "pseudo":
+        target = (dx_fine if dx_fine is not None else DEFAULT_DX_FINE if n_cells is None
+                  else min(min(fine_depth, scene.h) / n_cells, 1.0))
+        if target < resolution.SEQUENCE_BELOW:
+            # mesh sequencing: the state at a coarser spacing (reached the same way) starts this one
+            coarse = solve_transient(scene, callback=callback, terms=terms, **dict(
+                options, n_cells=None, dx_fine=resolution.coarser_spacing(target),
+                fine_depth=opts.fine_depth))
+            sequence = coarse.info.get("sequence", []) + [dict(
+                dx_fine=coarse.info["dx_fine"], n_cells=coarse.info["n_cells"],
+                steps=coarse.info["steps"], success=bool(coarse.success))]
+            if coarse.success:
+                initial = coarse
+                if opts.fine_depth is None and n_cells is None:
+                    fine_depth = resolution.fine_depth_for(scene, coarse.delta)
     mesh_kw = dict(n_cells=n_cells, fine_depth=fine_depth, dx_fine=dx_fine)
     if growth is not None:
         mesh_kw["growth"] = growth
@@ -114,7 +137,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         model.require_numpy()
     x0 = _initial_state(model, initial)
     x0 = _perturb(model, x0, perturbation)
-    total_steps = 0
+    total_steps = sum(level["steps"] for level in sequence)
     total_sweeps = 0
     calls = 0
     remeshes = 0
@@ -154,10 +177,9 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
             margin = 2.0 + 0.1 * prof["delta"]
             if prof["delta"] <= 0 or mesh.in_fine_zone(yE, margin) or total_steps >= max_steps:
                 break
-            depth = min(scene.h, prof["delta"] * 1.3 + 3.0)
             log.info("interface at delta = %.4g outside the fine zone (%.4g): remeshing",
                      prof["delta"], mesh.fine_depth)
-            mesh_kw["fine_depth"] = depth
+            mesh_kw["fine_depth"] = resolution.fine_depth_for(scene, prof["delta"])
             mesh = default_mesh(scene, **mesh_kw)
             new = TransientModel(scene, mesh, mode=mode, bottom=bottom, drive=drive, S=S_drive,
                                  terms=terms)
@@ -185,6 +207,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
                 remeshes=remeshes, mode=mode, bottom=bottom, drive=drive, V=prof["V"], fine_depth=mesh.fine_depth,
                 dx_fine=mesh.dx_fine, growth=mesh_kw.get("growth", DEFAULT_GROWTH),
                 dx_max=mesh_kw.get("dx_max", scene.decay_length), history=history, rejected=out.get("rejected", 0),
+                sequence=sequence,
                 state=x.copy(), y_E=prof["y_E"], residual_calls=calls + model.counters["residual_calls"])
     if engine == "fipy":
         info["fipy_suite"] = out.get("suite")

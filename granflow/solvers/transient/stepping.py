@@ -35,6 +35,7 @@ __all__ = ["jacobian", "pseudo_transient", "integrate", "StepReport"]
 _RANGES = TransientOptions.RANGES
 _FD_REL = 1e-7
 _MAX_DPHI = 1.5           # largest change of ln T in one step (damping)
+_DT_FLOOR = 1e-13         # physical time: smallest step, relative to t
 
 
 class StepReport(dict):
@@ -312,6 +313,10 @@ def integrate(model, t_end, state0, *, dt0=1e-3, rtol=1e-3, max_steps=2000, dt_m
     states : ndarray, shape (len(times), 2 n)
     info : dict
         steps, status ("t_end", "steady", "budget" or "failed"), message, t, residual.
+        It never raises for a state it cannot follow: a step that fails after
+        ``max_retries`` retries, or a step that falls below 1e-13 t (a state
+        running into a singularity), ends the run with status "failed" and the
+        reason.
     """
     for name, value in (("t_end", t_end), ("dt0", dt0), ("rtol", rtol), ("max_steps", max_steps)):
         _RANGES[name].check(name, value)
@@ -333,11 +338,22 @@ def integrate(model, t_end, state0, *, dt0=1e-3, rtol=1e-3, max_steps=2000, dt_m
             status, message = "t_end", f"t_end = {t_end:g} reached"
             break
         dt = min(dt, t_end - t, dt_max)
+        if dt <= _DT_FLOOR * max(t, float(dt0)):
+            # steps this small no longer advance t: the state runs into a singularity
+            # (T collapsing, as under a stress-driven wall that comes to rest)
+            ev = model.evaluate(x)
+            status = "failed"
+            message = (f"step {steps + 1}: the time step fell to {dt:.2e} at t = {t:.6g} (T at the "
+                       f"moving wall {ev.T_h:.2e}, delta {model.h - ev.interface_height(model.h):.4g}): "
+                       "the state changes faster than implicit steps can follow, as when a "
+                       "stress-driven wall comes to rest")
+            break
         M = model.mass(x)
         ok = False
         err = 0.0
         for _ in range(max_retries):
-            guess = x if x_prev is None else x + (x - x_prev) * (dt / (t - t_prev))
+            lag = t - t_prev if x_prev is not None else 0.0
+            guess = x if lag <= 0.0 else x + (x - x_prev) * (dt / lag)
             xn, conv, its, J = _newton_implicit_euler(model, x, M, dt, guess, newton_tol, max_newton, J)
             if not conv:
                 dt *= 0.5
