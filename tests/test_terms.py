@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 import pytest
-from fipy import DiffusionTerm, ImplicitSourceTerm
+from fipy import CentralDifferenceConvectionTerm, DiffusionTerm, ImplicitSourceTerm
 
 from granflow.physics import closures
 from granflow.scenes import Annular, Planar
@@ -133,7 +133,8 @@ def test_the_fipy_forms_are_fipy_terms(planar):
     model, _ = planar
     f = FipyAssembly(model)
     assert isinstance(StressFlux().fipy(f), DiffusionTerm)
-    assert isinstance(EnergyFlux().fipy(f), DiffusionTerm)
+    diffusion, convection, lagged = EnergyFlux().fipy(f)
+    assert isinstance(diffusion, DiffusionTerm) and isinstance(convection, CentralDifferenceConvectionTerm)
     source, implicit = Dissipation().fipy(f)
     assert isinstance(implicit, ImplicitSourceTerm) and implicit.var is f.phi
     assert [t.name for t in model.energy] == ["energy flux (5)", "wall energy flux (12)",

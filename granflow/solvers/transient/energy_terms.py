@@ -34,6 +34,13 @@ def _fast_conductance(p, T, mat):
 class EnergyFlux(Term):
     """The energy flux Q = -A dphi/dy through the faces.
 
+    FiPy form: a ``DiffusionTerm`` with the face coefficients A, and the
+    dependence of A on the face value of phi linearised by a
+    ``CentralDifferenceConvectionTerm`` (whose lagged part is subtracted):
+    Newton's step in the face temperature, which a lagged coefficient alone
+    misses for the level of T in a deep bed (T'' = T / lambda^2 is invariant
+    under T -> c T, so Picard sweeps would not contract that mode).
+
     A = k T with k of Eq. (5) on a face between two fast nodes, kappa_b T on
     a face between two bed nodes (kappa_b of the bed region of the upper
     cell, the uniform conductivity that draws (13)/(25), see :mod:`.model`),
@@ -94,9 +101,14 @@ class EnergyFlux(Term):
 
     # -- FiPy -------------------------------------------------------------------
     def fipy(self, f):
-        from fipy import DiffusionTerm, FaceVariable
+        from fipy import CentralDifferenceConvectionTerm, DiffusionTerm, FaceVariable
         self._coeff = FaceVariable(mesh=f.mesh, value=0.0)
-        return DiffusionTerm(coeff=self._coeff, var=f.phi)
+        self._velocity = FaceVariable(mesh=f.mesh, rank=1, value=0.0)
+        self._lagged = FaceVariable(mesh=f.mesh, rank=1, value=0.0)
+        # Newton in the face value: A(phi_f) grad(phi) ~ A* grad(phi) + (dA/dphi_f) grad(phi*) (phi_f - phi*_f)
+        return (DiffusionTerm(coeff=self._coeff, var=f.phi),
+                CentralDifferenceConvectionTerm(coeff=self._velocity, var=f.phi),
+                -self._lagged.divergence)
 
     def refresh(self, f) -> None:
         sw, mat = f.switch, f.mat
@@ -109,14 +121,22 @@ class EnergyFlux(Term):
         bed = interior & ~fast
         A[bed] = sw.kappa[upper[bed]] * T_face[bed]
         A[fast] = _fast_conductance(f.p_f[fast], T_face[fast], mat)
+        # d ln A / d phi_f: 1 in the bed (kappa_b T), 1/2 in the fast flow (k T ~ T^1/2)
+        dlnA = np.where(bed, 1.0, np.where(fast, 0.5, 0.0))
         for c in sw.crossings:
             j = c.k + 1                               # the face inside segment k
             if j < f.n:
                 A[j] = self._series_conductance(f, c, j, sw.kappa[c.k] if c.up else sw.kappa[c.k + 1])
+                dlnA[j] = 0.0                         # the series face stays lagged
         if f.grad_bottom is not None:
             A[0] = (_fast_conductance(f.p_f[0], T_face[0], mat) if sw.fastn[0]
                     else sw.kappa[0] * T_face[0])
         self._coeff.setValue(A)
+        velocity = dlnA * A * grad
+        self._velocity.setValue(velocity[None, :])
+        # FiPy's central difference takes the mean of the two cells; so does its lagged part
+        phi = np.asarray(f.phi.value, dtype=float)
+        self._lagged.setValue((velocity * 0.5 * (phi[lower] + phi[upper]))[None, :])
 
     @staticmethod
     def _series_conductance(f, c, j: int, kappa_bed: float) -> float:

@@ -17,7 +17,9 @@ by at most 1.5 (the NumPy engine's limit). After each step the steady
 residual of both balances is evaluated by FiPy (``justResidualVector``), and
 dt follows switched evolution relaxation: dt_{k+1} = dt_k ||R_{k-1}|| /
 ||R_k||, capped; a step whose residual turns non-finite or grows fifty-fold
-is undone and retried with dt / 4.
+is undone and retried with dt / 4, and six steps in a row that do not bring
+the residual 5 % below its best cut dt by 4 (lagged coefficients can cycle at
+too large a dt: a thin layer under strong gravity, say).
 
 The stopping rule is the NumPy engine's: the largest relative residual of
 the cell balances (each cell's residual over the magnitude of its terms)
@@ -40,6 +42,8 @@ log = logging.getLogger(__name__)
 __all__ = ["fipy_pseudo_transient"]
 
 _MAX_DPHI = 1.5           # largest change of ln T in one sweep
+_STALL_STEPS = 6          # steps without a 5 % fall below the best residual before dt is cut
+_STALL_CUT = 4.0          # by this factor
 _TINY = 1e-300
 
 
@@ -101,20 +105,24 @@ def fipy_pseudo_transient(model, x0, *, tol=1e-9, max_steps=2000, sweeps=3, dt0=
 
     def evaluate():
         with np.errstate(all="ignore"):
-            ev = f.evaluation(full=True)
+            try:
+                ev = f.evaluation(full=True)
+            except (ArithmeticError, ValueError):       # a state the closures cannot take
+                nan = np.full(2 * model.n, np.nan)
+                return None, nan, nan[: model.n], nan[: model.n]
             rel, su, sE = _relative(model, ev)
         return ev, rel, su, sE
 
     ev, rel, su, sE = evaluate()
-    if not np.all(np.isfinite(rel)):
+    if ev is None or not np.all(np.isfinite(rel)):
         return dict(x=f.state(), converged=False, steps=0, sweeps=0, residual=math.inf,
                     history=[], rejected=0, ev=ev, suite=solver_suite(),
                     message="the initial state gives a non-finite residual")
-    fnorm = _norm(rel)
+    fnorm = best = _norm(rel)
     rmax = float(np.max(np.abs(rel)))
     dt = float(dt0)
     history = [(0, dt, rmax)]
-    steps = n_sweeps = rejected = 0
+    steps = n_sweeps = rejected = stalled = 0
     message = ""
     budget = False
     for steps in range(1, max_steps + 1):
@@ -137,11 +145,16 @@ def fipy_pseudo_transient(model, x0, *, tol=1e-9, max_steps=2000, sweeps=3, dt0=
             ok = True
             with np.errstate(all="ignore"):
                 for _s in range(sweeps):
-                    f.refresh_momentum()
-                    eq_u.sweep(var=f.u, dt=dt, solver=solver)
-                    f.refresh_energy()
                     phi_prev = np.array(f.phi.value, dtype=float)
-                    eq_E.sweep(var=f.phi, dt=dt, solver=solver)
+                    try:
+                        f.refresh_momentum()
+                        eq_u.sweep(var=f.u, dt=dt, solver=solver)
+                        f.refresh_energy()
+                        eq_E.sweep(var=f.phi, dt=dt, solver=solver)
+                    except (RuntimeError, ValueError, ZeroDivisionError) as exc:   # a singular system
+                        log.debug("sweep failed (%s); dt %g -> %g", exc, dt, dt / 4)
+                        ok = False
+                        break
                     n_sweeps += 1
                     dphi = np.asarray(f.phi.value, dtype=float) - phi_prev
                     if not (np.all(np.isfinite(dphi)) and np.all(np.isfinite(f.u.value))):
@@ -152,7 +165,7 @@ def fipy_pseudo_transient(model, x0, *, tol=1e-9, max_steps=2000, sweeps=3, dt0=
                         f.phi.setValue(phi_prev + dphi * (_MAX_DPHI / big))
             if ok:
                 evn, reln, sun, sEn = evaluate()
-                ok = bool(np.all(np.isfinite(reln)))
+                ok = evn is not None and bool(np.all(np.isfinite(reln)))
             if ok:
                 fn = _norm(reln)
                 if not (fn > 50.0 * fnorm and fnorm > tol):
@@ -167,7 +180,15 @@ def fipy_pseudo_transient(model, x0, *, tol=1e-9, max_steps=2000, sweeps=3, dt0=
                        f"(dt = {dt:.3g})")
             break
         ratio = fnorm / fn if fn > 0 else ser_cap
-        dt = min(dt * min(max(ratio, 0.25), ser_cap), dt_max)
+        if fn < 0.95 * best:
+            best, stalled = fn, 0
+        else:
+            stalled += 1
+        if stalled >= _STALL_STEPS:
+            # the lagged coefficients cycle instead of settling at this dt: a smaller
+            # step weights the pseudo-time term more and makes the sweeps contract
+            ratio, stalled, best = 1.0 / _STALL_CUT, 0, fn
+        dt = min(dt * min(max(ratio, 1.0 / _STALL_CUT), ser_cap), dt_max)
         ev, rel, su, sE, fnorm = evn, reln, sun, sEn, fn
         rmax = float(np.max(np.abs(rel)))
         history.append((steps, dt, rmax))
