@@ -263,6 +263,19 @@ def test_fine_mesh_from_rest_is_reached_by_mesh_sequencing():
     assert res.S == pytest.approx(warm.S, rel=1e-8)
 
 
+def test_steep_pressure_refines_the_spacing_to_the_bvp():
+    """g = 50: the fine zone resolves the pressure scale height 1/(0.6 g) at the wall."""
+    sc = Planar(h=70.0, V=2.0, g=50.0)
+    res = solve_transient(sc)
+    assert res.success, res.message
+    assert res.info["dx_fine"] == pytest.approx(1.0 / (0.6 * 50.0 * 6.0))
+    ref = granflow.solve_bvp(sc, guess=res)        # the BVP from this start (cold it fails at g = 50)
+    assert ref.success, ref.message
+    assert abs(res.delta - ref.delta) <= _delta_tol(ref.delta)
+    assert abs(res.S / ref.S - 1.0) <= 1e-3
+    assert solve_transient(Planar(h=70.0, V=2.0, g=0.5)).info["dx_fine"] == pytest.approx(0.1)
+
+
 def test_physical_time_under_a_stress_that_stops_the_wall_fails_without_raising():
     """A stress-driven wall below its steady stress comes to rest: T at the wall collapses."""
     sc = Planar(h=10.0, V=0.5, g=0.05)

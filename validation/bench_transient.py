@@ -7,8 +7,10 @@ validation/results/transient_benchmark.json; a table is printed.
 
 1. Accuracy sweep (issue 3): both paper sets over V in [0.7, 5], g in
    [0.05, 0.5], h from 30 to 200, and the delta = 0 states (planar V = 0.2, the
-   Fig. 7 cases V = 0.0015, g = 0.24, h = 4, 7, 10): default resolution, from rest,
-   with both engines (NumPy Newton steps and FiPy sweeps).
+   Fig. 7 cases V = 0.0015, g = 0.24, h = 4, 7, 10) and large gravity (g = 5 to
+   100, where the default spacing follows the pressure scale height at the
+   wall): default resolution, from rest, with both engines (NumPy Newton steps
+   and FiPy sweeps).
    Criteria: delta within max(1e-3 delta, 0.01), S within 1e-3 relative, u within
    1e-3 V in the fast flow and 1e-2 relative in the bed down to u/V = 1e-6; the
    FiPy engine also against the NumPy engine on the same mesh: delta within
@@ -121,6 +123,8 @@ def sweep_cases(quick):
     if not quick:
         cases.append(("annular", Annular(h=200, V=5.0)))
         cases.append(("planar", Planar(h=200, V=5.0, g=0.05)))
+    for g in ((50.0,) if quick else (5.0, 20.0, 50.0, 100.0)):
+        cases.append(("high g", Planar(h=70, V=2.0, g=g)))
     cases.append(("delta=0", Planar(h=70, V=0.2, g=0.05)))
     for h in (4, 7, 10):
         cases.append(("delta=0 (Fig. 7)", Planar(h=h, V=0.0015, g=0.24)))
@@ -133,10 +137,28 @@ def _passed(res, ref, e):
                 and e["u_fast"] <= 1e-3 and e["u_bed"] <= 1e-2)
 
 
+def reference(sc):
+    """The BVP state of a scene, and how it was started.
+
+    Cold when that converges; otherwise (the cold BVP fails at g >= 5) from
+    a transient state on a fine mesh (dx_fine = 0.0025), a start the BVP
+    then leaves for its own solution.
+    """
+    try:
+        ref, t = timed(lambda: solve_bvp(sc))
+    except ValueError:
+        ref, t = None, math.nan
+    if ref is not None and ref.success:
+        return ref, t, "cold"
+    start = solve_transient(sc, dx_fine=0.0025)
+    ref, t = timed(lambda: solve_bvp(sc, guess=start))
+    return ref, t, "from a fine transient state"
+
+
 def run_sweep(quick):
     rows = []
     for label, sc in sweep_cases(quick):
-        ref, t_bvp = timed(lambda: solve_bvp(sc))
+        ref, t_bvp, ref_start = reference(sc)
         res, t_fv = timed(lambda: solve_transient(sc))
         fp, t_fp = timed(lambda: solve_transient(sc, engine="fipy"))
         e = errors(res, ref) if res.success and ref.success else {}
@@ -148,7 +170,8 @@ def run_sweep(quick):
                          delta_bvp=ref.delta, S_bvp=ref.S, delta=res.delta, S=res.S,
                          success=bool(res.success), steps=res.info.get("steps"),
                          n_cells=res.info.get("n_cells"), remeshes=res.info.get("remeshes"),
-                         t_transient=t_fv, t_bvp=t_bvp, errors=e,
+                         t_transient=t_fv, t_bvp=t_bvp, bvp_start=ref_start, errors=e,
+                         dx_fine=res.info.get("dx_fine"),
                          delta_tol=max(1e-3 * ref.delta, 0.01), passed=_passed(res, ref, e),
                          fipy=dict(success=bool(fp.success), delta=fp.delta, S=fp.S, seconds=t_fp,
                                    steps=fp.info.get("steps"), sweeps=fp.info.get("sweeps"),

@@ -1,4 +1,16 @@
-"""How a fine transient mesh is reached from rest: mesh sequencing.
+"""How fine the transient mesh must be, and how a fine mesh is reached from rest.
+
+The default spacing of the fine zone (0.1 grain diameter) resolves the
+paper's fast layers (delta of a few diameters) to delta within 1e-3 and S
+within 1e-4 of the BVP. Under a steep pressure at the moving wall (large
+gravity) the fast layer is thin and T and nu vary over the pressure scale
+height H_p = p / |dp/dy| at the wall (1/(0.6 g) in the planar scene): the
+spacing is then at most H_p / :data:`CELLS_PER_PRESSURE_HEIGHT`, down to
+:data:`DX_FLOOR`, when the user sets neither ``dx_fine`` nor ``n_cells``.
+Known before the solve, this keeps delta within max(1e-3 delta, 0.01) and S
+within 1e-3 of the BVP up to g = 100 (validation/bench_transient.py). The
+delta-following spacing of issue 9 (delta/8 at most) does not: at g = 50 it
+leaves S 2 % off.
 
 A fine mesh is not reached from rest directly -- the number of pseudo steps
 grows with the resolution (1600 cells exhausted 400 steps) -- but by
@@ -9,12 +21,33 @@ around the delta it found (:func:`fine_depth_for`).
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
 from ..options import DEFAULT_DX_FINE
 
-__all__ = ["SEQUENCE_BELOW", "coarser_spacing", "fine_depth_for"]
+__all__ = ["CELLS_PER_PRESSURE_HEIGHT", "DX_FLOOR", "SEQUENCE_BELOW",
+           "pressure_height", "spacing", "coarser_spacing", "fine_depth_for"]
 
+#: Cells per pressure scale height at the moving wall.
+CELLS_PER_PRESSURE_HEIGHT = 6.0
+#: Smallest spacing the rule asks for.
+DX_FLOOR = 0.0025
 #: Target spacings below this are reached from rest by mesh sequencing.
 SEQUENCE_BELOW = DEFAULT_DX_FINE / 2.0
+
+
+def pressure_height(scene) -> float:
+    """H_p = p / |dp/dy| at the moving wall (inf for a uniform pressure)."""
+    h = scene.h
+    dp = abs(float(np.asarray(scene.pressure_gradient(h))))
+    return math.inf if dp == 0.0 else float(np.asarray(scene.pressure(h))) / dp
+
+
+def spacing(scene) -> float:
+    """The fine-zone spacing for a scene: the default, or finer under a steep pressure."""
+    return min(DEFAULT_DX_FINE, max(pressure_height(scene) / CELLS_PER_PRESSURE_HEIGHT, DX_FLOOR))
 
 
 def coarser_spacing(dx: float) -> float:

@@ -62,7 +62,9 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         balances), ``max_steps``, ``bottom``, ``drive`` and ``S`` (with
         ``drive="stress"`` the result's ``scene.V`` is the wall velocity
         reached), the mesh (``n_cells``, ``fine_depth``, ``dx_fine``,
-        ``growth``, ``dx_max``), ``dt0``,
+        ``growth``, ``dx_max``; without ``dx_fine`` and ``n_cells`` the
+        spacing is the default or, under a steep pressure at the wall, a
+        fraction of its scale height, :mod:`.resolution`), ``dt0``,
         ``remesh`` (if the interface leaves the fine zone the mesh is
         rebuilt around it and the solve continues),
         and for the physical mode ``rtol``, ``physical_until`` and ``t_end``.
@@ -108,6 +110,8 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         # warm start from a transient solution: keep its mesh (and its state vector)
         fine_depth = initial.info["fine_depth"] if fine_depth is None else fine_depth
         dx_fine = initial.info["dx_fine"] if dx_fine is None else dx_fine
+    elif dx_fine is None and n_cells is None:
+        dx_fine = resolution.spacing(scene)
     if fine_depth is None:
         fine_depth = default_fine_depth(scene) if known is None else resolution.fine_depth_for(scene, known)
     sequence = []
@@ -119,9 +123,12 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
             coarse = solve_transient(scene, callback=callback, terms=terms, **dict(
                 options, n_cells=None, dx_fine=resolution.coarser_spacing(target),
                 fine_depth=opts.fine_depth))
-            sequence = coarse.info.get("sequence", []) + [dict(
+            own = coarse.info.get("sequence", [])
+            sequence = own + [dict(
                 dx_fine=coarse.info["dx_fine"], n_cells=coarse.info["n_cells"],
-                steps=coarse.info["steps"], success=bool(coarse.success))]
+                steps=coarse.info["steps"] - sum(level["steps"] for level in own),
+                sweeps=coarse.info["sweeps"] - sum(level["sweeps"] for level in own),
+                success=bool(coarse.success))]
             if coarse.success:
                 initial = coarse
                 if opts.fine_depth is None and n_cells is None:
@@ -138,7 +145,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     x0 = _initial_state(model, initial)
     x0 = _perturb(model, x0, perturbation)
     total_steps = sum(level["steps"] for level in sequence)
-    total_sweeps = 0
+    total_sweeps = sum(level["sweeps"] for level in sequence)
     calls = 0
     remeshes = 0
     history = []
