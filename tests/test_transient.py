@@ -285,3 +285,18 @@ def test_physical_time_under_a_stress_that_stops_the_wall_fails_without_raising(
     t, xs, info = m.run(1e4, res.info["state"], dt0=1e-3, max_steps=5000, rtol=0.1)
     assert info["status"] == "failed" and "time step fell" in info["message"]
     assert info["steps"] < 5000 and np.all(np.isfinite(xs)) and t[-1] < 1e4
+
+
+@pytest.mark.parametrize("sc", [Planar(h=2000.0), Annular(h=1.0e4)])
+def test_deep_gaps_converge_from_rest_and_agree_with_the_bvp(sc):
+    """The mesh stops BED_DEPTH decay lengths below the fine zone, where the bed is at rest."""
+    from granflow.solvers.transient.mesh import BED_DEPTH
+    res = solve_transient(sc)
+    ref = granflow.solve_bvp(sc)
+    assert res.success and ref.success, (res.message, ref.message)
+    assert res.info["mesh_bottom"] == pytest.approx(
+        sc.h - res.info["fine_depth"] - BED_DEPTH * sc.decay_length, rel=1e-9)
+    assert abs(res.delta - ref.delta) <= _delta_tol(ref.delta)
+    assert abs(res.S / ref.S - 1.0) <= 1e-3
+    assert res.y[0] == 0.0 and res.u[0] == 0.0 and np.all(np.isfinite(res.T))
+    assert res.T[1] > 0 and "T underflows" in res.message       # T(0) ~ exp(-h/lambda)

@@ -7,10 +7,11 @@ validation/results/transient_benchmark.json; a table is printed.
 
 1. Accuracy sweep (issue 3): both paper sets over V in [0.7, 5], g in
    [0.05, 0.5], h from 30 to 200, and the delta = 0 states (planar V = 0.2, the
-   Fig. 7 cases V = 0.0015, g = 0.24, h = 4, 7, 10) and large gravity (g = 5 to
+   Fig. 7 cases V = 0.0015, g = 0.24, h = 4, 7, 10), large gravity (g = 5 to
    100, where the default spacing follows the pressure scale height at the
-   wall): default resolution, from rest, with both engines (NumPy Newton steps
-   and FiPy sweeps).
+   wall) and deep gaps (h = 1000 to 1e4, where the mesh stops 250 decay
+   lengths below the fine zone): default resolution, from rest, with both
+   engines (NumPy Newton steps and FiPy sweeps).
    Criteria: delta within max(1e-3 delta, 0.01), S within 1e-3 relative, u within
    1e-3 V in the fast flow and 1e-2 relative in the bed down to u/V = 1e-6; the
    FiPy engine also against the NumPy engine on the same mesh: delta within
@@ -125,6 +126,9 @@ def sweep_cases(quick):
         cases.append(("planar", Planar(h=200, V=5.0, g=0.05)))
     for g in ((50.0,) if quick else (5.0, 20.0, 50.0, 100.0)):
         cases.append(("high g", Planar(h=70, V=2.0, g=g)))
+    for h in ((2000.0,) if quick else (1000.0, 1300.0, 2000.0, 1.0e4)):
+        cases.append(("deep gap", Planar(h=h, V=2.0, g=0.05)))
+        cases.append(("deep gap", Annular(h=h, V=2.5)))
     cases.append(("delta=0", Planar(h=70, V=0.2, g=0.05)))
     for h in (4, 7, 10):
         cases.append(("delta=0 (Fig. 7)", Planar(h=h, V=0.0015, g=0.24)))

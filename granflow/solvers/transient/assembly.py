@@ -85,7 +85,7 @@ class NumpyAssembly:
         self.T = np.exp(phi)
         pf = np.empty(n + 1)
         pf[1:-1] = phi[:-1] + m.w_face * (phi[1:] - phi[:-1])
-        pf[0] = phi[0] - m.yc[0] * m.grad_bottom if m.grad_bottom is not None else phi[0]
+        pf[0] = phi[0] - m.d_lo[0] * m.grad_bottom if m.grad_bottom is not None else phi[0]
         pf[-1] = phi[-1] + (m.h - m.yc[-1]) * (phi[-1] - phi[-2]) / m.dyc[-1]
         self.phi_f = pf
         self.F = np.zeros(n + 1)

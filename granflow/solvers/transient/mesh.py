@@ -3,7 +3,8 @@
 The mesh is uniform (spacing ``dx_fine``) over a *fine zone* that reaches from
 the moving wall y = h down to y = h - fine_depth, which must contain the
 interface where nu crosses nu_E, and coarsens geometrically (ratio
-``growth``, spacing capped at ``dx_max``) down to the fixed wall y = 0.
+``growth``, spacing capped at ``dx_max``) down to the fixed wall y = 0, or to
+:data:`BED_DEPTH` decay lengths below the fine zone in a deep gap.
 Deep in the bed ln T is linear in y, and the discrete bed operator is exact
 for that profile (see :mod:`.model`), so coarse bed cells cost no accuracy.
 
@@ -24,9 +25,17 @@ from ...physics.material import check_range
 from ..options import DEFAULT_DX_FINE, DEFAULT_GROWTH, TransientOptions
 
 __all__ = ["TransientMesh", "build_mesh", "default_mesh", "default_fine_depth",
-           "DEFAULT_DX_FINE", "DEFAULT_GROWTH"]
+           "DEFAULT_DX_FINE", "DEFAULT_GROWTH", "BED_DEPTH"]
 
 _RANGES = TransientOptions.RANGES
+
+#: Depth of bed below the fine zone that the default mesh resolves, in decay
+#: lengths lambda. Deeper, T has fallen by e^-250 and u ~ T^1/2 by e^-125: the
+#: bed is at rest to double precision (and T would soon underflow), so the
+#: mesh stops there and the fixed wall's conditions apply at its bottom face
+#: (u = 0 and T' = T/lambda, the decay (17) continued; or no flux); the
+#: profiles continue the decay down to y = 0.
+BED_DEPTH = 250.0
 
 
 
@@ -36,16 +45,20 @@ class TransientMesh:
     Attributes
     ----------
     fipy_mesh : fipy.Grid1D
-        The FiPy mesh (cells from y = 0 upward).
+        The FiPy mesh (cells from its bottom upward).
     yc, yf, dx : ndarray
         Cell centres (n), face positions (n + 1), cell sizes (n).
     fine_depth, dx_fine : float
         Depth and spacing of the uniform zone at the moving wall.
+    bottom : float
+        Height of the lowest face: 0, or above it in a deep bed
+        (:data:`BED_DEPTH`), where the fixed wall's conditions then apply.
     """
 
-    def __init__(self, dx, fine_depth: float, dx_fine: float):
+    def __init__(self, dx, fine_depth: float, dx_fine: float, bottom: float = 0.0):
         dx = np.asarray(dx, dtype=float)
-        self.fipy_mesh = Grid1D(dx=dx)
+        self.fipy_mesh = Grid1D(dx=dx) if bottom == 0.0 else Grid1D(dx=dx) + [[float(bottom)]]
+        self.bottom = float(bottom)
         self.dx = np.asarray(self.fipy_mesh.cellVolumes, dtype=float).copy()
         self.yc = np.asarray(self.fipy_mesh.cellCenters.value[0], dtype=float).copy()
         self.yf = np.asarray(self.fipy_mesh.faceCenters.value[0], dtype=float).copy()
@@ -67,8 +80,9 @@ class TransientMesh:
 
 
 def build_mesh(h: float, fine_depth: float, dx_fine: float = DEFAULT_DX_FINE,
-               growth: float = DEFAULT_GROWTH, dx_max: float = 2.0) -> TransientMesh:
-    """Uniform cells of size ``dx_fine`` over [h - fine_depth, h], geometric below.
+               growth: float = DEFAULT_GROWTH, dx_max: float = 2.0,
+               bottom: float = 0.0) -> TransientMesh:
+    """Uniform cells of size ``dx_fine`` over [h - fine_depth, h], geometric below down to ``bottom``.
 
     Parameters
     ----------
@@ -82,6 +96,8 @@ def build_mesh(h: float, fine_depth: float, dx_fine: float = DEFAULT_DX_FINE,
         Ratio of neighbouring cells in the coarse zone, in [1, 2].
     dx_max : float
         Largest cell of the coarse zone, >= dx_fine.
+    bottom : float
+        Height of the mesh's lowest face, in [0, h - fine_depth).
     """
     check_range("h", h, 0.0, math.inf)
     for name, value in (("dx_fine", dx_fine), ("growth", growth), ("fine_depth", fine_depth)):
@@ -93,7 +109,8 @@ def build_mesh(h: float, fine_depth: float, dx_fine: float = DEFAULT_DX_FINE,
         n = max(int(round(h / dx_fine)), 4)
         return TransientMesh(np.full(n, h / n), h, h / n)
     fine_depth = n_fine * dx_fine
-    rest = h - fine_depth
+    bottom = min(max(float(bottom), 0.0), h - fine_depth)
+    rest = h - fine_depth - bottom
     coarse = []
     d = dx_fine
     total = 0.0
@@ -110,7 +127,7 @@ def build_mesh(h: float, fine_depth: float, dx_fine: float = DEFAULT_DX_FINE,
     else:
         coarse.append(rem)
     dx = np.concatenate((np.array(coarse[::-1]), np.full(n_fine, dx_fine)))
-    return TransientMesh(dx, fine_depth, dx_fine)
+    return TransientMesh(dx, fine_depth, dx_fine, bottom)
 
 
 def default_fine_depth(scene) -> float:
@@ -125,7 +142,9 @@ def default_mesh(scene, n_cells: int | None = None, fine_depth: float | None = N
 
     ``n_cells`` (if given) sets ``dx_fine`` so that the fine zone alone holds
     about ``n_cells`` cells (the coarse bed adds a few dozen); ``dx_max``
-    defaults to the bed's decay length lambda.
+    defaults to the bed's decay length lambda. The mesh reaches down to the
+    fixed wall, or to :data:`BED_DEPTH` decay lengths below the fine zone in
+    a deeper gap.
     """
     depth = default_fine_depth(scene) if fine_depth is None else float(fine_depth)
     depth = min(depth, scene.h)
@@ -135,5 +154,7 @@ def default_mesh(scene, n_cells: int | None = None, fine_depth: float | None = N
             dx_fine = min(depth / n, 1.0)
         else:
             dx_fine = DEFAULT_DX_FINE
+    lam = scene.decay_length
     return build_mesh(scene.h, depth, dx_fine=dx_fine, growth=growth,
-                      dx_max=scene.decay_length if dx_max is None else dx_max)
+                      dx_max=lam if dx_max is None else dx_max,
+                      bottom=scene.h - depth - BED_DEPTH * lam)

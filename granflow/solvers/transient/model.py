@@ -167,7 +167,8 @@ class TransientModel:
         elif m is None or isinstance(m, (int, np.integer)):
             mesh = default_mesh(scene, n_cells=m, fine_depth=fine_depth)
         elif hasattr(m, "cellVolumes"):           # a FiPy Grid1D
-            mesh = TransientMesh(np.asarray(m.cellVolumes, dtype=float), scene.h, DEFAULT_DX_FINE)
+            mesh = TransientMesh(np.asarray(m.cellVolumes, dtype=float), scene.h, DEFAULT_DX_FINE,
+                                 bottom=float(np.asarray(m.faceCenters.value)[0][0]))
         else:
             raise ValueError("mesh_or_n_cells must be a TransientMesh, a fipy Grid1D, an int or None, "
                              f"got {type(m).__name__}")
@@ -208,7 +209,7 @@ class TransientModel:
         # interpolation weight of each interior face between its two centres
         self.w_face = (yf[1:-1] - yc[:-1]) / (yc[1:] - yc[:-1])
         self.dyc = yc[1:] - yc[:-1]
-        self.d_lo = np.concatenate(([yc[0]], self.dyc))  # node distance across faces 0 .. n-1
+        self.d_lo = np.concatenate(([yc[0] - yf[0]], self.dyc))  # node distance, faces 0 .. n-1
         # second-order one-sided derivative at y = h from (h, y_{n-1}, y_{n-2})
         self.alpha = one_sided_weights(sc.h, yc[-1], yc[-2])
         # the fixed wall: its velocity and d(ln T)/dy where the bed reaches it
@@ -351,13 +352,17 @@ class TransientModel:
         """Profiles on [0, h] (the two walls and the cell centres) and the scalars."""
         ev = self.evaluate(state) if ev is None else ev
         u, phi = self.split(state)
+        y0 = float(self.yf[0])           # the mesh's bottom: the fixed wall, or a deep-bed cut
+        decay = math.exp(-y0 * self.slope0)       # the decay continued to y = 0 below a cut
         y = np.concatenate(([0.0], self.yc, [self.h]))
         uu = np.concatenate(([self.u_0], u, [ev.u_h]))
-        TT = np.concatenate(([ev.T0], ev.T, [ev.T_h]))
-        p = np.concatenate(([self.p_f[0]], self.p_c, [self.p_h]))
-        nu, _ = closures.nu_from_pressure(p, TT, self.mat)
+        TT = np.concatenate(([ev.T0 * decay], ev.T, [ev.T_h]))
+        p = np.concatenate(([float(self.scene.pressure(0.0)) if y0 > 0 else self.p_f[0]],
+                            self.p_c, [self.p_h]))
+        with np.errstate(divide="ignore"):       # T(0) underflows below a deep bed: nu = nu_c
+            nu, _ = closures.nu_from_pressure(p, TT, self.mat)
         Qc = 0.5 * (ev.Q[1:] + ev.Q[:-1])
-        Q = np.concatenate(([ev.Q[0]], Qc, [ev.Q[-1]]))
+        Q = np.concatenate(([ev.Q[0] * decay], Qc, [ev.Q[-1]]))
         yE = ev.interface_height(self.h)
         return dict(y=y, u=uu, T=TT, nu=nu, Q=Q, delta=self.h - yE, S=ev.S, u_slip=ev.u_B,
                     y_E=yE, V=float(self.top.velocity_for(ev.u_h, ev.u_B)))

@@ -205,6 +205,10 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         if prof["delta"] >= scene.h * (1 - 1e-9):
             message += ("; the fast flow fills the whole gap (no bed): the bottom condition "
                         f"({bottom!r}) then acts on the fast flow, outside the paper's model")
+        under = prof["T"] < np.finfo(float).tiny
+        if np.any(under):
+            message += (f"; T underflows double precision below y = {prof['y'][under].max():.4g} "
+                        "(a bed hundreds of decay lengths deep, at rest there)")
     elif total_steps >= max_steps or out.get("budget"):
         status, message = STATUS_NOT_CONVERGED, out["message"]
     else:
@@ -214,7 +218,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
                 remeshes=remeshes, mode=mode, bottom=bottom, drive=drive, V=prof["V"], fine_depth=mesh.fine_depth,
                 dx_fine=mesh.dx_fine, growth=mesh_kw.get("growth", DEFAULT_GROWTH),
                 dx_max=mesh_kw.get("dx_max", scene.decay_length), history=history, rejected=out.get("rejected", 0),
-                sequence=sequence,
+                sequence=sequence, mesh_bottom=mesh.bottom,
                 state=x.copy(), y_E=prof["y_E"], residual_calls=calls + model.counters["residual_calls"])
     if engine == "fipy":
         info["fipy_suite"] = out.get("suite")
