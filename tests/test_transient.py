@@ -227,22 +227,49 @@ def test_delta_varies_continuously_with_V():
     assert np.max(np.abs(deltas - fit)) < 0.01 * 0.25
 
 
-def test_coloured_jacobian_equals_column_by_column():
-    from granflow.solvers.transient.stepping import _fd_steps, jacobian
-    sc = Annular(h=8.0, V=1.2)
-    res = solve_transient(sc, dx_fine=0.25)
-    m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.25))
-    x = res.info["state"]
-    assert m.evaluate(x).crossings                  # the non-local bed conductivity is involved
-    J = jacobian(m, x).toarray()
+def _column_by_column(m, x):
+    from granflow.solvers.transient.stepping import _fd_steps
     R0 = m.residual(x)
     h = _fd_steps(m, x)
-    Jd = np.empty_like(J)
+    Jd = np.empty((x.size, x.size))
     for j in range(x.size):
         xp = x.copy()
         xp[j] += h[j]
         Jd[:, j] = (m.residual(xp) - R0) / h[j]
-    assert np.max(np.abs(J - Jd)) <= 1e-12 * np.max(np.abs(Jd))
+    return Jd
+
+
+def test_coloured_jacobian_equals_column_by_column():
+    """Interface cells folded into four colours: 8 residuals, the same matrix as 2n columns.
+
+    The kappa part of a bed row is subtracted in the rows a group shares with
+    an interface cell, whose round-off the small steps of u amplify: the two
+    agree to 1e-10 of the largest entry (the differences themselves are
+    accurate to ~1e-7), where differencing every column the same way gave 1e-12.
+    """
+    from granflow.solvers.transient.stepping import jacobian
+    sc = Annular(h=8.0, V=1.2)
+    res = solve_transient(sc, dx_fine=0.25)
+    m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.25))
+    x = res.info["state"]
+    ev = m.evaluate(x)
+    assert ev.crossings                  # the non-local bed conductivity is involved
+    calls = m.counters["residual_calls"]
+    J = jacobian(m, x, ev.residual, ev).toarray()
+    assert m.counters["residual_calls"] - calls == 8
+    Jd = _column_by_column(m, x)
+    assert np.max(np.abs(J - Jd)) <= 1e-10 * np.max(np.abs(Jd))
+    # three crossings, two of them one cell apart: their columns are differenced one by one
+    sc = Planar(h=15.0, V=1.5, g=0.1)
+    res = solve_transient(sc, dx_fine=0.2)
+    m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.2))
+    y = res.info["state"].copy()
+    k = m.n // 3
+    y[m.n + k] = m.phisw_n[k] + 0.3
+    assert len(m.evaluate(y).crossings) == 3
+    J = jacobian(m, y).toarray()
+    Jd = _column_by_column(m, y)
+    assert np.max(np.abs(J - Jd)) <= 1e-10 * np.max(np.abs(Jd))
 
 
 def test_fine_mesh_from_rest_is_reached_by_mesh_sequencing():

@@ -28,7 +28,8 @@ from ...physics import closures
 
 __all__ = ["Crossing", "Switch", "L_MIN", "locate_switch", "locate_crossing",
            "interface_conductivity", "wall_conductivity",
-           "fast_part", "fast_fractions", "bed_conductivities", "top_interface"]
+           "fast_part", "fast_fractions", "bed_regions", "bed_conductivities", "top_interface",
+           "WALL_REGION"]
 
 #: Guard on the correlation length: L = 0 (no shear) would make Gamma infinite.
 L_MIN = 1e-12
@@ -196,22 +197,39 @@ def fast_fractions(model, fastn, crossings) -> np.ndarray:
     return (frac_lo * model.half_lo + frac_hi * model.half_hi) / model.dx
 
 
+#: Region of the cells above every up-crossing (a bed reaching the moving wall).
+WALL_REGION = -1
+
+
+def bed_regions(y_lower, crossings) -> np.ndarray:
+    """The bed region of each cell: the index in ``crossings`` of the nearest up-crossing
+    above its lower face ``y_lower``, or :data:`WALL_REGION` above every up-crossing."""
+    region = np.full(y_lower.size, WALL_REGION, dtype=int)
+    free = np.ones(y_lower.size, dtype=bool)
+    ups = sorted((i for i, c in enumerate(crossings) if c.up), key=lambda i: crossings[i].yE)
+    for i in ups:                                                 # from the bottom up
+        sel = (y_lower < crossings[i].yE) & free
+        region[sel] = i
+        free &= ~sel
+    return region
+
+
 def bed_conductivities(y_lower, crossings, wall_kappa):
     """Bed conductivity of each cell and the one of a bed that reaches the moving wall.
 
-    A cell's bed region is that of the nearest up-crossing above its lower
-    face ``y_lower``; cells above every up-crossing belong to a bed that
-    reaches the moving wall, whose conductivity ``wall_kappa()`` gives (called
-    only then). Returns (kappa per cell, the wall's kappa or None).
+    Each cell takes the conductivity of its bed region (:func:`bed_regions`);
+    cells above every up-crossing belong to a bed that reaches the moving
+    wall, whose conductivity ``wall_kappa()`` gives (called only then).
+    Returns (kappa per cell, the wall's kappa or None).
     """
-    kappa_c = np.full(y_lower.size, np.nan)
-    for c in sorted((c for c in crossings if c.up), key=lambda c: c.yE):   # from the bottom up
-        sel = (y_lower < c.yE) & np.isnan(kappa_c)
-        kappa_c[sel] = c.kappa
+    region = bed_regions(y_lower, crossings)
+    kappa_c = np.empty(y_lower.size)
+    for i, c in enumerate(crossings):
+        kappa_c[region == i] = c.kappa
     kappa_wall = None
-    if np.any(np.isnan(kappa_c)):
+    if np.any(region == WALL_REGION):
         kappa_wall = wall_kappa()
-        kappa_c[np.isnan(kappa_c)] = kappa_wall
+        kappa_c[region == WALL_REGION] = kappa_wall
     return kappa_c, kappa_wall
 
 

@@ -51,7 +51,23 @@ def _fd_steps(model, x):
 
 
 def jacobian(model, x, R0=None, ev0=None):
-    """Sparse Jacobian dR/dx of ``model.residual`` at x (finite differences, coloured)."""
+    """Sparse Jacobian dR/dx of ``model.residual`` at x (finite differences, coloured).
+
+    The residual of a cell depends on its own and its neighbours' unknowns,
+    and, through the bed conductivity kappa, on the few cells of each
+    interface (:meth:`TransientModel.kappa_windows`). The columns are
+    perturbed in colour groups, cells i = g mod P (P = 3, or 4 when there is
+    an interface, so that each interface has one cell in each group): a
+    group's residual change gives the local band of each of its columns, and
+    the rest comes from the group's interface cell. Where the two overlap --
+    bed rows R = kappa G(phi) in the band of another column of the group --
+    the kappa part is exact: with kappa0 -> kappa and R0 = kappa0 G0, the
+    column's own part is (dR - (kappa - kappa0) G0) kappa0 / kappa. So the
+    Jacobian takes 2P residuals (8 with an interface, against 6 plus two per
+    interface cell column by column). Where an interface's influence cannot
+    be told apart this way (two windows overlapping in a group) its columns
+    are differenced one by one.
+    """
     n = model.n
     N = 2 * n
     x = np.asarray(x, dtype=float)
@@ -60,20 +76,79 @@ def jacobian(model, x, R0=None, ev0=None):
     if R0 is None:
         R0 = ev0.residual
     hstep = _fd_steps(model, x)
-    special = model.kappa_columns(ev0)
-    is_special = np.zeros(n, dtype=bool)
-    is_special[special] = True
-    rows, cols, vals = [], [], []
+    windows = model.kappa_windows(ev0)
+    P = 4 if windows else 3
+    region = model.bed_regions(ev0)
+    linear = model.kappa_linear_rows(ev0)
+    G0 = np.where(linear, R0[n:] / ev0.kappa, 0.0)
+    # the energy rows outside the bands that each window's cells move: the crossing's
+    # own rows (its fast fractions and series face), the top row for the wall's kappa,
+    # and the series rows of a down-crossing whose bed above takes the window's kappa
+    moves = []
+    for (w, r), c in zip(windows, list(ev0.crossings) + [None]):
+        rws = set(range(c.k, min(c.k + 2, n))) if c is not None else {n - 1}
+        if r is not None:
+            for d in ev0.crossings:
+                if not d.up and d.k + 1 < n and region[d.k + 1] == r:
+                    rws.update((d.k, d.k + 1))
+        moves.append((w, r, sorted(rws)))
     cells = np.arange(n)
-    for var in (0, 1):
-        for g in range(3):
-            sel = cells[(cells % 3 == g) & ~is_special]
-            if sel.size == 0:
+    alone = set()                              # interface cells differenced one by one
+    groups = []
+    for g in range(P):
+        sel = cells[cells % P == g]
+        owner_of_row = np.full(n, -1)
+        for di in (-1, 0, 1):
+            ci = sel + di
+            ok = (ci >= 0) & (ci < n)
+            owner_of_row[ci[ok]] = sel[ok]
+        owner = np.full(len(ev0.crossings) + 2, -1)   # region -> the group's cell that sets its kappa
+        claims = {}                                    # energy row outside the bands -> cells
+        for w, r, rws in moves:
+            mine = w[w % P == g]                       # at most one cell of each window per group
+            if mine.size == 0:
                 continue
+            m_w = int(mine[0])
+            if r is not None:
+                owner[r] = m_w
+            for row in rws:
+                o = int(owner_of_row[row])
+                if o < 0:
+                    claims.setdefault(row, set()).add(m_w)
+                elif o != m_w:                          # moved by two cells of this group
+                    alone.update((m_w, o))
+        far = []
+        for row, cs in claims.items():
+            if len(cs) > 1:
+                alone.update(cs)
+            else:
+                far.append((row, cs.pop()))
+        groups.append((sel, owner, far))
+    rows, cols, vals = [], [], []
+    for var in (0, 1):
+        for sel, owner, far in groups:
             j = sel + var * n
             xp = x.copy()
             xp[j] += hstep[j]
-            dR = (model.residual(xp) - R0)
+            evp = model.evaluate(xp)
+            dR = evp.residual - R0
+            e = np.nonzero(linear & (evp.kappa != ev0.kappa))[0]
+            if e.size:
+                change = (evp.kappa[e] - ev0.kappa[e]) * G0[e]
+                # the column's own part of a row R = kappa G(phi)
+                dR[n + e] = (dR[n + e] - change) * ev0.kappa[e] / evp.kappa[e]
+                c = owner[region[e]]
+                if np.any(c < 0):
+                    alone.update(int(v) for w, _ in windows for v in w[w % P == sel[0] % P])
+                found = c >= 0
+                c = c[found] + var * n
+                rows.append(n + e[found])
+                cols.append(c)
+                vals.append(change[found] / hstep[c])
+            for row, c in far:
+                rows.append(np.array([n + row]))
+                cols.append(np.array([c + var * n]))
+                vals.append(np.array([dR[n + row] / hstep[c + var * n]]))
             for di in (-1, 0, 1):
                 ci = sel + di
                 ok = (ci >= 0) & (ci < n)
@@ -82,41 +157,51 @@ def jacobian(model, x, R0=None, ev0=None):
                     rows.append(r)
                     cols.append(j[ok])
                     vals.append(dR[r] / hstep[j[ok]])
+    J = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(N, N))
+    if alone:
+        J = _columns_one_by_one(model, x, R0, hstep, J, sorted(alone))
+    return J
+
+
+def _columns_one_by_one(model, x, R0, hstep, J, special):
+    """Replace the columns of the cells ``special`` by one-sided differences, one column each."""
+    n = model.n
+    J = J.tolil()
     for c in special:
         for var in (0, 1):
             j = c + var * n
             xp = x.copy()
             xp[j] += hstep[j]
-            dR = (model.residual(xp) - R0) / hstep[j]
-            nz = np.nonzero(dR)[0]
-            rows.append(nz)
-            cols.append(np.full(nz.size, j))
-            vals.append(dR[nz])
-    J = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(N, N))
-    return J
+            J[:, j] = ((model.residual(xp) - R0) / hstep[j])[:, None]
+    return J.tocsc()
 
 
 class _StepMatrix:
-    """LU factors of (M/dt - J), equilibrated by rows and columns, for repeated solves."""
+    """LU factors of (M/dt - J), equilibrated by rows and columns, for repeated solves.
+
+    The scalings are applied to the arrays of the CSC matrix in place.
+    """
 
     def __init__(self, J, mass, dt):
         N = J.shape[0]
-        A = (sp.diags(mass / dt if np.isfinite(dt) else np.zeros(N)) - J).tocsr()
+        A = J.tocsc(copy=True)
         A.sum_duplicates()
+        A.data *= -1.0
+        if np.isfinite(dt):
+            A = A + sp.diags(mass / dt, format="csc")   # the diagonal is in the pattern already
+            A.sum_duplicates()
         absd = np.abs(A.data)
         rmax = np.zeros(N)
-        nz = np.diff(A.indptr) > 0
-        rmax[nz] = np.maximum.reduceat(absd, A.indptr[:-1][nz])
+        np.maximum.at(rmax, A.indices, absd)
         self.rs = 1.0 / np.maximum(rmax, 1e-300)
-        A = sp.diags(self.rs) @ A
-        A = A.tocsc()
-        absd = np.abs(A.data)
+        A.data *= self.rs[A.indices]
         cmax = np.zeros(N)
-        nz = np.diff(A.indptr) > 0
-        cmax[nz] = np.maximum.reduceat(absd, A.indptr[:-1][nz])
+        counts = np.diff(A.indptr)
+        nz = counts > 0
+        cmax[nz] = np.maximum.reduceat(np.abs(A.data), A.indptr[:-1][nz])
         self.cs = 1.0 / np.maximum(cmax, 1e-300)
-        A = A @ sp.diags(self.cs)
-        self.lu = splu(A.tocsc(), permc_spec="COLAMD", diag_pivot_thresh=0.1)
+        A.data *= np.repeat(self.cs, counts)
+        self.lu = splu(A, permc_spec="COLAMD", diag_pivot_thresh=0.1)
 
     def solve(self, R):
         return self.cs * self.lu.solve(self.rs * R)
