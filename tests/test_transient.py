@@ -327,3 +327,23 @@ def test_deep_gaps_converge_from_rest_and_agree_with_the_bvp(sc):
     assert abs(res.S / ref.S - 1.0) <= 1e-3
     assert res.y[0] == 0.0 and res.u[0] == 0.0 and np.all(np.isfinite(res.T))
     assert res.T[1] > 0 and "T underflows" in res.message       # T(0) ~ exp(-h/lambda)
+
+
+@pytest.mark.parametrize("kind,g,h,V,e,eps,psi", [
+    ("annular", 0.0, 3.14, 4.83, 0.922, 0.87, 0.632),
+    ("annular", 0.0, 3.43, 1.14, 0.819, 0.694, 0.289),
+    ("planar", 1.64e-6, 5.61, 0.496, 0.78, 0.403, 1.01)])
+def test_thin_gaps_satisfy_the_invariants(kind, g, h, V, e, eps, psi):
+    """Points of the stress test that broke an invariant: the energy budget of the profiles
+    (the flux at the centre next to the interface read across the kink of Q) or the
+    crossing of nu_E (h ~ 3 on the default spacing)."""
+    from granflow.solvers.diagnostics import check_invariants, energy_budget
+    from granflow.solvers.transient.resolution import CELLS_PER_GAP
+    mat = granflow.Material(e=e, eps=eps, psi=psi)
+    sc = Planar(h=h, V=V, g=g, material=mat) if kind == "planar" else Annular(h=h, V=V, material=mat)
+    res = solve_transient(sc)
+    assert res.success, res.message
+    assert res.info["dx_fine"] == pytest.approx(h / CELLS_PER_GAP)
+    assert check_invariants(res) == []
+    if res.delta < h:
+        assert abs(energy_budget(res)["interface_jump"]) < 2e-3

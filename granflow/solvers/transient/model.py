@@ -392,11 +392,37 @@ class TransientModel:
                             self.p_c, [self.p_h]))
         with np.errstate(divide="ignore"):       # T(0) underflows below a deep bed: nu = nu_c
             nu, _ = closures.nu_from_pressure(p, TT, self.mat)
-        Qc = 0.5 * (ev.Q[1:] + ev.Q[:-1])
+        Qc = self._centre_fluxes(ev)
         Q = np.concatenate(([ev.Q[0] * decay], Qc, [ev.Q[-1]]))
         yE = ev.interface_height(self.h)
         return dict(y=y, u=uu, T=TT, nu=nu, Q=Q, delta=self.h - yE, S=ev.S, u_slip=ev.u_B,
                     y_E=yE, V=float(self.top.velocity_for(ev.u_h, ev.u_B)))
+
+    def _centre_fluxes(self, ev: Evaluation) -> np.ndarray:
+        """Q at the cell centres: the mean of the two faces, except across an interface.
+
+        Q is continuous at y_E but its slope jumps there (the conductivity
+        does), so in the cell whose half holds an up-crossing the centre value
+        is interpolated from the interface, where Q is the bed's flux
+        -kappa_b T_E / lambda (13)/(25), and the face on the centre's side.
+        """
+        Q = ev.Q
+        Qc = 0.5 * (Q[1:] + Q[:-1])
+        for c in ev.crossings:
+            k = c.k
+            if not c.up or k + 2 > self.n:
+                continue
+            Q_E = -c.kappa * float(self.scene.switch_temperature(c.yE)) / self.lam
+            yf = self.yf
+            if c.yE >= yf[k + 1] and k + 1 < self.n:          # centre k + 1 above y_E: fast side
+                i, y_far, Q_far = k + 1, yf[k + 2], Q[k + 2]
+            elif c.yE < yf[k + 1]:                              # centre k below y_E: bed side
+                i, y_far, Q_far = k, yf[k], Q[k]
+            else:
+                continue
+            w = (self.yc[i] - c.yE) / (y_far - c.yE)
+            Qc[i] = Q_E + w * (Q_far - Q_E)
+        return Qc
 
     def interface_flux(self, state) -> dict:
         """Energy flux at the interface nearest the moving wall, both sides, and (13)/(25).

@@ -10,7 +10,10 @@ spacing is then at most H_p / :data:`CELLS_PER_PRESSURE_HEIGHT`, down to
 Known before the solve, this keeps delta within max(1e-3 delta, 0.01) and S
 within 1e-3 of the BVP up to g = 100 (validation/bench_transient.py). The
 delta-following spacing of issue 9 (delta/8 at most) does not: at g = 50 it
-leaves S 2 % off.
+leaves S 2 % off. A thin gap gets at least :data:`CELLS_PER_GAP` cells
+across it (h < 6.4): at h ~ 3 the default spacing left the energy budget of
+the profiles, or the crossing of nu_E read from them, outside the
+invariants' tolerances (check_invariants).
 
 A fine mesh is not reached from rest directly -- the number of pseudo steps
 grows with the resolution (1600 cells exhausted 400 steps) -- but by
@@ -27,11 +30,13 @@ import numpy as np
 
 from ..options import DEFAULT_DX_FINE
 
-__all__ = ["CELLS_PER_PRESSURE_HEIGHT", "DX_FLOOR", "SEQUENCE_BELOW",
+__all__ = ["CELLS_PER_PRESSURE_HEIGHT", "CELLS_PER_GAP", "DX_FLOOR", "SEQUENCE_BELOW",
            "pressure_height", "spacing", "coarser_spacing", "fine_depth_for"]
 
 #: Cells per pressure scale height at the moving wall.
 CELLS_PER_PRESSURE_HEIGHT = 6.0
+#: Cells across the gap at least (thin gaps, h < 6.4).
+CELLS_PER_GAP = 64.0
 #: Smallest spacing the rule asks for.
 DX_FLOOR = 0.0025
 #: Target spacings below this are reached from rest by mesh sequencing.
@@ -46,8 +51,9 @@ def pressure_height(scene) -> float:
 
 
 def spacing(scene) -> float:
-    """The fine-zone spacing for a scene: the default, or finer under a steep pressure."""
-    return min(DEFAULT_DX_FINE, max(pressure_height(scene) / CELLS_PER_PRESSURE_HEIGHT, DX_FLOOR))
+    """The fine-zone spacing for a scene: the default, finer in a thin gap or under a steep pressure."""
+    return min(DEFAULT_DX_FINE, scene.h / CELLS_PER_GAP,
+               max(pressure_height(scene) / CELLS_PER_PRESSURE_HEIGHT, DX_FLOOR))
 
 
 def coarser_spacing(dx: float) -> float:
