@@ -5,9 +5,10 @@ current state (one Newton iteration per step in pseudo time; Newton iterations
 to convergence in physical time), with the Jacobian of the discrete residual
 assembled by finite differences. The residual of a cell depends only on its
 own and its two neighbours' unknowns, apart from the bed conductivity, which
-depends on the few cells around each interface: the local part is coloured
-(six residual evaluations give the whole band) and the interface columns are
-differenced one by one. The linear systems are solved by sparse LU.
+depends on the few cells around each interface: the columns are coloured, the
+interface cells with the rest (:func:`jacobian`, eight residual evaluations
+with an interface, six without). The linear systems are solved by sparse LU,
+equilibrated by rows and columns.
 
 Pseudo-transient continuation: dt_{k+1} = dt_k ||F_{k-1}|| / ||F_k|| (switched
 evolution relaxation, capped), a step whose residual grows too much or turns
@@ -62,7 +63,8 @@ def jacobian(model, x, R0=None, ev0=None):
     the rest comes from the group's interface cell. Where the two overlap --
     bed rows R = kappa G(phi) in the band of another column of the group --
     the kappa part is exact: with kappa0 -> kappa and R0 = kappa0 G0, the
-    column's own part is (dR - (kappa - kappa0) G0) kappa0 / kappa. So the
+    column's own part is (dR - (kappa - kappa0) G0) kappa0 / kappa (and 0 for a
+    u column, as G depends on phi alone). So the
     Jacobian takes 2P residuals (8 with an interface, against 6 plus two per
     interface cell column by column). Where an interface's influence cannot
     be told apart this way (two windows overlapping in a group) its columns
@@ -135,8 +137,10 @@ def jacobian(model, x, R0=None, ev0=None):
             e = np.nonzero(linear & (evp.kappa != ev0.kappa))[0]
             if e.size:
                 change = (evp.kappa[e] - ev0.kappa[e]) * G0[e]
-                # the column's own part of a row R = kappa G(phi)
-                dR[n + e] = (dR[n + e] - change) * ev0.kappa[e] / evp.kappa[e]
+                # the column's own part of a row R = kappa G(phi): G does not depend on u
+                # (no production in the bed), so a u column's part is exactly 0, where the
+                # difference would be round-off over a tiny step of a deep-bed u
+                dR[n + e] = 0.0 if var == 0 else (dR[n + e] - change) * ev0.kappa[e] / evp.kappa[e]
                 c = owner[region[e]]
                 if np.any(c < 0):
                     alone.update(int(v) for w, _ in windows for v in w[w % P == sel[0] % P])
