@@ -1,9 +1,10 @@
 """granflow's finite-volume transient solver (FiPy mesh, the balances as terms, two engines).
 
 The time-dependent momentum and fluctuation-energy equations are discretised
-on a FiPy ``Grid1D`` over the whole gap [0, h] (fine and uniform at the
-moving wall and around the interface, geometric in the deep bed), with u and
-ln T as unknowns. Each cell uses the fast-flow closures where nu < nu_E and
+on a FiPy ``Grid1D`` over the gap [0, h] (fine and uniform at the moving wall
+and around the interface, geometric in the deep bed, :mod:`.mesh`; how fine
+and how a fine mesh is reached, :mod:`.resolution`), with u and ln T as
+unknowns. Each cell uses the fast-flow closures where nu < nu_E and
 the bed equations where nu >= nu_E, blended in the cell that contains the
 crossing, so delta is an outcome. The equations, the switch, the flux that is
 conserved across it (the energy flux, equal to (13)/(25) at the interface)
@@ -30,7 +31,7 @@ agree to round-off (``tests/test_terms.py``). Two engines step them:
 
 * ``engine="numpy"`` (default): implicit pseudo steps solved by Newton with
   the coloured finite-difference Jacobian of the NumPy residual
-  (:mod:`.stepping`), about 0.2 ms per residual and 0.15 s per solve from
+  (:mod:`.stepping`), about 0.2 ms per residual and 0.1-0.2 s per solve from
   rest for the paper's cases.
 * ``engine="fipy"``: the FiPy equations stepped by FiPy's sweeps and
   linear solver (:mod:`.fipy_engine`), with the same stopping rule and the

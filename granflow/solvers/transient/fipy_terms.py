@@ -5,7 +5,8 @@ the model's ``Grid1D`` and the two balances as FiPy equations, each the sum
 of its terms' FiPy forms (:meth:`.terms.Term.fipy`)::
 
     momentum:  DiffusionTerm(r_f^2 eta_f, u) + (wall flux).divergence + ImplicitSourceTerm(..., u) + r^2 f
-    energy:    DiffusionTerm(A_f, phi) + (wall supply).divergence + sources - ImplicitSourceTerm(..., phi)
+    energy:    DiffusionTerm(A_f, phi) + CentralDifferenceConvectionTerm(..., phi) - (its lagged part)
+               + (wall supply).divergence + sources + ImplicitSourceTerm(..., phi)
 
 with ``u.constrain`` and ``phi.faceGrad.constrain`` at the fixed wall. Its
 geometry comes from the FiPy mesh (cell centres, face centres, cell volumes,

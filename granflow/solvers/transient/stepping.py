@@ -12,9 +12,13 @@ equilibrated by rows and columns.
 
 Pseudo-transient continuation: dt_{k+1} = dt_k ||F_{k-1}|| / ||F_k|| (switched
 evolution relaxation, capped), a step whose residual grows too much or turns
-non-finite is retried with dt / 4, and the loop stops on the relative steady
-residual of the discrete equations (not on the change between steps). As dt
-grows the steps become Newton steps and converge quadratically.
+non-finite is retried with dt / 4, fifteen steps without progress near a
+steady state (relative residual below 1e-2) with dt fallen below 1 raise dt
+to 1e3 (a kink of the residual, where an interface reaches the first cell
+centre, can trap ever smaller steps; at most three times), and the loop stops
+on the relative steady residual of the discrete equations (not on the change
+between steps). As dt grows the steps become Newton steps and converge
+quadratically.
 """
 
 from __future__ import annotations
@@ -37,6 +41,9 @@ _RANGES = TransientOptions.RANGES
 _FD_REL = 1e-7
 _MAX_DPHI = 1.5           # largest change of ln T in one step (damping)
 _DT_FLOOR = 1e-13         # physical time: smallest step, relative to t
+_STALL_STEPS = 15         # pseudo steps without a 5 % fall below the best residual ...
+_KICK_DT = 1e3            # ... before dt is raised to this (at most _MAX_KICKS times)
+_MAX_KICKS = 3
 
 
 class StepReport(dict):
@@ -251,6 +258,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     message = ""
     J, age, improving = None, 0, True
     budget = False
+    best, stalled, kicks = fnorm, 0, 0
     for steps in range(1, max_steps + 1):
         if rmax < tol:
             steps -= 1
@@ -307,6 +315,15 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
         improving = fn < 0.9 * fnorm and rmax > 1e3 * tol
         ratio = fnorm / fn if fn > 0 else ser_cap
         dt = min(dt * min(max(ratio, 0.25), ser_cap), dt_max)
+        if fn < 0.95 * best:
+            best, stalled = fn, 0
+        else:
+            stalled += 1
+        if stalled >= _STALL_STEPS and kicks < _MAX_KICKS and dt < 1.0 and rmax < 1e-2:
+            # stuck at a kink of the residual (an interface reaching the first cell
+            # centre, say) with ever smaller steps: one large step crosses it
+            dt, stalled, kicks, J = _KICK_DT, 0, kicks + 1, None
+            log.debug("pseudo step %d: no progress in %d steps; dt -> %g", steps, _STALL_STEPS, dt)
         x, ev, R, rel, fnorm = xn, evn, Rn, reln, fn
         rmax = float(np.max(np.abs(rel)))
         history.append((steps, dt, rmax))
