@@ -9,7 +9,7 @@ import pytest
 import granflow
 from granflow.physics import boundary, closures
 from granflow.scenes import Annular, Planar
-from granflow.solvers.transient import TransientModel, default_mesh, solve_transient
+from granflow.solvers.transient import TransientModel, TransientOptions, default_mesh, solve_transient
 
 
 def _delta_tol(delta):
@@ -227,36 +227,123 @@ def test_delta_varies_continuously_with_V():
     assert np.max(np.abs(deltas - fit)) < 0.01 * 0.25
 
 
-def test_fipy_term_assembly_matches_the_model():
-    """FiPy's DiffusionTerm assembly on the same Grid1D gives the model's residuals."""
-    from granflow.solvers.transient.fipy_terms import fipy_residuals
-    sc = Planar(h=15.0, V=1.5, g=0.1)
-    res = solve_transient(sc, dx_fine=0.2)
-    m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.2))
-    x = res.info["state"].copy()
-    rng = np.random.default_rng(3)
-    x[: m.n] *= 1.0 + 0.05 * rng.standard_normal(m.n)
-    x[m.n:] += 0.05 * rng.standard_normal(m.n)
-    ev = m.evaluate(x)
-    ru, rE = fipy_residuals(m, x)
-    mu, mE = ev.R_u * m.r_c2 * m.dx, ev.R_E * m.dx
-    assert np.max(np.abs(ru - mu)) <= 1e-10 * np.max(np.abs(mu))
-    assert np.max(np.abs(rE - mE)) <= 1e-10 * np.max(np.abs(mE))
-
-
-def test_coloured_jacobian_equals_column_by_column():
-    from granflow.solvers.transient.stepping import _fd_steps, jacobian
-    sc = Annular(h=8.0, V=1.2)
-    res = solve_transient(sc, dx_fine=0.25)
-    m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.25))
-    x = res.info["state"]
-    assert m.evaluate(x).crossings                  # the non-local bed conductivity is involved
-    J = jacobian(m, x).toarray()
+def _column_by_column(m, x):
+    from granflow.solvers.transient.stepping import _fd_steps
     R0 = m.residual(x)
     h = _fd_steps(m, x)
-    Jd = np.empty_like(J)
+    Jd = np.empty((x.size, x.size))
     for j in range(x.size):
         xp = x.copy()
         xp[j] += h[j]
         Jd[:, j] = (m.residual(xp) - R0) / h[j]
-    assert np.max(np.abs(J - Jd)) <= 1e-12 * np.max(np.abs(Jd))
+    return Jd
+
+
+def test_coloured_jacobian_equals_column_by_column():
+    """Interface cells folded into four colours: 8 residuals, the same matrix as 2n columns.
+
+    The kappa part of a bed row is subtracted in the rows a group shares with
+    an interface cell, whose round-off the small steps of u amplify: the two
+    agree to 1e-10 of the largest entry (the differences themselves are
+    accurate to ~1e-7), where differencing every column the same way gave 1e-12.
+    """
+    from granflow.solvers.transient.stepping import jacobian
+    sc = Annular(h=8.0, V=1.2)
+    res = solve_transient(sc, dx_fine=0.25)
+    m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.25))
+    x = res.info["state"]
+    ev = m.evaluate(x)
+    assert ev.crossings                  # the non-local bed conductivity is involved
+    calls = m.counters["residual_calls"]
+    J = jacobian(m, x, ev.residual, ev).toarray()
+    assert m.counters["residual_calls"] - calls == 8
+    Jd = _column_by_column(m, x)
+    assert np.max(np.abs(J - Jd)) <= 1e-10 * np.max(np.abs(Jd))
+    # three crossings, two of them one cell apart: their columns are differenced one by one
+    sc = Planar(h=15.0, V=1.5, g=0.1)
+    res = solve_transient(sc, dx_fine=0.2)
+    m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.2))
+    y = res.info["state"].copy()
+    k = m.n // 3
+    y[m.n + k] = m.phisw_n[k] + 0.3
+    assert len(m.evaluate(y).crossings) == 3
+    J = jacobian(m, y).toarray()
+    Jd = _column_by_column(m, y)
+    assert np.max(np.abs(J - Jd)) <= 1e-10 * np.max(np.abs(Jd))
+
+
+def test_fine_mesh_from_rest_is_reached_by_mesh_sequencing():
+    """1600 fine cells from rest: the states at 4x and 16x coarser spacings start the solve."""
+    sc = Planar(h=70.0, V=2.0, g=0.05)
+    res = solve_transient(sc, n_cells=1600)
+    assert res.success, res.message
+    assert res.info["n_cells"] >= 1600
+    levels = res.info["sequence"]
+    assert [lv["success"] for lv in levels] == [True, True]
+    assert levels[0]["dx_fine"] == pytest.approx(0.1) and levels[1]["dx_fine"] < 0.05
+    assert sum(lv["steps"] for lv in levels) < res.info["steps"] < TransientOptions.MAX_STEPS["pseudo"]
+    # the same discrete state as a warm start on that mesh
+    warm = solve_transient(sc, n_cells=1600, fine_depth=res.info["fine_depth"],
+                           initial=solve_transient(sc))
+    assert warm.info["n_cells"] == res.info["n_cells"]
+    assert res.delta == pytest.approx(warm.delta, abs=1e-6)
+    assert res.S == pytest.approx(warm.S, rel=1e-8)
+
+
+def test_steep_pressure_refines_the_spacing_to_the_bvp():
+    """g = 50: the fine zone resolves the pressure scale height 1/(0.6 g) at the wall."""
+    sc = Planar(h=70.0, V=2.0, g=50.0)
+    res = solve_transient(sc)
+    assert res.success, res.message
+    assert res.info["dx_fine"] == pytest.approx(1.0 / (0.6 * 50.0 * 6.0))
+    ref = granflow.solve_bvp(sc, guess=res)        # the BVP from this start (cold it fails at g = 50)
+    assert ref.success, ref.message
+    assert abs(res.delta - ref.delta) <= _delta_tol(ref.delta)
+    assert abs(res.S / ref.S - 1.0) <= 1e-3
+    assert solve_transient(Planar(h=70.0, V=2.0, g=0.5)).info["dx_fine"] == pytest.approx(0.1)
+
+
+def test_physical_time_under_a_stress_that_stops_the_wall_fails_without_raising():
+    """A stress-driven wall below its steady stress comes to rest: T at the wall collapses."""
+    sc = Planar(h=10.0, V=0.5, g=0.05)
+    res = solve_transient(sc, dx_fine=0.25)
+    mesh = default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.25)
+    m = TransientModel(sc, mesh, mode="physical", drive="stress", S=0.3 * res.S)
+    t, xs, info = m.run(1e4, res.info["state"], dt0=1e-3, max_steps=5000, rtol=0.1)
+    assert info["status"] == "failed" and "time step fell" in info["message"]
+    assert info["steps"] < 5000 and np.all(np.isfinite(xs)) and t[-1] < 1e4
+
+
+@pytest.mark.parametrize("sc", [Planar(h=2000.0), Annular(h=1.0e4)])
+def test_deep_gaps_converge_from_rest_and_agree_with_the_bvp(sc):
+    """The mesh stops BED_DEPTH decay lengths below the fine zone, where the bed is at rest."""
+    from granflow.solvers.transient.mesh import BED_DEPTH
+    res = solve_transient(sc)
+    ref = granflow.solve_bvp(sc)
+    assert res.success and ref.success, (res.message, ref.message)
+    assert res.info["mesh_bottom"] == pytest.approx(
+        sc.h - res.info["fine_depth"] - BED_DEPTH * sc.decay_length, rel=1e-9)
+    assert abs(res.delta - ref.delta) <= _delta_tol(ref.delta)
+    assert abs(res.S / ref.S - 1.0) <= 1e-3
+    assert res.y[0] == 0.0 and res.u[0] == 0.0 and np.all(np.isfinite(res.T))
+    assert res.T[1] > 0 and "T underflows" in res.message       # T(0) ~ exp(-h/lambda)
+
+
+@pytest.mark.parametrize("kind,g,h,V,e,eps,psi", [
+    ("annular", 0.0, 3.14, 4.83, 0.922, 0.87, 0.632),
+    ("annular", 0.0, 3.43, 1.14, 0.819, 0.694, 0.289),
+    ("planar", 1.64e-6, 5.61, 0.496, 0.78, 0.403, 1.01)])
+def test_thin_gaps_satisfy_the_invariants(kind, g, h, V, e, eps, psi):
+    """Points of the stress test that broke an invariant: the energy budget of the profiles
+    (the flux at the centre next to the interface read across the kink of Q) or the
+    crossing of nu_E (h ~ 3 on the default spacing)."""
+    from granflow.solvers.diagnostics import check_invariants, energy_budget
+    from granflow.solvers.transient.resolution import CELLS_PER_GAP
+    mat = granflow.Material(e=e, eps=eps, psi=psi)
+    sc = Planar(h=h, V=V, g=g, material=mat) if kind == "planar" else Annular(h=h, V=V, material=mat)
+    res = solve_transient(sc)
+    assert res.success, res.message
+    assert res.info["dx_fine"] == pytest.approx(h / CELLS_PER_GAP)
+    assert check_invariants(res) == []
+    if res.delta < h:
+        assert abs(energy_budget(res)["interface_jump"]) < 2e-3

@@ -8,6 +8,7 @@ Examples
     granflow solve annular --V 1 --json            # one JSON object on stdout
     granflow solve planar --g 0.5 --profile p.csv  # profiles y, u, nu, T, Q to a CSV file
     granflow solve annular --method transient      # the finite-volume solver
+    granflow solve annular --method transient --engine fipy   # stepped by FiPy's sweeps
 
 Exit codes: 0 converged, 1 the solver did not converge (the output says why),
 2 bad input (one line on stderr naming the parameter).
@@ -47,11 +48,14 @@ SOLVER_FLAGS = (
     ("--regime", "regime", str,
      "the state with fast flow to seek: above a bed, or filling a thin gap (no-bed); "
      "unset: a bed wherever the branch with one has not reached the fixed wall"),
+    ("--engine", "engine", str,
+     "numpy (Newton steps on the NumPy assembly of the terms, fast) or fipy (FiPy's sweeps "
+     "of the FiPy terms, pseudo mode only)"),
 )
 
 #: Default of an option that its class leaves to the solver, in words.
 _SOLVER_CHOICE = {"max_steps": ", ".join(f"{n} {m}" for m, n in TransientOptions.MAX_STEPS.items()),
-                  "n_cells": f"spacing {DEFAULT_DX_FINE:g}",
+                  "n_cells": f"spacing {DEFAULT_DX_FINE:g}, finer in a thin gap or under strong gravity",
                   "regime": "by the rule"}
 
 

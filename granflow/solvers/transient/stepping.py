@@ -5,21 +5,27 @@ current state (one Newton iteration per step in pseudo time; Newton iterations
 to convergence in physical time), with the Jacobian of the discrete residual
 assembled by finite differences. The residual of a cell depends only on its
 own and its two neighbours' unknowns, apart from the bed conductivity, which
-depends on the few cells around each interface: the local part is coloured
-(six residual evaluations give the whole band) and the interface columns are
-differenced one by one. The linear systems are solved by sparse LU.
+depends on the few cells around each interface: the columns are coloured, the
+interface cells with the rest (:func:`jacobian`, eight residual evaluations
+with an interface, six without). The linear systems are solved by sparse LU,
+equilibrated by rows and columns.
 
 Pseudo-transient continuation: dt_{k+1} = dt_k ||F_{k-1}|| / ||F_k|| (switched
 evolution relaxation, capped), a step whose residual grows too much or turns
-non-finite is retried with dt / 4, and the loop stops on the relative steady
-residual of the discrete equations (not on the change between steps). As dt
-grows the steps become Newton steps and converge quadratically.
+non-finite is retried with dt / 4, fifteen steps without progress near a
+steady state (relative residual below 1e-2) with dt fallen below 1 raise dt
+to 1e3 (a kink of the residual, where an interface reaches the first cell
+centre, can trap ever smaller steps; at most three times), and the loop stops
+on the relative steady residual of the discrete equations (not on the change
+between steps). As dt grows the steps become Newton steps and converge
+quadratically.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import time
 
 import numpy as np
 import scipy.sparse as sp
@@ -34,6 +40,10 @@ __all__ = ["jacobian", "pseudo_transient", "integrate", "StepReport"]
 _RANGES = TransientOptions.RANGES
 _FD_REL = 1e-7
 _MAX_DPHI = 1.5           # largest change of ln T in one step (damping)
+_DT_FLOOR = 1e-13         # physical time: smallest step, relative to t
+_STALL_STEPS = 15         # pseudo steps without a 5 % fall below the best residual ...
+_KICK_DT = 1e3            # ... before dt is raised to this (at most _MAX_KICKS times)
+_MAX_KICKS = 3
 
 
 class StepReport(dict):
@@ -49,7 +59,24 @@ def _fd_steps(model, x):
 
 
 def jacobian(model, x, R0=None, ev0=None):
-    """Sparse Jacobian dR/dx of ``model.residual`` at x (finite differences, coloured)."""
+    """Sparse Jacobian dR/dx of ``model.residual`` at x (finite differences, coloured).
+
+    The residual of a cell depends on its own and its neighbours' unknowns,
+    and, through the bed conductivity kappa, on the few cells of each
+    interface (:meth:`TransientModel.kappa_windows`). The columns are
+    perturbed in colour groups, cells i = g mod P (P = 3, or 4 when there is
+    an interface, so that each interface has one cell in each group): a
+    group's residual change gives the local band of each of its columns, and
+    the rest comes from the group's interface cell. Where the two overlap --
+    bed rows R = kappa G(phi) in the band of another column of the group --
+    the kappa part is exact: with kappa0 -> kappa and R0 = kappa0 G0, the
+    column's own part is (dR - (kappa - kappa0) G0) kappa0 / kappa (and 0 for a
+    u column, as G depends on phi alone). So the
+    Jacobian takes 2P residuals (8 with an interface, against 6 plus two per
+    interface cell column by column). Where an interface's influence cannot
+    be told apart this way (two windows overlapping in a group) its columns
+    are differenced one by one.
+    """
     n = model.n
     N = 2 * n
     x = np.asarray(x, dtype=float)
@@ -58,20 +85,81 @@ def jacobian(model, x, R0=None, ev0=None):
     if R0 is None:
         R0 = ev0.residual
     hstep = _fd_steps(model, x)
-    special = model.kappa_columns(ev0)
-    is_special = np.zeros(n, dtype=bool)
-    is_special[special] = True
-    rows, cols, vals = [], [], []
+    windows = model.kappa_windows(ev0)
+    P = 4 if windows else 3
+    region = model.bed_regions(ev0)
+    linear = model.kappa_linear_rows(ev0)
+    G0 = np.where(linear, R0[n:] / ev0.kappa, 0.0)
+    # the energy rows outside the bands that each window's cells move: the crossing's
+    # own rows (its fast fractions and series face), the top row for the wall's kappa,
+    # and the series rows of a down-crossing whose bed above takes the window's kappa
+    moves = []
+    for (w, r), c in zip(windows, list(ev0.crossings) + [None]):
+        rws = set(range(c.k, min(c.k + 2, n))) if c is not None else {n - 1}
+        if r is not None:
+            for d in ev0.crossings:
+                if not d.up and d.k + 1 < n and region[d.k + 1] == r:
+                    rws.update((d.k, d.k + 1))
+        moves.append((w, r, sorted(rws)))
     cells = np.arange(n)
-    for var in (0, 1):
-        for g in range(3):
-            sel = cells[(cells % 3 == g) & ~is_special]
-            if sel.size == 0:
+    alone = set()                              # interface cells differenced one by one
+    groups = []
+    for g in range(P):
+        sel = cells[cells % P == g]
+        owner_of_row = np.full(n, -1)
+        for di in (-1, 0, 1):
+            ci = sel + di
+            ok = (ci >= 0) & (ci < n)
+            owner_of_row[ci[ok]] = sel[ok]
+        owner = np.full(len(ev0.crossings) + 2, -1)   # region -> the group's cell that sets its kappa
+        claims = {}                                    # energy row outside the bands -> cells
+        for w, r, rws in moves:
+            mine = w[w % P == g]                       # at most one cell of each window per group
+            if mine.size == 0:
                 continue
+            m_w = int(mine[0])
+            if r is not None:
+                owner[r] = m_w
+            for row in rws:
+                o = int(owner_of_row[row])
+                if o < 0:
+                    claims.setdefault(row, set()).add(m_w)
+                elif o != m_w:                          # moved by two cells of this group
+                    alone.update((m_w, o))
+        far = []
+        for row, cs in claims.items():
+            if len(cs) > 1:
+                alone.update(cs)
+            else:
+                far.append((row, cs.pop()))
+        groups.append((sel, owner, far))
+    rows, cols, vals = [], [], []
+    for var in (0, 1):
+        for sel, owner, far in groups:
             j = sel + var * n
             xp = x.copy()
             xp[j] += hstep[j]
-            dR = (model.residual(xp) - R0)
+            evp = model.evaluate(xp)
+            dR = evp.residual - R0
+            e = np.nonzero(linear & (evp.kappa != ev0.kappa))[0]
+            if e.size:
+                change = (evp.kappa[e] - ev0.kappa[e]) * G0[e]
+                # the column's own part of a row R = kappa G(phi): G does not depend on u
+                # (no production in the bed), so a u column's part is exactly 0, where the
+                # difference would be round-off over a tiny step of a deep-bed u
+                dR[n + e] = 0.0 if var == 0 else (dR[n + e] - change) * ev0.kappa[e] / evp.kappa[e]
+                c = owner[region[e]]
+                if np.any(c < 0):
+                    alone.update(int(v) for w, _ in windows for v in w[w % P == sel[0] % P])
+                found = c >= 0
+                c = c[found] + var * n
+                rows.append(n + e[found])
+                cols.append(c)
+                vals.append(change[found] / hstep[c])
+            for row, c in far:
+                rows.append(np.array([n + row]))
+                cols.append(np.array([c + var * n]))
+                vals.append(np.array([dR[n + row] / hstep[c + var * n]]))
             for di in (-1, 0, 1):
                 ci = sel + di
                 ok = (ci >= 0) & (ci < n)
@@ -80,41 +168,51 @@ def jacobian(model, x, R0=None, ev0=None):
                     rows.append(r)
                     cols.append(j[ok])
                     vals.append(dR[r] / hstep[j[ok]])
+    J = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(N, N))
+    if alone:
+        J = _columns_one_by_one(model, x, R0, hstep, J, sorted(alone))
+    return J
+
+
+def _columns_one_by_one(model, x, R0, hstep, J, special):
+    """Replace the columns of the cells ``special`` by one-sided differences, one column each."""
+    n = model.n
+    J = J.tolil()
     for c in special:
         for var in (0, 1):
             j = c + var * n
             xp = x.copy()
             xp[j] += hstep[j]
-            dR = (model.residual(xp) - R0) / hstep[j]
-            nz = np.nonzero(dR)[0]
-            rows.append(nz)
-            cols.append(np.full(nz.size, j))
-            vals.append(dR[nz])
-    J = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(N, N))
-    return J
+            J[:, j] = ((model.residual(xp) - R0) / hstep[j])[:, None]
+    return J.tocsc()
 
 
 class _StepMatrix:
-    """LU factors of (M/dt - J), equilibrated by rows and columns, for repeated solves."""
+    """LU factors of (M/dt - J), equilibrated by rows and columns, for repeated solves.
+
+    The scalings are applied to the arrays of the CSC matrix in place.
+    """
 
     def __init__(self, J, mass, dt):
         N = J.shape[0]
-        A = (sp.diags(mass / dt if np.isfinite(dt) else np.zeros(N)) - J).tocsr()
+        A = J.tocsc(copy=True)
         A.sum_duplicates()
+        A.data *= -1.0
+        if np.isfinite(dt):
+            A = A + sp.diags(mass / dt, format="csc")   # the diagonal is in the pattern already
+            A.sum_duplicates()
         absd = np.abs(A.data)
         rmax = np.zeros(N)
-        nz = np.diff(A.indptr) > 0
-        rmax[nz] = np.maximum.reduceat(absd, A.indptr[:-1][nz])
+        np.maximum.at(rmax, A.indices, absd)
         self.rs = 1.0 / np.maximum(rmax, 1e-300)
-        A = sp.diags(self.rs) @ A
-        A = A.tocsc()
-        absd = np.abs(A.data)
+        A.data *= self.rs[A.indices]
         cmax = np.zeros(N)
-        nz = np.diff(A.indptr) > 0
-        cmax[nz] = np.maximum.reduceat(absd, A.indptr[:-1][nz])
+        counts = np.diff(A.indptr)
+        nz = counts > 0
+        cmax[nz] = np.maximum.reduceat(np.abs(A.data), A.indptr[:-1][nz])
         self.cs = 1.0 / np.maximum(cmax, 1e-300)
-        A = A @ sp.diags(self.cs)
-        self.lu = splu(A.tocsc(), permc_spec="COLAMD", diag_pivot_thresh=0.1)
+        A.data *= np.repeat(self.cs, counts)
+        self.lu = splu(A, permc_spec="COLAMD", diag_pivot_thresh=0.1)
 
     def solve(self, R):
         return self.cs * self.lu.solve(self.rs * R)
@@ -131,13 +229,17 @@ def _norm(rel):
 
 
 def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e12,
-                     ser_cap=4.0, callback=None, max_retries=12, jac_age=5):
+                     ser_cap=4.0, callback=None, max_retries=12, jac_age=5, max_seconds=math.inf):
     """Pseudo-transient continuation to the steady state of ``model`` from x0.
+
+    Bounded by ``max_steps`` steps and ``max_seconds`` of wall time.
 
     Returns
     -------
-    dict with x, converged, steps, residual (max relative), history, message.
+    dict with x, converged, steps, residual (max relative), history, message,
+    budget (True when a budget ran out).
     """
+    t_start = time.perf_counter()
     x = np.asarray(x0, dtype=float).copy()
     if dt0 is None:
         dt0 = 10.0 if model.mode == "pseudo" else 1.0
@@ -155,9 +257,17 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     rejected = 0
     message = ""
     J, age, improving = None, 0, True
+    budget = False
+    best, stalled, kicks = fnorm, 0, 0
     for steps in range(1, max_steps + 1):
         if rmax < tol:
             steps -= 1
+            break
+        if time.perf_counter() - t_start > max_seconds:
+            steps -= 1
+            budget = True
+            message = (f"not converged: relative residual {rmax:.2e} when the time budget of "
+                       f"{max_seconds:g} s ran out")
             break
         if J is None or age >= jac_age or not improving:
             J = jacobian(model, x, R, ev)
@@ -205,6 +315,15 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
         improving = fn < 0.9 * fnorm and rmax > 1e3 * tol
         ratio = fnorm / fn if fn > 0 else ser_cap
         dt = min(dt * min(max(ratio, 0.25), ser_cap), dt_max)
+        if fn < 0.95 * best:
+            best, stalled = fn, 0
+        else:
+            stalled += 1
+        if stalled >= _STALL_STEPS and kicks < _MAX_KICKS and dt < 1.0 and rmax < 1e-2:
+            # stuck at a kink of the residual (an interface reaching the first cell
+            # centre, say) with ever smaller steps: one large step crosses it
+            dt, stalled, kicks, J = _KICK_DT, 0, kicks + 1, None
+            log.debug("pseudo step %d: no progress in %d steps; dt -> %g", steps, _STALL_STEPS, dt)
         x, ev, R, rel, fnorm = xn, evn, Rn, reln, fn
         rmax = float(np.max(np.abs(rel)))
         history.append((steps, dt, rmax))
@@ -216,9 +335,10 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     if converged:
         message = f"converged: relative residual {rmax:.2e} < tol {tol:g} after {steps} steps"
     elif not message:
+        budget = True
         message = f"not converged: relative residual {rmax:.2e} after {steps} steps (max_steps)"
     return dict(x=x, converged=converged, steps=steps, residual=rmax, history=history,
-                message=message, rejected=rejected, ev=ev)
+                message=message, rejected=rejected, ev=ev, budget=budget and not converged)
 
 
 def _newton_implicit_euler(model, x_old, M, dt, x_guess, tol_newton, max_iter, J=None):
@@ -299,6 +419,10 @@ def integrate(model, t_end, state0, *, dt0=1e-3, rtol=1e-3, max_steps=2000, dt_m
     states : ndarray, shape (len(times), 2 n)
     info : dict
         steps, status ("t_end", "steady", "budget" or "failed"), message, t, residual.
+        It never raises for a state it cannot follow: a step that fails after
+        ``max_retries`` retries, or a step that falls below 1e-13 t (a state
+        running into a singularity), ends the run with status "failed" and the
+        reason.
     """
     for name, value in (("t_end", t_end), ("dt0", dt0), ("rtol", rtol), ("max_steps", max_steps)):
         _RANGES[name].check(name, value)
@@ -320,11 +444,22 @@ def integrate(model, t_end, state0, *, dt0=1e-3, rtol=1e-3, max_steps=2000, dt_m
             status, message = "t_end", f"t_end = {t_end:g} reached"
             break
         dt = min(dt, t_end - t, dt_max)
+        if dt <= _DT_FLOOR * max(t, float(dt0)):
+            # steps this small no longer advance t: the state runs into a singularity
+            # (T collapsing, as under a stress-driven wall that comes to rest)
+            ev = model.evaluate(x)
+            status = "failed"
+            message = (f"step {steps + 1}: the time step fell to {dt:.2e} at t = {t:.6g} (T at the "
+                       f"moving wall {ev.T_h:.2e}, delta {model.h - ev.interface_height(model.h):.4g}): "
+                       "the state changes faster than implicit steps can follow, as when a "
+                       "stress-driven wall comes to rest")
+            break
         M = model.mass(x)
         ok = False
         err = 0.0
         for _ in range(max_retries):
-            guess = x if x_prev is None else x + (x - x_prev) * (dt / (t - t_prev))
+            lag = t - t_prev if x_prev is not None else 0.0
+            guess = x if lag <= 0.0 else x + (x - x_prev) * (dt / lag)
             xn, conv, its, J = _newton_implicit_euler(model, x, M, dt, guess, newton_tol, max_newton, J)
             if not conv:
                 dt *= 0.5
