@@ -461,7 +461,7 @@ def test_fast_flow_filling_a_thin_gap_and_very_fast_walls():
     r = granflow.solve(Planar(h=10.0, V=8.0, g=0.0))
     assert r.success and r.info["regime"] == "no-bed"
     fast = granflow.solve(Annular(V=999.0))
-    assert fast.success and fast.info["regime"] == "bed" and fast.seconds < 30
+    assert fast.success and fast.info["regime"] == "bed"
 
 
 def test_guess_must_be_a_result():

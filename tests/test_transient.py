@@ -347,3 +347,10 @@ def test_thin_gaps_satisfy_the_invariants(kind, g, h, V, e, eps, psi):
     assert check_invariants(res) == []
     if res.delta < h:
         assert abs(energy_budget(res)["interface_jump"]) < 2e-3
+
+
+@pytest.mark.parametrize("kw,name", [(dict(initial="x"), "initial"), (dict(initial={"u": 1}), "initial"),
+                                     (dict(perturbation="abc"), "perturbation")])
+def test_initial_and_perturbation_of_the_wrong_type_are_named(kw, name):
+    with pytest.raises(TypeError, match=f"^{name} must be"):
+        granflow.solve(Planar(), method="transient", **kw)

@@ -395,7 +395,9 @@ class TransientModel:
         Qc = self._centre_fluxes(ev)
         Q = np.concatenate(([ev.Q[0] * decay], Qc, [ev.Q[-1]]))
         yE = ev.interface_height(self.h)
-        return dict(y=y, u=uu, T=TT, nu=nu, Q=Q, delta=self.h - yE, S=ev.S, u_slip=ev.u_B,
+        # ln T from the unknowns: finite where T itself underflows below a deep bed
+        log_T = np.concatenate(([math.log(ev.T0) - y0 * self.slope0], phi, [ev.phi_h]))
+        return dict(y=y, u=uu, T=TT, log_T=log_T, nu=nu, Q=Q, delta=self.h - yE, S=ev.S, u_slip=ev.u_B,
                     y_E=yE, V=float(self.top.velocity_for(ev.u_h, ev.u_B)))
 
     def _centre_fluxes(self, ev: Evaluation) -> np.ndarray:

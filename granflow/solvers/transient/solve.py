@@ -94,6 +94,9 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
     opts = TransientOptions.from_kwargs(**options)
+    _check_array_like("initial", initial, "a SteadyState (a previous result), a state vector or None")
+    if not callable(perturbation):
+        _check_array_like("perturbation", perturbation, "a state vector, a function of y or None")
     engine = opts.engine
     mode, tol, max_steps, n_cells = opts.mode, opts.tol, opts.max_steps, opts.n_cells
     bottom = scene.bottom.thermal if opts.bottom is None else opts.bottom
@@ -231,7 +234,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     return SteadyState(success=converged, status=status, message=message, method="transient",
                        scene=scene, delta=float(prof["delta"]), S=float(prof["S"]),
                        u_slip=float(prof["u_slip"]), y=prof["y"], u=prof["u"], nu=prof["nu"],
-                       T=prof["T"], Q=prof["Q"], seconds=time.perf_counter() - t0, info=info)
+                       T=prof["T"], Q=prof["Q"], log_T=prof["log_T"], seconds=time.perf_counter() - t0, info=info)
 
 
 def _first_step(dt0, mode, warm):
@@ -239,6 +242,16 @@ def _first_step(dt0, mode, warm):
     if dt0 is not None and mode == "pseudo":
         return float(dt0)
     return 1e3 if (warm or mode == "physical") else 10.0
+
+
+def _check_array_like(name: str, value, allowed: str) -> None:
+    """Raise a TypeError naming ``name`` unless ``value`` is None, a SteadyState or numbers."""
+    if value is None or isinstance(value, SteadyState):
+        return
+    try:
+        np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be {allowed}, got {type(value).__name__} {value!r:.40}") from None
 
 
 def _initial_state(model: TransientModel, initial):
