@@ -467,3 +467,15 @@ def test_fast_flow_filling_a_thin_gap_and_very_fast_walls():
 def test_guess_must_be_a_result():
     with pytest.raises(TypeError, match="^guess must be a SteadyState"):
         granflow.solve(Planar(), guess="x")
+
+
+def test_below_the_onset_the_message_names_the_coexisting_fast_flow():
+    """Between the fold and the onset the state at rest and a fast flow over a bed coexist."""
+    sc = Annular(h=160.0, V=0.477, material=granflow.Material(e=0.914, eps=0.910, psi=0.280))
+    rest = granflow.solve(sc)
+    assert rest.success and rest.delta == 0.0 and "regime='bed'" in rest.message
+    fast = granflow.solve(sc, regime="bed")
+    assert fast.success and 0.0 < fast.delta < sc.h and fast.S < rest.S
+    fv = granflow.solve(sc, method="transient")           # from rest it reaches the fast flow
+    assert abs(fv.delta - fast.delta) <= max(1e-3 * fast.delta, 0.01)
+    assert abs(fv.S / fast.S - 1.0) <= 1e-3

@@ -126,7 +126,9 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
         V_on = onset_velocity(scene)
         if guess is None and opts.regime is None and math.isfinite(V_on) and scene.V <= V_on:
             return no_fast_flow_result(
-                scene, opts, t0, f"no fast flow: V = {scene.V:g} <= onset {V_on:.6g}", V_on)
+                scene, opts, t0, f"no fast flow: V = {scene.V:g} <= onset {V_on:.6g} (a state with a fast "
+                "flow can coexist between the fold of its branch and the onset: regime='bed' "
+                "seeks it, granflow.branch traces the branch)", V_on)
         return _solve_prescribed_V(scene, guess, opts, t0, V_on)
 
 
