@@ -4,6 +4,7 @@ section writes to, the progress bar and the transient solves."""
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import math
 import sys
 import time
@@ -112,6 +113,14 @@ class Page:
 
     def table(self, header, rows) -> None:
         self.add(md_table(header, rows) + "\n")
+
+    def read_json(self, p: Path):
+        """The JSON of a results file, or None (with a note on the page) if it cannot be read."""
+        try:
+            return json.loads(Path(p).read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            self.add(f"`{Path(p).name}` could not be read ({exc}).\n")
+            return None
 
     def image(self, name: str, caption: str, alt: str | None = None) -> None:
         """Reference a figure file of ``fig_dir``."""

@@ -9,7 +9,6 @@ tables, with a figure where the records look like a convergence study or a branc
 
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 
@@ -62,18 +61,9 @@ def copy_pngs(page: Page, keys, dirs) -> None:
                                  f"{png.parent.name}/)", alt=png.stem)
 
 
-def _read(page: Page, p: Path):
-    """The JSON of a results file, or None (with a note on the page) if it cannot be read."""
-    try:
-        return json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        page.add(f"`{p.name}` could not be read ({exc}).\n")
-        return None
-
-
 def stress(page: Page, p: Path) -> None:
     """The stress test (validation/stress_test.py)."""
-    data = _read(page, p)
+    data = page.read_json(p)
     if data is None:
         return
     page.add(f"From `validation/results/{p.name}` (written {written(p)}; {data.get('n', '?')} random "
@@ -98,7 +88,7 @@ def stress(page: Page, p: Path) -> None:
 
 def generic(page: Page, p: Path) -> None:
     """Scalar entries as a table, lists of records as tables (with a figure where they fit)."""
-    data = _read(page, p)
+    data = page.read_json(p)
     if data is None:
         return
     page.add(f"### From `validation/results/{p.name}` (written {written(p)})\n")

@@ -9,7 +9,6 @@ directory; a missing file gets a line saying so.
 
 from __future__ import annotations
 
-import json
 import statistics
 from pathlib import Path
 
@@ -21,14 +20,6 @@ __all__ = ["section", "study", "convergence", "benchmark", "FILES"]
 FILES = ("stability_study.json", "sharp_convergence.json", "branch_benchmark.json")
 
 
-def _load(page: Page, p: Path):
-    try:
-        return json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        page.add(f"`{p.name}` could not be read ({exc}).\n")
-        return None
-
-
 def section(page: Page, results: Path) -> list[Path]:
     """Every file of :data:`FILES` found in ``results``; returns the ones rendered."""
     done = []
@@ -37,7 +28,7 @@ def section(page: Page, results: Path) -> list[Path]:
         if not p.exists():
             page.add(f"Not yet available: `validation/results/{name}` not found.\n")
             continue
-        data = _load(page, p)
+        data = page.read_json(p)
         if data is None:
             continue
         try:

@@ -230,11 +230,15 @@ class SharpModel:
         return R[:, 0] if single else R
 
     # ------------------------------------------------------------------ linearisation
+    def _at(self, x):
+        """A state as an array, the layout and the interface height y_I of the state."""
+        x = np.asarray(x, dtype=float)
+        yI, _ = self._interface(x.reshape(self.n, 1))
+        return x, self.layout, yI
+
     def mass(self, x) -> np.ndarray:
         """Physical masses of the rows: nu (momentum), (3/2) nu (energy / T); 0 for conditions."""
-        x = np.asarray(x, dtype=float)
-        lay = self.layout
-        yI, _ = self._interface(x.reshape(self.n, 1))
+        x, lay, yI = self._at(x)
         m = np.zeros(self.n)
         for i, d in enumerate(lay.domains):
             y = d.nodes(yI[0])
@@ -248,10 +252,8 @@ class SharpModel:
 
     def steps(self, x) -> np.ndarray:
         """Finite-difference step of each unknown."""
-        x = np.asarray(x, dtype=float)
-        lay = self.layout
+        x, lay, yI = self._at(x)
         h = np.full(self.n, _FD_REL)
-        yI, _ = self._interface(x.reshape(self.n, 1))
         for i, d in enumerate(lay.domains):
             us = lay.u_slice(i)
             if d.kind == "fast" or (i == len(lay.domains) - 1 and not lay.has_interface):
@@ -283,9 +285,7 @@ class SharpModel:
 
     def node_slopes(self, x) -> np.ndarray:
         """d(u, phi)/dy at every node (the base-state slopes, one-sided at subdomain ends)."""
-        x = np.asarray(x, dtype=float)
-        lay = self.layout
-        yI, _ = self._interface(x.reshape(self.n, 1))
+        x, lay, yI = self._at(x)
         out = np.zeros(lay.n_nodes)
         for i, d in enumerate(lay.domains):
             a, b = d.ends(yI[0])
