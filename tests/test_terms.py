@@ -102,13 +102,17 @@ def test_both_assemblies_agree_with_a_fast_pocket_in_the_bed(planar):
     _agrees(mismatch(model, y))
 
 
-def test_both_assemblies_agree_with_the_fast_flow_at_the_fixed_wall(planar):
-    """The whole gap fast: the fast conductivity (5) on the fixed wall's face."""
+def test_the_fipy_assembly_refuses_a_fast_flow_at_the_fixed_wall(planar):
+    """The whole gap fast: the NumPy assembly takes Richman's conditions at y = 0 (the
+    fixed wall's slip and flux), which the FiPy terms do not carry: a clear refusal."""
+    from granflow.solvers.transient.momentum_terms import FixedWallRefusal
     model, x = planar
     y = _perturbed(model, x, seed=11, du=0.01, dphi=0.01)
     y[model.n:] = np.maximum(y[model.n:], model.phisw_n[:-1] + 0.5)
-    assert model.evaluate(y).fast_frac[0] == 1.0
-    _agrees(mismatch(model, y))
+    ev = model.evaluate(y)
+    assert ev.fast_frac[0] == 1.0 and ev.bottom == 1.0
+    with pytest.raises(FixedWallRefusal, match="engine='numpy'"):
+        mismatch(model, y)
 
 
 @pytest.mark.parametrize("kw", [dict(drive="stress"), dict(bottom="adiabatic")])
@@ -138,8 +142,8 @@ def test_the_fipy_forms_are_fipy_terms(planar):
     source, implicit = Dissipation().fipy(f)
     assert isinstance(implicit, ImplicitSourceTerm) and implicit.var is f.phi
     assert [t.name for t in model.energy] == ["energy flux (5)", "wall energy flux (12)",
-                                              "fixed wall temperature", "production s u'",
-                                              "dissipation (6)", "bed sink (15)"]
+                                              "fixed wall temperature", "fixed wall flux (12)",
+                                              "production s u'", "dissipation (6)", "bed sink (15)"]
     assert all(t.has_numpy for t in model.momentum + model.energy)
 
 

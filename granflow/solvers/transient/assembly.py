@@ -68,6 +68,8 @@ class NumpyAssembly:
         Magnitudes of the sources (with ``full`` only).
     wall : WallState
         Set by the moving-wall term.
+    bottom_wall : BottomWallState or None
+        Set by the fixed wall's slip term when the fast flow reaches y = 0.
     switch : Switch
         Set between the balances (:func:`.interface.locate_switch`).
     P, G, sink : ndarray (n)
@@ -95,6 +97,7 @@ class NumpyAssembly:
         self.mag_u = np.zeros(n) if full else None
         self.mag_E = np.zeros(n) if full else None
         self.wall = None
+        self.bottom_wall = None
         self.switch = None
         self.P = self.G = self.sink = None
         self._fast = None

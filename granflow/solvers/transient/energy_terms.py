@@ -18,11 +18,12 @@ import math
 import numpy as np
 
 from ...physics import closures
+from .assembly import wall_correlation_length
 from .discrete import log_mean_exp, steep_factor
 from .interface import L_MIN
 from .terms import Term
 
-__all__ = ["EnergyFlux", "WallEnergySupply", "FixedWallTemperature", "Production",
+__all__ = ["EnergyFlux", "WallEnergySupply", "FixedWallTemperature", "FixedWallSupply", "Production",
            "Dissipation", "BedSink"]
 
 
@@ -72,7 +73,7 @@ class EnergyFlux(Term):
         if m.grad_bottom is not None:
             T0 = math.exp(a.phi_f[0])
             k0 = (float(closures.conductivity(closures.nu2g0_from_pressure(m.p_f[0], T0, mat), T0, mat))
-                  if sw.fastn[0] else sw.kappa[0])
+                  if sw.wall0_fast else sw.kappa[0])
             a.Q[0] = -k0 * T0 * m.grad_bottom
 
     @staticmethod
@@ -129,7 +130,7 @@ class EnergyFlux(Term):
                 A[j] = self._series_conductance(f, c, j, sw.kappa[c.k] if c.up else sw.kappa[c.k + 1])
                 dlnA[j] = 0.0                         # the series face stays lagged
         if f.grad_bottom is not None:
-            A[0] = (_fast_conductance(f.p_f[0], T_face[0], mat) if sw.fastn[0]
+            A[0] = (_fast_conductance(f.p_f[0], T_face[0], mat) if sw.wall0_fast
                     else sw.kappa[0] * T_face[0])
         self._coeff.setValue(A)
         velocity = dlnA * A * grad
@@ -226,6 +227,33 @@ class FixedWallTemperature(Term):
     def fipy(self, f):
         f.phi.faceGrad.constrain([self.slope], f.mesh.facesLeft)
         return None
+
+
+class FixedWallSupply(Term):
+    """The fixed bumpy wall at y = 0 reached by the fast flow: its energy flux (12).
+
+    Q(0) = -n Q_B = +Q_B with Q_B = s u_B - c_w p T^1/2 / L of the wall
+    object (:meth:`~granflow.scenes.boundaries.BumpyWall.energy_supply`,
+    :meth:`~granflow.scenes.boundaries.BumpyWall.energy_flux`) at the wall
+    state of :class:`.momentum_terms.FixedWallSlip`, L of (7) there. The
+    bottom face carries ``(1 - w) Q_fixed + w Q(0)`` with the same weight w.
+    FiPy: not carried.
+    """
+
+    name = "fixed wall flux (12)"
+
+    def __init__(self, wall):
+        self.wall = wall
+
+    def numpy(self, a) -> None:
+        b = a.bottom_wall
+        if b is None:
+            return
+        m, wall, p = a.m, self.wall, a.m.p_wall0
+        nu, _ = closures.nu_from_pressure(p, b.T, m.mat)
+        L = wall_correlation_length(nu, b.T, b.du, m.mat, m.opt)
+        Q0 = float(wall.energy_flux(wall.energy_supply(b.s, b.u_B, b.T, L, p)))
+        a.Q[0] = (1.0 - b.weight) * a.Q[0] + b.weight * Q0
 
 
 class _LinearisedSource(Term):

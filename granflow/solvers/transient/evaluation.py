@@ -46,6 +46,13 @@ class Evaluation:
         the bed sink kappa_b T / lambda^2 per unit volume.
     T0 : float
         Temperature at the fixed wall.
+    u0, u_B0 : float
+        Grain velocity at the fixed wall, and its slip (11) when the fast flow reaches it.
+    bottom : float
+        Weight of Richman's conditions at the fixed wall (the fast fraction
+        of the first cell's lower half; 0 while the bed covers the wall).
+    y_bottom : float
+        Lowest height of the fast flow when it reaches down into the first cell.
     scale_u, scale_E : ndarray (n) or None
         Magnitude of the terms of each balance (with ``full=True`` only).
     """
@@ -71,6 +78,10 @@ class Evaluation:
     G: np.ndarray
     sink: np.ndarray
     T0: float
+    u0: float = 0.0
+    u_B0: float = 0.0
+    bottom: float = 0.0
+    y_bottom: float = 0.0
     scale_u: np.ndarray | None = None
     scale_E: np.ndarray | None = None
 
@@ -81,4 +92,4 @@ class Evaluation:
 
     def interface_height(self, h: float) -> float:
         """y_E of the interface nearest the moving wall at y = h (h when the wall is in the bed)."""
-        return top_interface(self.crossings, self.fast_frac, h)
+        return top_interface(self.crossings, self.fast_frac, h, self.y_bottom)

@@ -36,6 +36,7 @@ import time
 import numpy as np
 
 from .fipy_terms import FipyAssembly, linear_solver, solver_suite
+from .momentum_terms import FixedWallRefusal
 
 log = logging.getLogger(__name__)
 
@@ -92,6 +93,18 @@ def fipy_pseudo_transient(model, x0, *, tol=1e-9, max_steps=2000, sweeps=3, dt0=
     message, rejected, ev (the FiPy assembly's :class:`~.evaluation.Evaluation`
     of the final state), suite, budget (True when a budget ran out).
     """
+    try:
+        return _run(model, x0, tol=tol, max_steps=max_steps, sweeps=sweeps, dt0=dt0,
+                    dt_max=dt_max, ser_cap=ser_cap, max_seconds=max_seconds, callback=callback,
+                    max_retries=max_retries)
+    except FixedWallRefusal as exc:
+        return dict(x=np.asarray(x0, dtype=float), converged=False, steps=0, sweeps=0,
+                    residual=math.inf, history=[], rejected=0, ev=None, suite=solver_suite(),
+                    message=str(exc), budget=False)
+
+
+def _run(model, x0, *, tol, max_steps, sweeps, dt0, dt_max, ser_cap, max_seconds, callback,
+         max_retries):
     from fipy import CellVariable, TransientTerm
     t_start = time.perf_counter()
     f = FipyAssembly(model)
@@ -107,6 +120,8 @@ def fipy_pseudo_transient(model, x0, *, tol=1e-9, max_steps=2000, sweeps=3, dt0=
         with np.errstate(all="ignore"):
             try:
                 ev = f.evaluation(full=True)
+            except FixedWallRefusal:
+                raise
             except (ArithmeticError, ValueError):       # a state the closures cannot take
                 nan = np.full(2 * model.n, np.nan)
                 return None, nan, nan[: model.n], nan[: model.n]
@@ -151,6 +166,8 @@ def fipy_pseudo_transient(model, x0, *, tol=1e-9, max_steps=2000, sweeps=3, dt0=
                         eq_u.sweep(var=f.u, dt=dt, solver=solver)
                         f.refresh_energy()
                         eq_E.sweep(var=f.phi, dt=dt, solver=solver)
+                    except FixedWallRefusal:
+                        raise
                     except (RuntimeError, ValueError, ZeroDivisionError) as exc:   # a singular system
                         log.debug("sweep failed (%s); dt %g -> %g", exc, dt, dt / 4)
                         ok = False

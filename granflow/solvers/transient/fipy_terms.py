@@ -117,6 +117,7 @@ class FipyAssembly:
         self.dyn = np.diff(self.yn)
         self.phisw_n = np.log(np.asarray(sc.switch_temperature(self.yn), dtype=float))
         self.sigma_n = np.diff(self.phisw_n) / self.dyn
+        self.phisw_0, self.p_wall0, self.beta = model.phisw_0, model.p_wall0, model.beta
         self.half_lo, self.half_hi = self.cell_halves
         self.dx = self.vol
         # the unknowns and the equations

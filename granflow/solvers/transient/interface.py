@@ -26,7 +26,7 @@ import numpy as np
 
 from ...physics import closures
 
-__all__ = ["Crossing", "Switch", "L_MIN", "locate_switch", "locate_crossing",
+__all__ = ["Crossing", "Switch", "L_MIN", "locate_switch", "locate_crossing", "bottom_fast_part",
            "interface_conductivity", "wall_conductivity",
            "fast_part", "fast_fractions", "bed_regions", "bed_conductivities", "top_interface",
            "WALL_REGION"]
@@ -79,6 +79,11 @@ class Switch:
         That of a bed reaching the moving wall (None if none does).
     fast_frac : ndarray (n)
         Fast fraction of each cell.
+    bottom : float
+        Fast fraction of the lower half of the first cell, next to the fixed
+        wall (:func:`bottom_fast_part`): the weight of Richman's conditions there.
+    wall0_fast : bool
+        Whether the grains at the fixed wall itself are fast.
     """
 
     fastn: np.ndarray
@@ -86,6 +91,8 @@ class Switch:
     kappa: np.ndarray
     kappa_wall: float | None
     fast_frac: np.ndarray
+    bottom: float = 0.0
+    wall0_fast: bool = False
 
 
 def locate_switch(geom, phi, phi_h: float, F, wall) -> Switch:
@@ -104,8 +111,39 @@ def locate_switch(geom, phi, phi_h: float, F, wall) -> Switch:
     crossings = [locate_crossing(geom, int(k), Dn, F, up=bool(fastn[k + 1])) for k in seg_cross]
     kappa, kappa_wall = bed_conductivities(geom.yf[:-1], crossings,
                                            lambda: wall_conductivity(geom, wall))
+    bottom, D_wall = bottom_fast_part(geom, phi)
+    if 0.0 < bottom < 1.0 and not crossings and Dn[0] > 0:
+        # the interface lies in the lower half of the first cell: its bed part draws (13)/(25) there
+        kappa[0] = interface_conductivity(geom, bottom_interface(geom, bottom), F)[0]
     return Switch(fastn=fastn, crossings=crossings, kappa=kappa, kappa_wall=kappa_wall,
-                  fast_frac=fast_fractions(geom, fastn, crossings))
+                  fast_frac=fast_fractions(geom, fastn, crossings, bottom), bottom=bottom,
+                  wall0_fast=bool(D_wall > 0))
+
+
+def bottom_fast_part(geom, phi) -> tuple[float, float]:
+    """Fast fraction of the lower half of the first cell, and D = phi - ln T_switch at y = 0.
+
+    D is continued linearly from the first two centres to the fixed wall (ln
+    T_switch taken there exactly), and the fraction is that of the half cell
+    [0, y_0] where this linear D is positive: a continuous function of the
+    state, 0 while the bed covers the wall and 1 once the fast flow reaches
+    it. Zero where the mesh stops in a deep bed above the wall.
+    """
+    if geom.yf[0] > 0.0 or phi.size < 2:
+        return 0.0, -math.inf
+    D0 = float(phi[0] - geom.phisw_n[0])
+    phi_w = float(phi[0] - (phi[1] - phi[0]) * geom.half_lo[0] / (geom.yc[1] - geom.yc[0]))
+    Dw = phi_w - geom.phisw_0
+    if D0 > 0.0 and Dw >= 0.0:
+        return 1.0, Dw
+    if D0 <= 0.0 and Dw <= 0.0:
+        return 0.0, Dw
+    return (D0 / (D0 - Dw) if D0 > 0.0 else Dw / (Dw - D0)), Dw
+
+
+def bottom_interface(geom, bottom: float) -> float:
+    """y_E of an interface inside the lower half of the first cell, fast above it."""
+    return float(geom.yc[0] - bottom * geom.half_lo[0])
 
 
 def wall_conductivity(geom, wall) -> float:
@@ -177,15 +215,17 @@ def fast_part(a, b, yE, up):
     return min(max((min(b, yE) - a) / (b - a), 0.0), 1.0)
 
 
-def fast_fractions(model, fastn, crossings) -> np.ndarray:
+def fast_fractions(model, fastn, crossings, bottom: float = 0.0) -> np.ndarray:
     """Fast fraction of each cell, from its two half cells.
 
-    The lower half of cell i lies in segment i - 1 (cell 0: its own side),
-    the upper half in segment i; a half in a segment without a crossing is
-    all fast or all bed.
+    The lower half of cell i lies in segment i - 1, the upper half in
+    segment i; a half in a segment without a crossing is all fast or all
+    bed. The lower half of cell 0 is fast by ``bottom``
+    (:func:`bottom_fast_part`).
     """
     n = model.n
-    frac_lo = np.where(fastn[:-1], 1.0, 0.0)
+    frac_lo = np.empty(n)
+    frac_lo[0] = bottom
     frac_lo[1:] = np.where(fastn[:-2] & fastn[1:-1], 1.0, 0.0)
     frac_hi = np.where(fastn[:-1] & fastn[1:], 1.0, 0.0)
     for c in crossings:
@@ -233,15 +273,16 @@ def bed_conductivities(y_lower, crossings, wall_kappa):
     return kappa_c, kappa_wall
 
 
-def top_interface(crossings, fast_frac, h: float) -> float:
+def top_interface(crossings, fast_frac, h: float, y_bottom: float = 0.0) -> float:
     """y_E of the crossing nearest the moving wall (h when the wall is in the bed).
 
     With only down crossings the bed lies above a fast zone (h); without any
-    crossing the gap is all bed (h, delta = 0) or all fast (0, delta = h).
+    crossing the gap is all bed (h, delta = 0) or fast down to ``y_bottom``
+    (0 when the fast flow reaches the fixed wall, delta = h).
     """
     ups = [c.yE for c in crossings if c.up]
     if ups:
         return float(max(ups))
     if crossings:
         return float(h)
-    return float(h) if fast_frac[-1] == 0 else 0.0
+    return float(h) if fast_frac[-1] == 0 else float(y_bottom)

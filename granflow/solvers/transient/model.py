@@ -88,12 +88,12 @@ from ...scenes.boundaries import check_layout
 from ..options import BOTTOM_CONDITIONS, MODES, TransientOptions
 from .assembly import NumpyAssembly
 from .discrete import one_sided_weights
-from .energy_terms import (BedSink, Dissipation, EnergyFlux, FixedWallTemperature, Production,
-                           WallEnergySupply)
+from .energy_terms import (BedSink, Dissipation, EnergyFlux, FixedWallSupply, FixedWallTemperature,
+                           Production, WallEnergySupply)
 from .evaluation import Evaluation
-from .interface import WALL_REGION, bed_regions, locate_switch
+from .interface import WALL_REGION, bed_regions, bottom_interface, locate_switch
 from .mesh import DEFAULT_DX_FINE, TransientMesh, default_mesh
-from .momentum_terms import BodyForce, FixedWallVelocity, StressFlux, WallSlip
+from .momentum_terms import BodyForce, FixedWallSlip, FixedWallVelocity, StressFlux, WallSlip
 from .terms import Term, split_terms
 
 __all__ = ["TransientModel", "BOTTOM_CONDITIONS", "MODES", "default_mesh", "default_terms"]
@@ -107,11 +107,12 @@ def default_terms(scene: Scene, slope: float, drive: str = "velocity",
 
     ``slope`` is d(ln T)/dy at the fixed wall (:meth:`FixedBumpyWall.log_temperature_slope`).
     """
-    momentum = [StressFlux(), WallSlip(drive, S), FixedWallVelocity(scene.bottom.velocity)]
+    momentum = [StressFlux(), WallSlip(drive, S), FixedWallVelocity(scene.bottom.velocity),
+                FixedWallSlip(scene.bottom)]
     if scene.has_body_force:
         momentum.append(BodyForce(scene))
-    energy = [EnergyFlux(), WallEnergySupply(), FixedWallTemperature(slope), Production(),
-              Dissipation(), BedSink()]
+    energy = [EnergyFlux(), WallEnergySupply(), FixedWallTemperature(slope),
+              FixedWallSupply(scene.bottom), Production(), Dissipation(), BedSink()]
     return tuple(momentum + energy)
 
 
@@ -204,6 +205,11 @@ class TransientModel:
         self.r_f2 = np.asarray(sc.radius(yf), dtype=float) ** 2
         self.f_c = np.asarray(sc.body_force(yc), dtype=float) if sc.has_body_force else None
         self.phisw_n = np.log(np.asarray(sc.switch_temperature(self.yn), dtype=float))
+        self.phisw_0 = float(np.log(sc.switch_temperature(float(yf[0]))))
+        # the fixed wall's Richman conditions (a fast flow reaching it): its pressure and
+        # the second-order one-sided derivative at y = 0 from (0, y_0, y_1)
+        self.p_wall0 = float(sc.pressure(self.wall0.position))
+        self.beta = one_sided_weights(float(yf[0]), yc[0], yc[1]) if self.n > 1 else (0.0, 0.0, 0.0)
         # slope of ln T_switch per segment (zero in the annular scene)
         self.sigma_n = np.diff(self.phisw_n) / self.dyn
         # interpolation weight of each interior face between its two centres
@@ -290,6 +296,15 @@ class TransientModel:
                         fast_frac=sw.fast_frac, T=a.T, P=zeros if a.P is None else a.P,
                         G=zeros if a.G is None else a.G, sink=zeros if a.sink is None else a.sink,
                         T0=math.exp(a.phi_f[0]))
+        b = a.bottom_wall
+        if b is not None:          # Richman's conditions at the fixed wall, by their weight
+            ev.u0 = (1.0 - b.weight) * self.u_0 + b.weight * b.u
+            ev.T0 = math.exp((1.0 - b.weight) * a.phi_f[0] + b.weight * b.phi)
+            ev.u_B0 = b.u_B
+            ev.bottom = b.weight
+            ev.y_bottom = bottom_interface(self, b.weight) if b.weight < 1.0 else 0.0
+        else:
+            ev.u0 = self.u_0
         if full:
             ev.scale_u = (np.abs(F[1:]) + np.abs(F[:-1])) / (self.r_c2 * self.dx) + a.mag_u
             ev.scale_E = (np.abs(Q[1:]) + np.abs(Q[:-1])) / self.dx + a.mag_E
@@ -386,7 +401,7 @@ class TransientModel:
         y0 = float(self.yf[0])           # the mesh's bottom: the fixed wall, or a deep-bed cut
         decay = math.exp(-y0 * self.slope0)       # the decay continued to y = 0 below a cut
         y = np.concatenate(([0.0], self.yc, [self.h]))
-        uu = np.concatenate(([self.u_0], u, [ev.u_h]))
+        uu = np.concatenate(([ev.u0], u, [ev.u_h]))
         TT = np.concatenate(([ev.T0 * decay], ev.T, [ev.T_h]))
         p = np.concatenate(([float(self.scene.pressure(0.0)) if y0 > 0 else self.p_f[0]],
                             self.p_c, [self.p_h]))
@@ -397,7 +412,10 @@ class TransientModel:
         yE = ev.interface_height(self.h)
         # ln T from the unknowns: finite where T itself underflows below a deep bed
         log_T = np.concatenate(([math.log(ev.T0) - y0 * self.slope0], phi, [ev.phi_h]))
+        # with the fast flow reaching the fixed wall its slip (11) there, else 0
+        u_slip0 = ev.u_B0 if ev.bottom > 0 else 0.0
         return dict(y=y, u=uu, T=TT, log_T=log_T, nu=nu, Q=Q, delta=self.h - yE, S=ev.S, u_slip=ev.u_B,
+                    u_slip0=u_slip0, bottom=ev.bottom,
                     y_E=yE, V=float(self.top.velocity_for(ev.u_h, ev.u_B)))
 
     def _centre_fluxes(self, ev: Evaluation) -> np.ndarray:

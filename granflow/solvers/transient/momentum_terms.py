@@ -15,9 +15,11 @@ import numpy as np
 from ...physics import closures
 from .assembly import WallState, wall_correlation_length
 from .discrete import log_mean_exp
+from .interface import bottom_fast_part
 from .terms import Term
 
-__all__ = ["StressFlux", "WallSlip", "FixedWallVelocity", "BodyForce"]
+__all__ = ["StressFlux", "WallSlip", "FixedWallVelocity", "FixedWallSlip", "BottomWallState",
+           "BodyForce"]
 
 
 class StressFlux(Term):
@@ -162,6 +164,88 @@ class FixedWallVelocity(Term):
     def fipy(self, f):
         f.u.constrain(self.velocity, f.mesh.facesLeft)
         return None
+
+
+class BottomWallState:
+    """Richman's conditions at the fixed wall y = 0 at one state (a fast flow reaching it).
+
+    Attributes
+    ----------
+    weight : float
+        Fast fraction of the first cell's lower half (:func:`.interface.bottom_fast_part`),
+        the weight of these conditions against the bed's.
+    phi, T, eta : float
+        ln T (continued linearly from the first two centres), T and the viscosity at the wall.
+    u, du, s, u_B : float
+        Grain velocity, shear rate, shear stress and slip (11) at the wall.
+    """
+
+    __slots__ = ("weight", "phi", "T", "eta", "u", "du", "s", "u_B")
+
+    def __init__(self, weight, phi, T, eta, u, du, s, u_B):
+        self.weight, self.phi, self.T, self.eta = weight, phi, T, eta
+        self.u, self.du, self.s, self.u_B = u, du, s, u_B
+
+
+class FixedWallSlip(Term):
+    """The fixed bumpy wall at y = 0 reached by the fast flow: the slip (11) as a Robin condition.
+
+    With the wall's slip length l and outward normal n = -1 (the wall
+    object's :meth:`~granflow.scenes.boundaries.BumpyWall.slip_length` and
+    :meth:`~granflow.scenes.boundaries.BumpyWall.grain_velocity`), u_0 + n l
+    u'_0 = V_w with the second-order one-sided u'_0 = b0 u_0 + b1 u_c0 + b2
+    u_c1; eliminating u_0 gives the wall stress s_0 = eta_0 u'_0, with T_0
+    and eta_0 at the wall (ln T continued linearly) and the local pressure.
+    The bottom face carries ``(1 - w) F_fixed + w r_0^2 s_0``, w the fast
+    fraction of the first cell's lower half: the no-slip bed condition while
+    the bed covers the wall (w = 0, nothing changes), Richman's once the fast
+    flow reaches it (w = 1), continuously in between, so that the Newton
+    iteration does not chatter between the two.
+
+    FiPy: not carried (:meth:`refresh` refuses a state with w > 0).
+    """
+
+    balance = "momentum"
+    name = "fixed wall slip (11)"
+
+    def __init__(self, wall):
+        self.wall = wall
+
+    def state(self, g, phi, u) -> BottomWallState | None:
+        """The wall state from the cell values (None while the bed covers the wall)."""
+        w, _ = bottom_fast_part(g, phi)
+        if w <= 0.0:
+            return None
+        wall, p = self.wall, g.p_wall0
+        phi_w = float(phi[0] - (phi[1] - phi[0]) * g.half_lo[0] / (g.yc[1] - g.yc[0]))
+        T_w = math.exp(phi_w)
+        eta = float(closures.viscosity(p, T_w, g.mat))
+        ell = float(wall.slip_length(T_w, eta, p))
+        b0, b1, b2 = g.beta
+        n = wall.normal
+        u_w = (wall.velocity - n * ell * (b1 * u[0] + b2 * u[1])) / (1.0 + n * ell * b0)
+        du = b0 * u_w + b1 * u[0] + b2 * u[1]
+        s = eta * du
+        return BottomWallState(w, phi_w, T_w, eta, u_w, du, s, float(wall.slip(s, T_w, p)))
+
+    def numpy(self, a) -> None:
+        m = a.m
+        a.bottom_wall = b = self.state(m, a.phi, a.u)
+        if b is not None:
+            a.F[0] = (1.0 - b.weight) * a.F[0] + b.weight * m.r_f2[0] * b.s
+
+    def refresh(self, f) -> None:
+        w, _ = bottom_fast_part(f, np.asarray(f.phi.value, dtype=float))
+        if w > 0.0:
+            raise FixedWallRefusal()
+
+
+class FixedWallRefusal(ValueError):
+    """The FiPy engine does not carry Richman's conditions at the fixed wall."""
+
+    def __init__(self):
+        super().__init__("the fast flow reaches the fixed wall (no bed): engine='fipy' does not "
+                         "carry Richman's conditions there; solve with engine='numpy'")
 
 
 class BodyForce(Term):

@@ -205,9 +205,9 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         message = (f"converged: relative residual {out['residual']:.2e} < tol {tol:g} after "
                    f"{total_steps} steps" + (f" ({total_sweeps} FiPy sweeps)" if engine == "fipy" else "")
                    + (f" ({remeshes} remesh)" if remeshes else ""))
-        if prof["delta"] >= scene.h * (1 - 1e-9):
-            message += ("; the fast flow fills the whole gap (no bed): the bottom condition "
-                        f"({bottom!r}) then acts on the fast flow, outside the paper's model")
+        if prof["bottom"] >= 1.0:
+            message += ("; no bed: the fast flow fills the gap, with Richman's conditions "
+                        "(11)-(12) at the fixed wall")
         under = prof["T"] < np.finfo(float).tiny
         if np.any(under):
             message += (f"; T underflows double precision below y = {prof['y'][under].max():.4g} "
@@ -222,7 +222,10 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
                 dx_fine=mesh.dx_fine, growth=mesh_kw.get("growth", DEFAULT_GROWTH),
                 dx_max=mesh_kw.get("dx_max", scene.decay_length), history=history, rejected=out.get("rejected", 0),
                 sequence=sequence, mesh_bottom=mesh.bottom,
-                state=x.copy(), y_E=prof["y_E"], residual_calls=calls + model.counters["residual_calls"])
+                state=x.copy(), y_E=prof["y_E"], residual_calls=calls + model.counters["residual_calls"],
+                regime=("no-bed" if prof["bottom"] >= 1.0 else "bed" if prof["delta"] > 0
+                        else "no-fast-flow"),
+                bottom_weight=float(prof["bottom"]))
     if engine == "fipy":
         info["fipy_suite"] = out.get("suite")
     if physical is not None:
