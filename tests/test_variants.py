@@ -60,9 +60,13 @@ def test_variant_options_default_to_the_printed_equations_and_are_validated():
 
 
 def test_finite_volume_method_refuses_variants_it_does_not_solve():
+    from granflow.scenes.boundaries import check_layout
+    scene = Annular(options=ModelOptions(pressure="centrifugal"))
     with pytest.raises(ValueError, match="method 'transient' does not solve the option "
-                                         "shear_rate = 'curvilinear'"):
-        granflow.solve(Annular(options=ModelOptions(shear_rate="curvilinear")), method="transient")
+                                         "pressure = 'centrifugal'"):
+        check_layout(scene, "transient")
+    with pytest.raises(ValueError, match="pressure = 'centrifugal'"):
+        granflow.solve(scene, method="transient")
 
 
 # -- closures by hand -------------------------------------------------------------------------------

@@ -244,7 +244,7 @@ class ErodibleBed(Boundary):
 #: Model options each method solves besides the printed equations' values, by
 #: option name; a method not listed solves every value.
 METHOD_OPTIONS = {
-    "transient": {"shear_rate": ("planar",), "pressure": ("uniform",), "bed_energy": ("paper",)},
+    "transient": {"pressure": ("uniform",)},
     "sharp": {"shear_rate": ("planar",), "pressure": ("uniform",), "bed_energy": ("paper",)},
 }
 

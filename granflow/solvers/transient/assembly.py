@@ -28,7 +28,8 @@ class WallState:
     phi_h, T_h, eta_h : float
         ln T, T and the viscosity at the wall.
     u_h, du_h, S, u_B : float
-        Grain velocity, shear rate, shear stress and slip (11) at the wall.
+        Grain velocity, shear rate (u', or u' + u/r with the curvilinear
+        shear rate), shear stress and slip (11) at the wall.
     nu_h, L_h : float
         Volume fraction and the correlation length (7) at the wall.
     Q_B : float or None

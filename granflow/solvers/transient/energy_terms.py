@@ -24,7 +24,7 @@ from .interface import L_MIN
 from .terms import Term
 
 __all__ = ["EnergyFlux", "WallEnergySupply", "FixedWallTemperature", "FixedWallSupply", "Production",
-           "Dissipation", "BedSink"]
+           "Dissipation", "BedSink", "KineticBedSink", "CurvilinearDivergence"]
 
 
 def _fast_conductance(p, T, mat):
@@ -62,18 +62,21 @@ class EnergyFlux(Term):
         dp = phi[1:] - phi[:-1]
         T_face = np.exp(a.phi_f[1:-1]) * steep_factor(dp)
         k_face = sw.kappa[1:].copy()                 # bed: the region of the upper cell
-        jf = np.nonzero(sw.fastn[:-2] & sw.fastn[1:-1])[0]
+        if m.kinetic:                                # the kinetic bed: (5) on every face
+            jf = np.arange(m.n - 1)
+        else:
+            jf = np.nonzero(sw.fastn[:-2] & sw.fastn[1:-1])[0]
         if jf.size:                                  # fast closures only on fast faces
             k_face[jf] = closures.conductivity(
                 closures.nu2g0_from_pressure(m.p_f[1:-1][jf], T_face[jf], mat), T_face[jf], mat)
         a.Q[1:-1] = -k_face * T_face * dp / m.dyc
-        for c in sw.crossings:
+        for c in (() if m.kinetic else sw.crossings):
             if c.k + 1 < m.n:
                 a.Q[c.k + 1] = self._series_numpy(m, c, phi, sw.kappa[c.k] if c.up else sw.kappa[c.k + 1])
         if m.grad_bottom is not None:
             T0 = math.exp(a.phi_f[0])
             k0 = (float(closures.conductivity(closures.nu2g0_from_pressure(m.p_f[0], T0, mat), T0, mat))
-                  if sw.wall0_fast else sw.kappa[0])
+                  if sw.wall0_fast or m.kinetic else sw.kappa[0])
             a.Q[0] = -k0 * T0 * m.grad_bottom
 
     @staticmethod
@@ -349,3 +352,43 @@ class BedSink(_LinearisedSource):
         Tint = halves[0] * log_mean_exp(faces[0], phi) + halves[1] * log_mean_exp(phi, faces[1])
         f.sink = (1.0 - f.switch.fast_frac) * f.switch.kappa * Tint / (f.lam ** 2 * f.vol)
         self._set(f, -f.sink, -f.sink)
+
+
+class KineticBedSink(_LinearisedSource):
+    """The kinetic bed's sink (``bed_energy="kinetic"``): Gamma of (6) with L of (16), no production.
+
+    Gamma = 6 (1-eps^2) p T^1/2 / ((1+e) pi^1/2 L) at the local p and T
+    (:func:`~granflow.physics.closures.kinetic_bed_dissipation`), with T^1/2
+    integrated over the bed part of the cell with the exponential
+    interpolant of phi/2 (exact for the bed's w = T^1/2 ~ e^{y/l}). The
+    conductivity is (5) itself (:class:`EnergyFlux`). FiPy: not carried.
+    """
+
+    name = "kinetic bed sink (6)"
+
+    def numpy(self, a) -> None:
+        m = a.m
+        half, hf = 0.5 * a.phi, 0.5 * a.phi_f
+        w_int = m.half_lo * log_mean_exp(hf[:-1], half) + m.half_hi * log_mean_exp(half, hf[1:])
+        rate = closures.kinetic_bed_dissipation(m.p_c, 1.0, m.mat)        # Gamma / T^1/2
+        a.sink = sink = (1.0 - a.switch.fast_frac) * rate * w_int / m.dx
+        a.add_source("energy", -sink)
+
+
+class CurvilinearDivergence(Term):
+    """The cylindrical divergence of the fast flow's energy flux: (1/r)(rQ)' = Q' - Q/r.
+
+    With ``shear_rate="curvilinear"`` the fast flow's balance is
+    Q' = s gamma - Gamma + Q/r (:func:`~granflow.physics.closures.energy_flux_gradient`):
+    the source curvature * Q in the fast part of each cell, Q the mean of its
+    two face fluxes. The bed keeps the planar divergence of (15), as the BVP's
+    bed does. FiPy: not carried.
+    """
+
+    name = "curvilinear divergence Q/r"
+
+    def numpy(self, a) -> None:
+        m = a.m
+        Qc = 0.5 * (a.Q[1:] + a.Q[:-1])
+        extra = closures.energy_flux_gradient(0.0, 0.0, Qc, m.kappa_c, m.opt)
+        a.add_source("energy", a.switch.fast_frac * extra)

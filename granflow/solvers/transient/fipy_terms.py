@@ -40,6 +40,20 @@ from .interface import locate_switch
 __all__ = ["FipyAssembly", "fipy_residuals", "linear_solver", "solver_suite"]
 
 
+#: Model options the FiPy terms carry, by option name (the NumPy engine carries every variant).
+FIPY_OPTIONS = {"shear_rate": ("planar",), "pressure": ("uniform",), "bed_energy": ("paper",)}
+
+
+def refuse_variants(options) -> None:
+    """Raise a ValueError naming an option of the model that the FiPy terms do not carry."""
+    for name, allowed in FIPY_OPTIONS.items():
+        value = getattr(options, name)
+        if value not in allowed:
+            raise ValueError(f"engine='fipy' does not carry the option {name} = {value!r} (it "
+                             f"carries {', '.join(map(repr, allowed))}); solve with "
+                             "engine='numpy', which carries every variant")
+
+
 def solver_suite() -> str:
     """The solver suite FiPy loaded (``fipy.solvers.solver_suite``)."""
     import fipy.solvers
@@ -78,6 +92,7 @@ class FipyAssembly:
     """
 
     def __init__(self, model):
+        refuse_variants(model.scene.options)
         from fipy import CellVariable
         self.model = model
         sc = model.scene
@@ -118,6 +133,8 @@ class FipyAssembly:
         self.phisw_n = np.log(np.asarray(sc.switch_temperature(self.yn), dtype=float))
         self.sigma_n = np.diff(self.phisw_n) / self.dyn
         self.phisw_0, self.p_wall0, self.beta = model.phisw_0, model.p_wall0, model.beta
+        self.kinetic, self.curvilinear = model.kinetic, model.curvilinear
+        self.kappa_c, self.kappa_f = model.kappa_c, model.kappa_f
         self.half_lo, self.half_hi = self.cell_halves
         self.dx = self.vol
         # the unknowns and the equations

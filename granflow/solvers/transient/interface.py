@@ -148,6 +148,8 @@ def bottom_interface(geom, bottom: float) -> float:
 
 def wall_conductivity(geom, wall) -> float:
     """Bed conductivity when the bed reaches the moving wall: (13)/(25) with the wall's state."""
+    if geom.kinetic:                 # the kinetic bed has (5) itself: no uniform kappa
+        return float(closures.kinetic_bed_conductivity(geom.p_h, wall.T_h, geom.mat))
     bed = geom.bed
     L_w = max(float(bed.correlation_length(wall.nu_h, wall.T_h, wall.du_h, L_fast=wall.L_h)), L_MIN)
     Q_w = float(bed.energy_flux(geom.p_h, wall.T_h, L_w))
@@ -165,11 +167,13 @@ def interface_conductivity(model, yE: float, F) -> tuple[float, float]:
     T_E = float(bed.temperature(p_E))
     r2 = float(sc.radius(yE)) ** 2
     s_E = float(np.interp(yE, model.yf, F)) / r2
+    k_fast = float(closures.conductivity(closures.nu2g0_from_pressure(p_E, T_E, mat), T_E, mat))
+    if model.kinetic:                # the kinetic bed: (5) on both sides, no jump at nu_E
+        return k_fast, k_fast
     du_E = s_E / float(closures.viscosity(p_E, T_E, mat))
     L_E = max(float(bed.correlation_length(model.nu_E, T_E, du_E)), L_MIN)
     Q_E = float(bed.energy_flux(p_E, T_E, L_E))
     kappa = bed.conductivity(Q_E, T_E, model.lam)
-    k_fast = float(closures.conductivity(closures.nu2g0_from_pressure(p_E, T_E, mat), T_E, mat))
     return kappa, k_fast
 
 

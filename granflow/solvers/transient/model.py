@@ -88,8 +88,8 @@ from ...scenes.boundaries import check_layout
 from ..options import BOTTOM_CONDITIONS, MODES, TransientOptions
 from .assembly import NumpyAssembly
 from .discrete import one_sided_weights
-from .energy_terms import (BedSink, Dissipation, EnergyFlux, FixedWallSupply, FixedWallTemperature,
-                           Production, WallEnergySupply)
+from .energy_terms import (BedSink, CurvilinearDivergence, Dissipation, EnergyFlux, FixedWallSupply,
+                           FixedWallTemperature, KineticBedSink, Production, WallEnergySupply)
 from .evaluation import Evaluation
 from .interface import WALL_REGION, bed_regions, bottom_interface, locate_switch
 from .mesh import DEFAULT_DX_FINE, TransientMesh, default_mesh
@@ -112,7 +112,10 @@ def default_terms(scene: Scene, slope: float, drive: str = "velocity",
     if scene.has_body_force:
         momentum.append(BodyForce(scene))
     energy = [EnergyFlux(), WallEnergySupply(), FixedWallTemperature(slope),
-              FixedWallSupply(scene.bottom), Production(), Dissipation(), BedSink()]
+              FixedWallSupply(scene.bottom), Production(), Dissipation(),
+              KineticBedSink() if scene.options.bed_energy == "kinetic" else BedSink()]
+    if scene.options.shear_rate == "curvilinear" and scene.curvature(scene.h) != 0:
+        energy.append(CurvilinearDivergence())
     return tuple(momentum + energy)
 
 
@@ -220,7 +223,16 @@ class TransientModel:
         self.alpha = one_sided_weights(sc.h, yc[-1], yc[-2])
         # the fixed wall: its velocity and d(ln T)/dy where the bed reaches it
         self.u_0 = self.wall0.velocity
-        self.slope0 = self.wall0.log_temperature_slope(self.lam, self.bottom)
+        # the model variants: the kinetic bed (conductivity (5) and sink (6) at the local state),
+        # the curvilinear shear rate gamma = u' + u/r and divergence (1/r)(rQ)' of the fast flow
+        self.kinetic = self.opt.bed_energy == "kinetic"
+        self.curvilinear = self.opt.shear_rate == "curvilinear" and sc.curvature(sc.h) != 0
+        self.kappa_c = np.asarray(sc.curvature(yc), dtype=float)
+        self.kappa_f = np.asarray(sc.curvature(yf), dtype=float)
+        # the decay length of T that the bed continues to the fixed wall: lambda of (15), or
+        # 1/(2 rho) of the kinetic bed with rho = w'/w at y = 0
+        lam0 = 0.5 / float(sc.bed.log_slope(0.0)) if self.kinetic else self.lam
+        self.slope0 = self.wall0.log_temperature_slope(lam0, self.bottom)
         self.nu_E = mat.nu_E
         # the balances as lists of terms, and the constraints their boundary terms state
         split = split_terms(default_terms(sc, self.slope0, self.drive, self.S_drive) + extra)
@@ -364,6 +376,8 @@ class TransientModel:
         (region :data:`.interface.WALL_REGION`).
         """
         out = []
+        if self.kinetic:             # the kinetic bed's conductivity is local: no window
+            return out
         for i, c in enumerate(ev.crossings):
             out.append((np.arange(max(c.k - 1, 0), min(c.k + 3, self.n)), i if c.up else None))
         if ev.kappa_wall is not None:
@@ -385,6 +399,8 @@ class TransientModel:
         carry the kappa of its region, and nothing else does.
         """
         rows = ev.fast_frac == 0.0
+        if self.kinetic:             # no row is proportional to a region's kappa
+            return rows & False
         for c in ev.crossings:                 # the series face of segment k: cells k, k + 1
             rows[c.k: c.k + 2] = False
         rows[-1] = False                       # the wall flux (12) of the top cell
@@ -428,6 +444,8 @@ class TransientModel:
         """
         Q = ev.Q
         Qc = 0.5 * (Q[1:] + Q[:-1])
+        if self.kinetic:             # the conductivity is continuous at y_E: no kink of Q
+            return Qc
         for c in ev.crossings:
             k = c.k
             if not c.up or k + 2 > self.n:

@@ -47,7 +47,14 @@ class StressFlux(Term):
         ulo = np.empty(m.n)
         ulo[0] = 0.0 if m.u_bottom is None else m.u_bottom
         ulo[1:] = u[:-1]
-        a.F[:-1] = m.r_f2[:-1] * eta * (u - ulo) / m.d_lo
+        if m.curvilinear:            # s = eta gamma with gamma = u' + u/r at the face
+            u_f = np.empty(m.n)
+            u_f[0] = ulo[0]
+            u_f[1:] = u[:-1] + m.w_face * (u[1:] - u[:-1])
+            gamma = closures.shear_rate((u - ulo) / m.d_lo, u_f, m.kappa_f[:-1], m.opt)
+            a.F[:-1] = m.r_f2[:-1] * eta * gamma
+        else:
+            a.F[:-1] = m.r_f2[:-1] * eta * (u - ulo) / m.d_lo
         if m.u_bottom is None:
             a.F[0] = 0.0                     # a boundary-flux term supplies it
 
@@ -96,19 +103,33 @@ class WallSlip(Term):
         T_h = math.exp(phi_h)
         eta_h = float(closures.viscosity(g.p_h, T_h, mat))
         a0, a1, a2 = g.alpha
-        if self.drive == "velocity":
+        if getattr(g, "curvilinear", False):
+            # gamma_h = u'_h + u_h/r_h: u_h + l gamma_h = V, or eta_h gamma_h = S
+            kh = g.kappa_f[-1]
+            if self.drive == "velocity":
+                ell = float(top.slip_length(T_h, eta_h, g.p_wall))
+                u_h = (top.velocity - ell * (a1 * u1 + a2 * u2)) / (1.0 + ell * (a0 + kh))
+                du_h = a0 * u_h + a1 * u1 + a2 * u2
+                gamma_h = float(closures.shear_rate(du_h, u_h, kh, g.opt))
+                S = eta_h * gamma_h
+            else:
+                S = self.S
+                gamma_h = S / eta_h
+                u_h = (gamma_h - a1 * u1 - a2 * u2) / (a0 + kh)
+                du_h = a0 * u_h + a1 * u1 + a2 * u2
+        elif self.drive == "velocity":
             ell = float(top.slip_length(T_h, eta_h, g.p_wall))
             u_h = (top.velocity - ell * (a1 * u1 + a2 * u2)) / (1.0 + ell * a0)
-            du_h = a0 * u_h + a1 * u1 + a2 * u2
+            du_h = gamma_h = a0 * u_h + a1 * u1 + a2 * u2
             S = eta_h * du_h
         else:
             S = self.S
-            du_h = S / eta_h
+            du_h = gamma_h = S / eta_h
             u_h = (du_h - a1 * u1 - a2 * u2) / a0
         u_B = float(top.slip(S, T_h, g.p_wall))
         nu_h, _ = closures.nu_from_pressure(g.p_h, T_h, mat)
-        L_h = wall_correlation_length(nu_h, T_h, du_h, mat, g.opt)
-        return WallState(phi_h, T_h, eta_h, u_h, du_h, S, u_B, float(nu_h), L_h)
+        L_h = wall_correlation_length(nu_h, T_h, gamma_h, mat, g.opt)
+        return WallState(phi_h, T_h, eta_h, u_h, gamma_h, S, u_B, float(nu_h), L_h)
 
     def numpy(self, a) -> None:
         m = a.m
@@ -223,8 +244,12 @@ class FixedWallSlip(Term):
         ell = float(wall.slip_length(T_w, eta, p))
         b0, b1, b2 = g.beta
         n = wall.normal
-        u_w = (wall.velocity - n * ell * (b1 * u[0] + b2 * u[1])) / (1.0 + n * ell * b0)
+        k0 = float(g.kappa_f[0]) if getattr(g, "curvilinear", False) else 0.0
+        # u_0 + n l gamma_0 = V_w, gamma_0 = u'_0 (+ u_0/r_0 with the curvilinear shear rate)
+        u_w = (wall.velocity - n * ell * (b1 * u[0] + b2 * u[1])) / (1.0 + n * ell * (b0 + k0))
         du = b0 * u_w + b1 * u[0] + b2 * u[1]
+        if k0:
+            du = float(closures.shear_rate(du, u_w, k0, g.opt))
         s = eta * du
         return BottomWallState(w, phi_w, T_w, eta, u_w, du, s, float(wall.slip(s, T_w, p)))
 

@@ -1,0 +1,60 @@
+"""The model variants in the finite-volume model, against the BVP (the reference).
+
+One cheap agreement per variant (the benchmark's tolerances: delta within
+max(1e-3 delta, 0.01), S within 1e-3), and the FiPy engine's refusal of what
+its terms do not carry.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+import granflow
+from granflow import Annular, ModelOptions, Planar
+from granflow.solvers.transient import TransientModel, solve_transient
+
+
+def _agree(scene):
+    res = solve_transient(scene)
+    ref = granflow.solve_bvp(scene)
+    assert res.success and ref.success, (res.message, ref.message)
+    assert abs(res.delta - ref.delta) <= max(1e-3 * ref.delta, 0.01), (res.delta, ref.delta)
+    assert abs(res.S - ref.S) <= 1e-3, (res.S, ref.S)
+    return res, ref
+
+
+@pytest.mark.parametrize("scene", [
+    Annular(V=1.0, options=ModelOptions(bed_energy="kinetic")),
+    Planar(h=30.0, V=1.5, g=0.2, options=ModelOptions(bed_energy="kinetic")),
+    Annular(V=1.0, options=ModelOptions(shear_rate="curvilinear")),
+    Annular(h=20.0, V=2.0, options=ModelOptions(shear_rate="curvilinear", bed_energy="kinetic")),
+    Annular(V=1.0, options=ModelOptions(correlation_prefactor="2J")),
+], ids=["kinetic-annular", "kinetic-planar-gravity", "curvilinear", "curvilinear+kinetic", "2J"])
+def test_the_variant_agrees_with_the_bvp(scene):
+    _agree(scene)
+
+
+def test_the_variants_change_the_state():
+    """Each variant moves the state away from the printed model's (the check can fail)."""
+    base = solve_transient(Annular(h=20.0, V=2.0))
+    for opts in (dict(bed_energy="kinetic"), dict(shear_rate="curvilinear")):
+        res = solve_transient(Annular(h=20.0, V=2.0, options=ModelOptions(**opts)))
+        assert res.success and abs(res.S - base.S) > 1e-3, opts
+
+
+def test_the_kinetic_bed_continues_its_own_decay_to_the_fixed_wall():
+    """Bottom T'/T = 2 w'/w of the scene's kinetic bed, 2/l at uniform pressure."""
+    from granflow.physics import closures
+    scene = Annular(options=ModelOptions(bed_energy="kinetic"))
+    model = TransientModel(scene, 40)
+    l = float(closures.kinetic_bed_decay_length(scene.material))
+    assert model.slope0 == pytest.approx(2.0 / l, rel=1e-12)
+    assert TransientModel(Annular(), 40).slope0 == pytest.approx(1.0 / scene.decay_length)
+
+
+@pytest.mark.parametrize("opts", [dict(bed_energy="kinetic"), dict(shear_rate="curvilinear")])
+def test_the_fipy_engine_refuses_a_variant_by_name(opts):
+    scene = Annular(options=ModelOptions(**opts))
+    name, value = next(iter(opts.items()))
+    with pytest.raises(ValueError, match=f"engine='fipy' does not carry the option {name} = '{value}'"):
+        solve_transient(scene, engine="fipy")
