@@ -7,6 +7,7 @@ its terms do not carry.
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 import granflow
@@ -29,7 +30,10 @@ def _agree(scene):
     Annular(V=1.0, options=ModelOptions(shear_rate="curvilinear")),
     Annular(h=20.0, V=2.0, options=ModelOptions(shear_rate="curvilinear", bed_energy="kinetic")),
     Annular(V=1.0, options=ModelOptions(correlation_prefactor="2J")),
-], ids=["kinetic-annular", "kinetic-planar-gravity", "curvilinear", "curvilinear+kinetic", "2J"])
+    Annular(h=20.0, V=2.0, options=ModelOptions(pressure="centrifugal")),
+    Annular(h=20.0, V=2.0, options=ModelOptions(pressure="centrifugal", shear_rate="curvilinear")),
+], ids=["kinetic-annular", "kinetic-planar-gravity", "curvilinear", "curvilinear+kinetic", "2J",
+        "centrifugal", "curvilinear+centrifugal"])
 def test_the_variant_agrees_with_the_bvp(scene):
     _agree(scene)
 
@@ -37,7 +41,8 @@ def test_the_variant_agrees_with_the_bvp(scene):
 def test_the_variants_change_the_state():
     """Each variant moves the state away from the printed model's (the check can fail)."""
     base = solve_transient(Annular(h=20.0, V=2.0))
-    for opts in (dict(bed_energy="kinetic"), dict(shear_rate="curvilinear")):
+    for opts in (dict(bed_energy="kinetic"), dict(shear_rate="curvilinear"),
+                 dict(pressure="centrifugal")):
         res = solve_transient(Annular(h=20.0, V=2.0, options=ModelOptions(**opts)))
         assert res.success and abs(res.S - base.S) > 1e-3, opts
 
@@ -52,7 +57,19 @@ def test_the_kinetic_bed_continues_its_own_decay_to_the_fixed_wall():
     assert TransientModel(Annular(), 40).slope0 == pytest.approx(1.0 / scene.decay_length)
 
 
-@pytest.mark.parametrize("opts", [dict(bed_energy="kinetic"), dict(shear_rate="curvilinear")])
+def test_the_centrifugal_pressure_is_part_of_the_state():
+    """p(0) = 1 at the outer cylinder, falling toward the inner one as the BVP's does."""
+    scene = Annular(h=20.0, V=4.0, options=ModelOptions(pressure="centrifugal"))
+    res = solve_transient(scene)
+    ref = granflow.solve_bvp(scene)
+    assert res.success and res.info["n_cells"] * 3 == res.info["state"].size
+    assert res.p[0] == 1.0 and res.p[-1] < 0.99
+    assert res.p[-1] == pytest.approx(ref.p[-1], abs=1e-3)
+    assert np.all(np.diff(res.p) <= 1e-12)
+
+
+@pytest.mark.parametrize("opts", [dict(bed_energy="kinetic"), dict(shear_rate="curvilinear"),
+                                  dict(pressure="centrifugal")])
 def test_the_fipy_engine_refuses_a_variant_by_name(opts):
     scene = Annular(options=ModelOptions(**opts))
     name, value = next(iter(opts.items()))

@@ -59,14 +59,13 @@ def test_variant_options_default_to_the_printed_equations_and_are_validated():
     assert d["shear_rate"] == "curvilinear" and d["pressure"] == "centrifugal"
 
 
-def test_finite_volume_method_refuses_variants_it_does_not_solve():
+def test_finite_volume_methods_take_the_variants_they_solve():
     from granflow.scenes.boundaries import check_layout
-    scene = Annular(options=ModelOptions(pressure="centrifugal"))
-    with pytest.raises(ValueError, match="method 'transient' does not solve the option "
-                                         "pressure = 'centrifugal'"):
-        check_layout(scene, "transient")
-    with pytest.raises(ValueError, match="pressure = 'centrifugal'"):
-        granflow.solve(scene, method="transient")
+    scene = Annular(options=ModelOptions(pressure="centrifugal", shear_rate="curvilinear"))
+    check_layout(scene, "transient")                 # the transient method solves every variant
+    with pytest.raises(ValueError, match="method 'sharp' does not solve the option "
+                                         "shear_rate = 'curvilinear'"):
+        check_layout(scene, "sharp")
 
 
 # -- closures by hand -------------------------------------------------------------------------------

@@ -244,7 +244,6 @@ class ErodibleBed(Boundary):
 #: Model options each method solves besides the printed equations' values, by
 #: option name; a method not listed solves every value.
 METHOD_OPTIONS = {
-    "transient": {"pressure": ("uniform",)},
     "sharp": {"shear_rate": ("planar",), "pressure": ("uniform",), "bed_energy": ("paper",)},
 }
 

@@ -84,7 +84,7 @@ class NumpyAssembly:
         self.m = m
         self.full = full
         self.u = x[:n]
-        phi = self.phi = x[n:]
+        phi = self.phi = x[n: 2 * n]
         self.T = np.exp(phi)
         pf = np.empty(n + 1)
         pf[1:-1] = phi[:-1] + m.w_face * (phi[1:] - phi[:-1])

@@ -53,7 +53,9 @@ class Evaluation:
         of the first cell's lower half; 0 while the bed covers the wall).
     y_bottom : float
         Lowest height of the fast flow when it reaches down into the first cell.
-    scale_u, scale_E : ndarray (n) or None
+    R_p : ndarray (n) or None
+        With the centrifugal pressure: the rows of dp/dy = -nu u^2/r.
+    scale_u, scale_E, scale_p : ndarray (n) or None
         Magnitude of the terms of each balance (with ``full=True`` only).
     """
 
@@ -82,12 +84,16 @@ class Evaluation:
     u_B0: float = 0.0
     bottom: float = 0.0
     y_bottom: float = 0.0
+    R_p: np.ndarray | None = None
+    scale_p: np.ndarray | None = None
     scale_u: np.ndarray | None = None
     scale_E: np.ndarray | None = None
 
     @property
     def residual(self) -> np.ndarray:
-        """The state's residual [R_u, R_E]."""
+        """The state's residual [R_u, R_E] ([R_u, R_E, R_p] with the centrifugal pressure)."""
+        if self.R_p is not None:
+            return np.concatenate((self.R_u, self.R_E, self.R_p))
         return np.concatenate((self.R_u, self.R_E))
 
     def interface_height(self, h: float) -> float:

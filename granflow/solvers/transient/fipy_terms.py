@@ -186,6 +186,10 @@ class FipyAssembly:
         return eq + functools.reduce(operator.add, sources) if sources else eq
 
     # ------------------------------------------------------------------ helpers for the terms
+    def pressure_at(self, y) -> float:
+        """The scene's pressure at y (the FiPy terms take a known pressure)."""
+        return float(self.scene.pressure(y))
+
     def on_top_face(self, value: float) -> np.ndarray:
         """A rank-1 face field that is ``value`` (along the outward normal) on the wall face only."""
         out = np.zeros((1, self.n + 1))

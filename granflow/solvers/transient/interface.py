@@ -163,7 +163,7 @@ def interface_conductivity(model, yE: float, F) -> tuple[float, float]:
     the stress there comes from the face momentum fluxes F = r^2 s.
     """
     sc, mat, bed = model.scene, model.mat, model.bed
-    p_E = float(sc.pressure(yE))
+    p_E = float(model.pressure_at(yE))
     T_E = float(bed.temperature(p_E))
     r2 = float(sc.radius(yE)) ** 2
     s_E = float(np.interp(yE, model.yf, F)) / r2

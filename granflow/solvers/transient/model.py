@@ -198,26 +198,32 @@ class TransientModel:
         self.dyn = np.diff(self.yn)                      # segment lengths (n)
         self.half_lo = yc - yf[:-1]                      # lower and upper half cells
         self.half_hi = yf[1:] - yc
-        # scene fields, computed once
-        self.p_c = np.asarray(sc.pressure(yc), dtype=float)
-        self.p_f = np.asarray(sc.pressure(yf), dtype=float)
-        self.p_h = float(self.p_f[-1])
-        # the wall formulas (11)-(12) take the scene's pressure at the wall itself
-        self.p_wall = float(sc.pressure(self.top.position))
+        self.w_face = (yf[1:-1] - yc[:-1]) / (yc[1:] - yc[:-1])
+        self.dyc = yc[1:] - yc[:-1]
         self.r_c2 = np.asarray(sc.radius(yc), dtype=float) ** 2
         self.r_f2 = np.asarray(sc.radius(yf), dtype=float) ** 2
         self.f_c = np.asarray(sc.body_force(yc), dtype=float) if sc.has_body_force else None
-        self.phisw_n = np.log(np.asarray(sc.switch_temperature(self.yn), dtype=float))
-        self.phisw_0 = float(np.log(sc.switch_temperature(float(yf[0]))))
-        # the fixed wall's Richman conditions (a fast flow reaching it): its pressure and
+        # the centrifugal pressure (pressure="centrifugal"): p is a third unknown per cell,
+        # with the algebraic rows dp/dy = -nu u^2/r from p(0) = 1 (:meth:`set_pressure`)
+        self.centrifugal = not sc.pressure_is_known
+        self.nv = 3 if self.centrifugal else 2
+        if self.centrifugal:
+            self.set_pressure(np.ones(self.n))
+        else:
+            # scene fields, computed once
+            self.p_c = np.asarray(sc.pressure(yc), dtype=float)
+            self.p_f = np.asarray(sc.pressure(yf), dtype=float)
+            self.p_h = float(self.p_f[-1])
+            # the wall formulas (11)-(12) take the scene's pressure at the wall itself
+            self.p_wall = float(sc.pressure(self.top.position))
+            self.phisw_n = np.log(np.asarray(sc.switch_temperature(self.yn), dtype=float))
+            self.phisw_0 = float(np.log(sc.switch_temperature(float(yf[0]))))
+            # the fixed wall's Richman conditions (a fast flow reaching it): its pressure
+            self.p_wall0 = float(sc.pressure(self.wall0.position))
+            # slope of ln T_switch per segment (zero in the annular scene)
+            self.sigma_n = np.diff(self.phisw_n) / self.dyn
         # the second-order one-sided derivative at y = 0 from (0, y_0, y_1)
-        self.p_wall0 = float(sc.pressure(self.wall0.position))
         self.beta = one_sided_weights(float(yf[0]), yc[0], yc[1]) if self.n > 1 else (0.0, 0.0, 0.0)
-        # slope of ln T_switch per segment (zero in the annular scene)
-        self.sigma_n = np.diff(self.phisw_n) / self.dyn
-        # interpolation weight of each interior face between its two centres
-        self.w_face = (yf[1:-1] - yc[:-1]) / (yc[1:] - yc[:-1])
-        self.dyc = yc[1:] - yc[:-1]
         self.d_lo = np.concatenate(([yc[0] - yf[0]], self.dyc))  # node distance, faces 0 .. n-1
         # second-order one-sided derivative at y = h from (h, y_{n-1}, y_{n-2})
         self.alpha = one_sided_weights(sc.h, yc[-1], yc[-2])
@@ -231,7 +237,12 @@ class TransientModel:
         self.kappa_f = np.asarray(sc.curvature(yf), dtype=float)
         # the decay length of T that the bed continues to the fixed wall: lambda of (15), or
         # 1/(2 rho) of the kinetic bed with rho = w'/w at y = 0
-        lam0 = 0.5 / float(sc.bed.log_slope(0.0)) if self.kinetic else self.lam
+        if self.kinetic:
+            rho0 = (float(sc.bed.log_slope(0.0)) if sc.bed.closed_form
+                    else 1.0 / float(closures.kinetic_bed_decay_length(mat)))
+            lam0 = 0.5 / rho0
+        else:
+            lam0 = self.lam
         self.slope0 = self.wall0.log_temperature_slope(lam0, self.bottom)
         self.nu_E = mat.nu_E
         # the balances as lists of terms, and the constraints their boundary terms state
@@ -250,12 +261,61 @@ class TransientModel:
 
     @property
     def size(self) -> int:
-        """Length of the state vector (2 n)."""
-        return 2 * self.n
+        """Length of the state vector (2 n; 3 n with the centrifugal pressure)."""
+        return self.nv * self.n
 
     def split(self, state):
+        """(u, phi) of a state vector."""
         x = np.asarray(state, dtype=float)
-        return x[: self.n], x[self.n:]
+        return x[: self.n], x[self.n: 2 * self.n]
+
+    # ------------------------------------------------------------------ the centrifugal pressure
+    def set_pressure(self, p_cells) -> None:
+        """The pressure fields of the state being evaluated (``pressure="centrifugal"``).
+
+        From the cell pressures: the faces linearly between centres, p = 1 at
+        the fixed wall (or at the mesh's bottom in a deep bed, at rest below),
+        the moving wall's p_h extrapolated linearly; the switch temperature
+        (nu = nu_E, Eq. 2) at the local pressure, so that the wall's and the
+        interface's pressure follow the state.
+        """
+        p = np.asarray(p_cells, dtype=float)
+        yc = self.yc
+        pf = np.empty(self.n + 1)
+        pf[1:-1] = p[:-1] + self.w_face * (p[1:] - p[:-1])
+        pf[0] = 1.0
+        pf[-1] = p[-1] + (self.h - yc[-1]) * (p[-1] - p[-2]) / self.dyc[-1]
+        self.p_c, self.p_f = p, pf
+        self.p_h = self.p_wall = float(pf[-1])
+        self.p_wall0 = float(pf[0])
+        pn = np.append(p, self.p_h)
+        self.p_n = pn
+        self.phisw_n = np.log(np.asarray(self.bed.temperature(pn), dtype=float))
+        self.phisw_0 = float(np.log(self.bed.temperature(self.p_wall0)))
+        self.sigma_n = np.diff(self.phisw_n) / self.dyn
+
+    def pressure_at(self, y) -> float:
+        """p at a height y inside the gap: the scene's, or the state's centrifugal pressure."""
+        if not self.centrifugal:
+            return float(self.scene.pressure(y))
+        if y <= self.yc[0]:
+            return float(self.p_wall0 + (y - self.yf[0]) * (self.p_c[0] - self.p_wall0)
+                         / (self.yc[0] - self.yf[0]))
+        return float(np.interp(y, self.yn, self.p_n))
+
+    def switch_temperature_at(self, y) -> float:
+        """T at which nu = nu_E under the pressure at y."""
+        return float(self.bed.temperature(self.pressure_at(y)))
+
+    def _pressure_residual(self, u, T) -> np.ndarray:
+        """The rows dp/dy = -nu u^2/r: (p_i - p_{i-1})/dy + the mean of -dp/dy at the two nodes."""
+        nu, _ = closures.nu_from_pressure(self.p_c, T, self.mat)
+        g = closures.centrifugal_pressure_gradient(nu, u, self.kappa_c, self.opt)     # dp/dy
+        p = self.p_c
+        R = np.empty(self.n)
+        R[0] = (p[0] - self.p_wall0) / (self.yc[0] - self.yf[0]) - g[0]
+        R[1:] = (p[1:] - p[:-1]) / self.dyc - 0.5 * (g[1:] + g[:-1])
+        return R
 
     def require_numpy(self) -> None:
         """Raise a ValueError if a term has no NumPy assembly (the FiPy engine carries it)."""
@@ -267,17 +327,28 @@ class TransientModel:
     # ------------------------------------------------------------------ states
     def rest_state(self, T_scale: float = 0.5) -> np.ndarray:
         """Grains at rest, T a bed profile just below the switch temperature at the wall."""
+        if self.centrifugal:
+            self.set_pressure(np.ones(self.n))
         phi = (math.log(T_scale) + self.phisw_n[-1] - (self.h - self.yc) / self.lam)
+        if self.centrifugal:              # at rest the pressure is uniform
+            return np.concatenate((np.full(self.n, self.u_0), phi, np.ones(self.n)))
         return np.concatenate((np.full(self.n, self.u_0), phi))
 
-    def state_from_profiles(self, y, u, T) -> np.ndarray:
-        """Interpolate profiles (u linearly, ln T linearly) onto the cell centres."""
+    def state_from_profiles(self, y, u, T, p=None) -> np.ndarray:
+        """Interpolate profiles (u linearly, ln T linearly, p linearly) onto the cell centres.
+
+        ``p`` is used with the centrifugal pressure only (None: p = 1).
+        """
         y = np.asarray(y, dtype=float)
         order = np.argsort(y, kind="stable")
         y, u, T = y[order], np.asarray(u, float)[order], np.asarray(T, float)[order]
         uc = np.interp(self.yc, y, u)
         phic = np.interp(self.yc, y, np.log(T))
-        return np.concatenate((uc, phic))
+        if not self.centrifugal:
+            return np.concatenate((uc, phic))
+        pc = (np.ones(self.n) if p is None or np.size(p) != y.size
+              else np.interp(self.yc, y, np.asarray(p, float)[order]))
+        return np.concatenate((uc, phic, pc))
 
     # ------------------------------------------------------------------ core
     def evaluate(self, state, full: bool = False) -> Evaluation:
@@ -287,6 +358,8 @@ class TransientModel:
         (:func:`.interface.locate_switch`), energy terms. With ``full`` the
         magnitudes of the terms of each balance (``scale_u``, ``scale_E``) are included.
         """
+        if self.centrifugal:
+            self.set_pressure(np.asarray(state, dtype=float)[2 * self.n:])
         a = NumpyAssembly(self, state, full)
         self.counters["residual_calls"] += 1
         for t in self.momentum:
@@ -308,6 +381,10 @@ class TransientModel:
                         fast_frac=sw.fast_frac, T=a.T, P=zeros if a.P is None else a.P,
                         G=zeros if a.G is None else a.G, sink=zeros if a.sink is None else a.sink,
                         T0=math.exp(a.phi_f[0]))
+        if self.centrifugal:
+            ev.R_p = self._pressure_residual(a.u, a.T)
+            if full:
+                ev.scale_p = (np.abs(self.p_c) + np.abs(np.append(self.p_wall0, self.p_c[:-1]))) / self.d_lo
         b = a.bottom_wall
         if b is not None:          # Richman's conditions at the fixed wall, by their weight
             ev.u0 = (1.0 - b.weight) * self.u_0 + b.weight * b.u
@@ -334,7 +411,11 @@ class TransientModel:
         """Diagonal of the physical mass matrix: rho nu for u, (3/2) rho nu T for phi = ln T."""
         u, phi = self.split(state)
         T = np.exp(phi)
+        if self.centrifugal:
+            self.set_pressure(np.asarray(state, dtype=float)[2 * self.n:])
         nu, _ = closures.nu_from_pressure(self.p_c, T, self.mat)
+        if self.centrifugal:              # the pressure rows are algebraic: no mass
+            return np.concatenate((nu, 1.5 * nu * T, np.zeros(self.n)))
         return np.concatenate((nu, 1.5 * nu * T))
 
     def residual_scale(self, state, ev: Evaluation | None = None) -> np.ndarray:
@@ -343,6 +424,8 @@ class TransientModel:
         su, sE = ev.scale_u, ev.scale_E
         su = su + 1e-14 * np.max(su) + _TINY
         sE = sE + 1e-200 * np.max(sE) + _TINY
+        if self.centrifugal:
+            return np.concatenate((su, sE, ev.scale_p))
         return np.concatenate((su, sE))
 
     def relative_residual(self, state) -> np.ndarray:
@@ -360,6 +443,8 @@ class TransientModel:
         """Local-time-step mass: each balance divided by its scale, u measured in V."""
         sc = self.residual_scale(state, ev)
         vs = np.concatenate((np.full(self.n, max(self.V, 1e-6)), np.ones(self.n)))
+        if self.centrifugal:              # the pressure rows are algebraic: no mass
+            return np.concatenate((sc[: 2 * self.n] / vs, np.zeros(self.n)))
         return sc / vs
 
     def interface_height(self, state) -> float:
@@ -419,8 +504,11 @@ class TransientModel:
         y = np.concatenate(([0.0], self.yc, [self.h]))
         uu = np.concatenate(([ev.u0], u, [ev.u_h]))
         TT = np.concatenate(([ev.T0 * decay], ev.T, [ev.T_h]))
-        p = np.concatenate(([float(self.scene.pressure(0.0)) if y0 > 0 else self.p_f[0]],
-                            self.p_c, [self.p_h]))
+        if self.centrifugal:
+            p = np.concatenate(([self.p_wall0], self.p_c, [self.p_h]))
+        else:
+            p = np.concatenate(([float(self.scene.pressure(0.0)) if y0 > 0 else self.p_f[0]],
+                                self.p_c, [self.p_h]))
         with np.errstate(divide="ignore"):       # T(0) underflows below a deep bed: nu = nu_c
             nu, _ = closures.nu_from_pressure(p, TT, self.mat)
         Qc = self._centre_fluxes(ev)
@@ -430,7 +518,7 @@ class TransientModel:
         log_T = np.concatenate(([math.log(ev.T0) - y0 * self.slope0], phi, [ev.phi_h]))
         # with the fast flow reaching the fixed wall its slip (11) there, else 0
         u_slip0 = ev.u_B0 if ev.bottom > 0 else 0.0
-        return dict(y=y, u=uu, T=TT, log_T=log_T, nu=nu, Q=Q, delta=self.h - yE, S=ev.S, u_slip=ev.u_B,
+        return dict(y=y, u=uu, T=TT, log_T=log_T, nu=nu, Q=Q, p=p, delta=self.h - yE, S=ev.S, u_slip=ev.u_B,
                     u_slip0=u_slip0, bottom=ev.bottom,
                     y_E=yE, V=float(self.top.velocity_for(ev.u_h, ev.u_B)))
 
@@ -450,7 +538,7 @@ class TransientModel:
             k = c.k
             if not c.up or k + 2 > self.n:
                 continue
-            Q_E = -c.kappa * float(self.scene.switch_temperature(c.yE)) / self.lam
+            Q_E = -c.kappa * self.switch_temperature_at(c.yE) / self.lam
             yf = self.yf
             if c.yE >= yf[k + 1] and k + 1 < self.n:          # centre k + 1 above y_E: fast side
                 i, y_far, Q_far = k + 1, yf[k + 2], Q[k + 2]
@@ -487,7 +575,7 @@ class TransientModel:
             Q_fast = float(Q[k + 2] + (yE - y1) * (Q[k + 3] - Q[k + 2]) / (y2 - y1))
         else:
             Q_fast = float(Q[-1])
-        T_E = float(self.scene.switch_temperature(yE))
+        T_E = self.switch_temperature_at(yE)
         return dict(y_E=yE, Q_bed=Q_bed, Q_fast=Q_fast, Q_paper=-c.kappa * T_E / self.lam,
                     kappa=c.kappa)
 

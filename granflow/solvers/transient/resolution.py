@@ -46,6 +46,8 @@ SEQUENCE_BELOW = DEFAULT_DX_FINE / 2.0
 def pressure_height(scene) -> float:
     """H_p = p / |dp/dy| at the moving wall (inf for a uniform pressure)."""
     h = scene.h
+    if not scene.pressure_is_known:          # the centrifugal pressure: p ~ 1 over the gap
+        return math.inf
     dp = abs(float(np.asarray(scene.pressure_gradient(h))))
     return math.inf if dp == 0.0 else float(np.asarray(scene.pressure(h))) / dp
 

@@ -193,7 +193,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
             mesh = default_mesh(scene, **mesh_kw)
             new = TransientModel(scene, mesh, mode=mode, bottom=bottom, drive=drive, S=S_drive,
                                  terms=terms)
-            x0 = new.state_from_profiles(prof["y"], prof["u"], prof["T"])
+            x0 = new.state_from_profiles(prof["y"], prof["u"], prof["T"], prof["p"])
             calls += model.counters["residual_calls"]
             model = new
             remeshes += 1
@@ -237,7 +237,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     return SteadyState(success=converged, status=status, message=message, method="transient",
                        scene=scene, delta=float(prof["delta"]), S=float(prof["S"]),
                        u_slip=float(prof["u_slip"]), y=prof["y"], u=prof["u"], nu=prof["nu"],
-                       T=prof["T"], Q=prof["Q"], log_T=prof["log_T"], seconds=time.perf_counter() - t0, info=info)
+                       T=prof["T"], Q=prof["Q"], p=prof["p"], log_T=prof["log_T"], seconds=time.perf_counter() - t0, info=info)
 
 
 def _first_step(dt0, mode, warm):
@@ -267,7 +267,7 @@ def _initial_state(model: TransientModel, initial):
         if initial.y.size < 2 or not np.all(np.isfinite(initial.T)) or np.any(initial.T <= 0):
             raise ValueError("initial must be a SteadyState with finite, positive profiles "
                              f"(got success={initial.success}, message={initial.message!r})")
-        return model.state_from_profiles(initial.y, initial.u, initial.T)
+        return model.state_from_profiles(initial.y, initial.u, initial.T, initial.p)
     x = np.asarray(initial, dtype=float)
     if x.shape != (model.size,) or not np.all(np.isfinite(x)):
         raise ValueError(f"initial must be a SteadyState or a finite state vector of length "
@@ -281,7 +281,8 @@ def _perturb(model: TransientModel, x, perturbation):
     if callable(perturbation):
         du, dphi = perturbation(model.yc.copy())
         d = np.concatenate((np.broadcast_to(np.asarray(du, float), (model.n,)),
-                            np.broadcast_to(np.asarray(dphi, float), (model.n,))))
+                            np.broadcast_to(np.asarray(dphi, float), (model.n,)),
+                            np.zeros((model.nv - 2) * model.n)))
     else:
         d = np.asarray(perturbation, dtype=float)
         if d.shape != x.shape:

@@ -52,9 +52,11 @@ class StepReport(dict):
 
 def _fd_steps(model, x):
     n = model.n
-    u, phi = x[:n], x[n:]
+    u, phi = x[:n], x[n: 2 * n]
     hu = _FD_REL * (np.abs(u) + 1e-6 * max(model.V, 1e-6))
     hphi = np.full(n, _FD_REL) * np.maximum(1.0, np.abs(phi) * 0.1)
+    if model.nv == 3:                         # the centrifugal pressure
+        return np.concatenate((hu, hphi, _FD_REL * np.maximum(1.0, np.abs(x[2 * n:]))))
     return np.concatenate((hu, hphi))
 
 
@@ -78,7 +80,8 @@ def jacobian(model, x, R0=None, ev0=None):
     are differenced one by one.
     """
     n = model.n
-    N = 2 * n
+    nv = model.nv
+    N = nv * n
     x = np.asarray(x, dtype=float)
     if ev0 is None:
         ev0 = model.evaluate(x)
@@ -89,7 +92,7 @@ def jacobian(model, x, R0=None, ev0=None):
     P = 4 if windows else 3
     region = model.bed_regions(ev0)
     linear = model.kappa_linear_rows(ev0)
-    G0 = np.where(linear, R0[n:] / ev0.kappa, 0.0)
+    G0 = np.where(linear, R0[n: 2 * n] / ev0.kappa, 0.0)
     # the energy rows outside the bands that each window's cells move: the crossing's
     # own rows (its fast fractions and series face), the top row for the wall's kappa,
     # and the series rows of a down-crossing whose bed above takes the window's kappa
@@ -134,7 +137,7 @@ def jacobian(model, x, R0=None, ev0=None):
                 far.append((row, cs.pop()))
         groups.append((sel, owner, far))
     rows, cols, vals = [], [], []
-    for var in (0, 1):
+    for var in range(nv):
         for sel, owner, far in groups:
             j = sel + var * n
             xp = x.copy()
@@ -147,7 +150,7 @@ def jacobian(model, x, R0=None, ev0=None):
                 # the column's own part of a row R = kappa G(phi): G does not depend on u
                 # (no production in the bed), so a u column's part is exactly 0, where the
                 # difference would be round-off over a tiny step of a deep-bed u
-                dR[n + e] = 0.0 if var == 0 else (dR[n + e] - change) * ev0.kappa[e] / evp.kappa[e]
+                dR[n + e] = 0.0 if var != 1 else (dR[n + e] - change) * ev0.kappa[e] / evp.kappa[e]
                 c = owner[region[e]]
                 if np.any(c < 0):
                     alone.update(int(v) for w, _ in windows for v in w[w % P == sel[0] % P])
@@ -163,7 +166,7 @@ def jacobian(model, x, R0=None, ev0=None):
             for di in (-1, 0, 1):
                 ci = sel + di
                 ok = (ci >= 0) & (ci < n)
-                for rvar in (0, 1):
+                for rvar in range(nv):
                     r = ci[ok] + rvar * n
                     rows.append(r)
                     cols.append(j[ok])
@@ -179,7 +182,7 @@ def _columns_one_by_one(model, x, R0, hstep, J, special):
     n = model.n
     J = J.tolil()
     for c in special:
-        for var in (0, 1):
+        for var in range(model.nv):
             j = c + var * n
             xp = x.copy()
             xp[j] += hstep[j]
@@ -220,7 +223,7 @@ class _StepMatrix:
 
 def _limit(model, dx):
     """Scale a step so that ln T changes by at most _MAX_DPHI."""
-    dphi = np.max(np.abs(dx[model.n:])) if dx.size else 0.0
+    dphi = np.max(np.abs(dx[model.n: 2 * model.n])) if dx.size else 0.0
     return dx * min(1.0, _MAX_DPHI / dphi) if dphi > 0 else dx
 
 
@@ -378,7 +381,8 @@ def _newton_implicit_euler(model, x_old, M, dt, x_guess, tol_newton, max_iter, J
 
 def _scale(model, x):
     n = model.n
-    return np.concatenate((np.maximum(np.abs(x[:n]), 1e-3 * max(model.V, 1e-6)), np.ones(n)))
+    return np.concatenate((np.maximum(np.abs(x[:n]), 1e-3 * max(model.V, 1e-6)),
+                           np.ones((model.nv - 1) * n)))
 
 
 def integrate(model, t_end, state0, *, dt0=1e-3, rtol=1e-3, max_steps=2000, dt_max=None,
