@@ -529,17 +529,25 @@ class TransientModel:
         does), so in the cell whose half holds an up-crossing the centre value
         is interpolated from the interface, where Q is the bed's flux
         -kappa_b T_E / lambda (13)/(25), and the face on the centre's side.
+        With the kinetic bed the conductivity is continuous but the sources
+        jump (no production in the bed): Q_E is the bed's exponential flux
+        continued from its last two faces.
         """
         Q = ev.Q
         Qc = 0.5 * (Q[1:] + Q[:-1])
-        if self.kinetic:             # the conductivity is continuous at y_E: no kink of Q
-            return Qc
         for c in ev.crossings:
             k = c.k
             if not c.up or k + 2 > self.n:
                 continue
-            Q_E = -c.kappa * self.switch_temperature_at(c.yE) / self.lam
             yf = self.yf
+            if not self.kinetic:
+                Q_E = -c.kappa * self.switch_temperature_at(c.yE) / self.lam
+            elif k >= 1 and Q[k] * Q[k - 1] > 0:
+                # the kinetic bed: Q is continuous at y_E but its slope jumps (no production
+                # in the bed); Q_E continues the bed's exponential flux from its last two faces
+                Q_E = Q[k] * (Q[k] / Q[k - 1]) ** ((c.yE - yf[k]) / (yf[k] - yf[k - 1]))
+            else:
+                continue
             if c.yE >= yf[k + 1] and k + 1 < self.n:          # centre k + 1 above y_E: fast side
                 i, y_far, Q_far = k + 1, yf[k + 2], Q[k + 2]
             elif c.yE < yf[k + 1]:                              # centre k below y_E: bed side
