@@ -23,7 +23,15 @@ the cell sources (:class:`~.energy_terms.Production`,
 (:class:`~.momentum_terms.WallSlip`, the Robin form of (11);
 :class:`~.energy_terms.WallEnergySupply`, (12); the fixed wall,
 :class:`~.momentum_terms.FixedWallVelocity` and
-:class:`~.energy_terms.FixedWallTemperature`). Each term assembles itself
+:class:`~.energy_terms.FixedWallTemperature` under the bed,
+:class:`~.momentum_terms.FixedWallSlip` and :class:`~.energy_terms.FixedWallSupply`
+where the fast flow reaches it in a thin gap). The model variants are terms
+too: :class:`~.energy_terms.KineticBedSink` (``bed_energy="kinetic"``),
+:class:`~.energy_terms.CurvilinearDivergence` with the curvilinear shear rate
+in the stress and wall terms (``shear_rate="curvilinear"``), and the
+centrifugal pressure as a third unknown per cell (``pressure="centrifugal"``,
+:meth:`TransientModel.set_pressure`); the NumPy engine carries every variant,
+the FiPy engine refuses them by name. Each term assembles itself
 for NumPy and as real FiPy terms (``DiffusionTerm`` with face coefficients
 from the closures at the faces, ``ImplicitSourceTerm`` for the linearised
 sources, constraints and boundary-flux divergences), and the two assemblies
@@ -63,14 +71,14 @@ jacobian
 
 from ..options import BOTTOM_CONDITIONS, ENGINES, MODES, TransientOptions
 from . import stepping
-from .energy_terms import (BedSink, Dissipation, EnergyFlux, FixedWallTemperature, Production,
-                           WallEnergySupply)
+from .energy_terms import (BedSink, CurvilinearDivergence, Dissipation, EnergyFlux, FixedWallSupply,
+                           FixedWallTemperature, KineticBedSink, Production, WallEnergySupply)
 from .evaluation import Evaluation
 from .fipy_engine import fipy_pseudo_transient
 from .fipy_terms import FipyAssembly
 from .mesh import TransientMesh, build_mesh, default_mesh
 from .model import TransientModel, default_terms
-from .momentum_terms import BodyForce, FixedWallVelocity, StressFlux, WallSlip
+from .momentum_terms import BodyForce, FixedWallSlip, FixedWallVelocity, StressFlux, WallSlip
 from .solve import solve_transient
 from .stepping import integrate, jacobian, pseudo_transient
 from .terms import Term
@@ -79,5 +87,6 @@ __all__ = ["solve_transient", "TransientModel", "TransientMesh", "TransientOptio
            "build_mesh", "default_mesh", "jacobian", "integrate", "pseudo_transient", "stepping",
            "fipy_pseudo_transient", "FipyAssembly", "Term", "default_terms", "StressFlux",
            "WallSlip", "FixedWallVelocity", "BodyForce", "EnergyFlux", "WallEnergySupply",
-           "FixedWallTemperature", "Production", "Dissipation", "BedSink",
+           "FixedWallTemperature", "Production", "Dissipation", "BedSink", "FixedWallSlip",
+           "FixedWallSupply", "KineticBedSink", "CurvilinearDivergence",
            "MODES", "ENGINES", "BOTTOM_CONDITIONS"]

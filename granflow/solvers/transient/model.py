@@ -65,7 +65,27 @@ of a balance is :func:`default_terms`, and ``terms=`` adds to it.
   S = eta_h u'_h. The wall energy flux (12) with T_h extrapolated linearly
   in phi. Fixed wall (``scene.bottom``): its velocity (0) and its condition
   on T where the bed reaches it, T' = T/lambda (``bottom="bed"``, the paper
-  scenes' choice) or Q = 0 (``bottom="adiabatic"``).
+  scenes' choice) or Q = 0 (``bottom="adiabatic"``). Where the fast flow
+  reaches the fixed wall (a thin gap without bed), Richman's conditions
+  there instead, with the sign of a lower wall: the slip (11) as a Robin
+  condition and Q(0) = +Q_B(0) of (12), with the local s, p and T
+  (:class:`.momentum_terms.FixedWallSlip`, :class:`.energy_terms.FixedWallSupply`),
+  weighted by the fast fraction of the first cell's lower half
+  (:func:`.interface.bottom_fast_part`, continuous in the state).
+
+Variants (``scene.options``)
+----------------------------
+* ``bed_energy="kinetic"``: the bed's conductivity is (5) at the local state
+  (no kappa_b, no jump at nu_E), its sink Gamma of (6) with L of (16)
+  (:class:`.energy_terms.KineticBedSink`), no production, and the bottom
+  condition T'/T = 2 w'/w of the scene's kinetic bed at y = 0.
+* ``shear_rate="curvilinear"``: gamma = u' + u/r in the face stress, at both
+  walls and in L; the fast flow's divergence (1/r)(rQ)' as the source Q/r
+  (:class:`.energy_terms.CurvilinearDivergence`); the bed keeps the planar (15).
+* ``pressure="centrifugal"``: p is a third unknown per cell (the state is
+  ``[u, phi, p]``), with the algebraic rows dp/dy = -nu u^2/r from p(0) = 1
+  (no mass in pseudo time); the switch temperature, the walls' and the
+  interface's pressure follow the state (:meth:`TransientModel.set_pressure`).
 * Only fast or partly fast cells (and faces) evaluate the fast closures (L,
   Gamma, k). p(y), r(y), ln T_switch(y), the body force and all geometric
   weights at the nodes and faces are computed once per model; inside a step
@@ -86,6 +106,8 @@ from ...physics import closures
 from ...scenes.base import Scene
 from ...scenes.boundaries import check_layout
 from ..options import BOTTOM_CONDITIONS, MODES, TransientOptions
+from . import centrifugal
+from . import profiles as model_profiles
 from .assembly import NumpyAssembly
 from .discrete import one_sided_weights
 from .energy_terms import (BedSink, CurvilinearDivergence, Dissipation, EnergyFlux, FixedWallSupply,
@@ -271,51 +293,18 @@ class TransientModel:
 
     # ------------------------------------------------------------------ the centrifugal pressure
     def set_pressure(self, p_cells) -> None:
-        """The pressure fields of the state being evaluated (``pressure="centrifugal"``).
-
-        From the cell pressures: the faces linearly between centres, p = 1 at
-        the fixed wall (or at the mesh's bottom in a deep bed, at rest below),
-        the moving wall's p_h extrapolated linearly; the switch temperature
-        (nu = nu_E, Eq. 2) at the local pressure, so that the wall's and the
-        interface's pressure follow the state.
-        """
-        p = np.asarray(p_cells, dtype=float)
-        yc = self.yc
-        pf = np.empty(self.n + 1)
-        pf[1:-1] = p[:-1] + self.w_face * (p[1:] - p[:-1])
-        pf[0] = 1.0
-        pf[-1] = p[-1] + (self.h - yc[-1]) * (p[-1] - p[-2]) / self.dyc[-1]
-        self.p_c, self.p_f = p, pf
-        self.p_h = self.p_wall = float(pf[-1])
-        self.p_wall0 = float(pf[0])
-        pn = np.append(p, self.p_h)
-        self.p_n = pn
-        self.phisw_n = np.log(np.asarray(self.bed.temperature(pn), dtype=float))
-        self.phisw_0 = float(np.log(self.bed.temperature(self.p_wall0)))
-        self.sigma_n = np.diff(self.phisw_n) / self.dyn
+        """The pressure fields of the state being evaluated (:func:`.centrifugal.set_pressure`)."""
+        centrifugal.set_pressure(self, p_cells)
 
     def pressure_at(self, y) -> float:
         """p at a height y inside the gap: the scene's, or the state's centrifugal pressure."""
         if not self.centrifugal:
             return float(self.scene.pressure(y))
-        if y <= self.yc[0]:
-            return float(self.p_wall0 + (y - self.yf[0]) * (self.p_c[0] - self.p_wall0)
-                         / (self.yc[0] - self.yf[0]))
-        return float(np.interp(y, self.yn, self.p_n))
+        return centrifugal.pressure_at(self, y)
 
     def switch_temperature_at(self, y) -> float:
         """T at which nu = nu_E under the pressure at y."""
         return float(self.bed.temperature(self.pressure_at(y)))
-
-    def _pressure_residual(self, u, T) -> np.ndarray:
-        """The rows dp/dy = -nu u^2/r: (p_i - p_{i-1})/dy + the mean of -dp/dy at the two nodes."""
-        nu, _ = closures.nu_from_pressure(self.p_c, T, self.mat)
-        g = closures.centrifugal_pressure_gradient(nu, u, self.kappa_c, self.opt)     # dp/dy
-        p = self.p_c
-        R = np.empty(self.n)
-        R[0] = (p[0] - self.p_wall0) / (self.yc[0] - self.yf[0]) - g[0]
-        R[1:] = (p[1:] - p[:-1]) / self.dyc - 0.5 * (g[1:] + g[:-1])
-        return R
 
     def require_numpy(self) -> None:
         """Raise a ValueError if a term has no NumPy assembly (the FiPy engine carries it)."""
@@ -382,7 +371,7 @@ class TransientModel:
                         G=zeros if a.G is None else a.G, sink=zeros if a.sink is None else a.sink,
                         T0=math.exp(a.phi_f[0]))
         if self.centrifugal:
-            ev.R_p = self._pressure_residual(a.u, a.T)
+            ev.R_p = centrifugal.pressure_residual(self, a.u, a.T)
             if full:
                 ev.scale_p = (np.abs(self.p_c) + np.abs(np.append(self.p_wall0, self.p_c[:-1]))) / self.d_lo
         b = a.bottom_wall
@@ -496,96 +485,14 @@ class TransientModel:
         return bed_regions(self.yf[:-1], ev.crossings)
 
     def profiles(self, state, ev: Evaluation | None = None) -> dict:
-        """Profiles on [0, h] (the two walls and the cell centres) and the scalars."""
-        ev = self.evaluate(state) if ev is None else ev
-        u, phi = self.split(state)
-        y0 = float(self.yf[0])           # the mesh's bottom: the fixed wall, or a deep-bed cut
-        decay = math.exp(-y0 * self.slope0)       # the decay continued to y = 0 below a cut
-        y = np.concatenate(([0.0], self.yc, [self.h]))
-        uu = np.concatenate(([ev.u0], u, [ev.u_h]))
-        TT = np.concatenate(([ev.T0 * decay], ev.T, [ev.T_h]))
-        if self.centrifugal:
-            p = np.concatenate(([self.p_wall0], self.p_c, [self.p_h]))
-        else:
-            p = np.concatenate(([float(self.scene.pressure(0.0)) if y0 > 0 else self.p_f[0]],
-                                self.p_c, [self.p_h]))
-        with np.errstate(divide="ignore"):       # T(0) underflows below a deep bed: nu = nu_c
-            nu, _ = closures.nu_from_pressure(p, TT, self.mat)
-        Qc = self._centre_fluxes(ev)
-        Q = np.concatenate(([ev.Q[0] * decay], Qc, [ev.Q[-1]]))
-        yE = ev.interface_height(self.h)
-        # ln T from the unknowns: finite where T itself underflows below a deep bed
-        log_T = np.concatenate(([math.log(ev.T0) - y0 * self.slope0], phi, [ev.phi_h]))
-        # with the fast flow reaching the fixed wall its slip (11) there, else 0
-        u_slip0 = ev.u_B0 if ev.bottom > 0 else 0.0
-        return dict(y=y, u=uu, T=TT, log_T=log_T, nu=nu, Q=Q, p=p, delta=self.h - yE, S=ev.S, u_slip=ev.u_B,
-                    u_slip0=u_slip0, bottom=ev.bottom,
-                    y_E=yE, V=float(self.top.velocity_for(ev.u_h, ev.u_B)))
-
-    def _centre_fluxes(self, ev: Evaluation) -> np.ndarray:
-        """Q at the cell centres: the mean of the two faces, except across an interface.
-
-        Q is continuous at y_E but its slope jumps there (the conductivity
-        does), so in the cell whose half holds an up-crossing the centre value
-        is interpolated from the interface, where Q is the bed's flux
-        -kappa_b T_E / lambda (13)/(25), and the face on the centre's side.
-        With the kinetic bed the conductivity is continuous but the sources
-        jump (no production in the bed): Q_E is the bed's exponential flux
-        continued from its last two faces.
-        """
-        Q = ev.Q
-        Qc = 0.5 * (Q[1:] + Q[:-1])
-        for c in ev.crossings:
-            k = c.k
-            if not c.up or k + 2 > self.n:
-                continue
-            yf = self.yf
-            if not self.kinetic:
-                Q_E = -c.kappa * self.switch_temperature_at(c.yE) / self.lam
-            elif k >= 1 and Q[k] * Q[k - 1] > 0:
-                # the kinetic bed: Q is continuous at y_E but its slope jumps (no production
-                # in the bed); Q_E continues the bed's exponential flux from its last two faces
-                Q_E = Q[k] * (Q[k] / Q[k - 1]) ** ((c.yE - yf[k]) / (yf[k] - yf[k - 1]))
-            else:
-                continue
-            if c.yE >= yf[k + 1] and k + 1 < self.n:          # centre k + 1 above y_E: fast side
-                i, y_far, Q_far = k + 1, yf[k + 2], Q[k + 2]
-            elif c.yE < yf[k + 1]:                              # centre k below y_E: bed side
-                i, y_far, Q_far = k, yf[k], Q[k]
-            else:
-                continue
-            w = (self.yc[i] - c.yE) / (y_far - c.yE)
-            Qc[i] = Q_E + w * (Q_far - Q_E)
-        return Qc
+        """Profiles on [0, h] (the two walls and the cell centres) and the scalars
+        (:func:`.profiles.profiles`)."""
+        return model_profiles.profiles(self, state, ev)
 
     def interface_flux(self, state) -> dict:
-        """Energy flux at the interface nearest the moving wall, both sides, and (13)/(25).
-
-        The flux has a kink at y_E (the conductivity jumps there), so it is
-        extrapolated to y_E from each side: from the last bed face with the
-        exact bed profile Q ~ exp(y/lambda), and linearly from the first two
-        fast faces. ``Q_paper`` is Eq. (13)/(25) at the interface state,
-        -kappa_b T_E / lambda.
-
-        Returns
-        -------
-        dict with y_E, Q_bed, Q_fast, Q_paper, kappa (NaN without an interface).
-        """
-        ev = self.evaluate(state)
-        ups = [c for c in ev.crossings if c.up]
-        if not ups:
-            return dict(y_E=self.h, Q_bed=math.nan, Q_fast=math.nan, Q_paper=math.nan, kappa=math.nan)
-        c = max(ups, key=lambda c: c.yE)
-        k, yE, Q = c.k, c.yE, ev.Q
-        Q_bed = float(Q[k] * math.exp((yE - self.yf[k]) / self.lam))
-        if k + 3 <= self.n:
-            y1, y2 = self.yf[k + 2], self.yf[k + 3]
-            Q_fast = float(Q[k + 2] + (yE - y1) * (Q[k + 3] - Q[k + 2]) / (y2 - y1))
-        else:
-            Q_fast = float(Q[-1])
-        T_E = self.switch_temperature_at(yE)
-        return dict(y_E=yE, Q_bed=Q_bed, Q_fast=Q_fast, Q_paper=-c.kappa * T_E / self.lam,
-                    kappa=c.kappa)
+        """Energy flux at the interface nearest the moving wall, both sides, and (13)/(25)
+        (:func:`.profiles.interface_flux`)."""
+        return model_profiles.interface_flux(self, state)
 
     # ------------------------------------------------------------------ time stepping
     def run(self, t_end: float, state0, dt0: float = 1e-3, **kw):
