@@ -75,3 +75,29 @@ def test_the_fipy_engine_refuses_a_variant_by_name(opts):
     name, value = next(iter(opts.items()))
     with pytest.raises(ValueError, match=f"engine='fipy' does not carry the option {name} = '{value}'"):
         solve_transient(scene, engine="fipy")
+
+
+@pytest.mark.parametrize("scene", [
+    Annular(h=8.0, V=1.2, options=ModelOptions(pressure="centrifugal", shear_rate="curvilinear")),
+    Annular(h=8.0, V=1.2, options=ModelOptions(bed_energy="kinetic")),
+    Annular(h=3.0, V=5.0),
+], ids=["curvilinear+centrifugal", "kinetic", "thin-gap"])
+def test_coloured_jacobian_equals_column_by_column(scene):
+    """The pressure unknowns, the local kinetic bed and the fixed wall's Richman conditions
+    keep the Jacobian banded: the coloured one equals the column-by-column one."""
+    from granflow.solvers.transient.mesh import default_mesh
+    from granflow.solvers.transient.stepping import _fd_steps, jacobian
+    res = solve_transient(scene, dx_fine=0.25 if scene.h > 5 else None)
+    m = TransientModel(scene, default_mesh(scene, fine_depth=res.info["fine_depth"],
+                                           dx_fine=res.info["dx_fine"]))
+    x = res.info["state"].copy()
+    x[: m.n] *= 1.01                                  # off the steady state
+    ev = m.evaluate(x)
+    J = jacobian(m, x, ev.residual, ev).toarray()
+    R0, h = m.residual(x), _fd_steps(m, x)
+    Jd = np.empty((x.size, x.size))
+    for j in range(x.size):
+        xp = x.copy()
+        xp[j] += h[j]
+        Jd[:, j] = (m.residual(xp) - R0) / h[j]
+    assert np.max(np.abs(J - Jd)) <= 1e-9 * np.max(np.abs(Jd))
