@@ -28,7 +28,8 @@ class WallState:
     phi_h, T_h, eta_h : float
         ln T, T and the viscosity at the wall.
     u_h, du_h, S, u_B : float
-        Grain velocity, shear rate, shear stress and slip (11) at the wall.
+        Grain velocity, shear rate (u', or u' + u/r with the curvilinear
+        shear rate), shear stress and slip (11) at the wall.
     nu_h, L_h : float
         Volume fraction and the correlation length (7) at the wall.
     Q_B : float or None
@@ -68,6 +69,8 @@ class NumpyAssembly:
         Magnitudes of the sources (with ``full`` only).
     wall : WallState
         Set by the moving-wall term.
+    bottom_wall : BottomWallState or None
+        Set by the fixed wall's slip term when the fast flow reaches y = 0.
     switch : Switch
         Set between the balances (:func:`.interface.locate_switch`).
     P, G, sink : ndarray (n)
@@ -81,7 +84,7 @@ class NumpyAssembly:
         self.m = m
         self.full = full
         self.u = x[:n]
-        phi = self.phi = x[n:]
+        phi = self.phi = x[n: 2 * n]
         self.T = np.exp(phi)
         pf = np.empty(n + 1)
         pf[1:-1] = phi[:-1] + m.w_face * (phi[1:] - phi[:-1])
@@ -95,6 +98,7 @@ class NumpyAssembly:
         self.mag_u = np.zeros(n) if full else None
         self.mag_E = np.zeros(n) if full else None
         self.wall = None
+        self.bottom_wall = None
         self.switch = None
         self.P = self.G = self.sink = None
         self._fast = None

@@ -18,12 +18,13 @@ import math
 import numpy as np
 
 from ...physics import closures
+from .assembly import wall_correlation_length
 from .discrete import log_mean_exp, steep_factor
 from .interface import L_MIN
 from .terms import Term
 
-__all__ = ["EnergyFlux", "WallEnergySupply", "FixedWallTemperature", "Production",
-           "Dissipation", "BedSink"]
+__all__ = ["EnergyFlux", "WallEnergySupply", "FixedWallTemperature", "FixedWallSupply", "Production",
+           "Dissipation", "BedSink", "KineticBedSink", "CurvilinearDivergence"]
 
 
 def _fast_conductance(p, T, mat):
@@ -61,18 +62,21 @@ class EnergyFlux(Term):
         dp = phi[1:] - phi[:-1]
         T_face = np.exp(a.phi_f[1:-1]) * steep_factor(dp)
         k_face = sw.kappa[1:].copy()                 # bed: the region of the upper cell
-        jf = np.nonzero(sw.fastn[:-2] & sw.fastn[1:-1])[0]
+        if m.kinetic:                                # the kinetic bed: (5) on every face
+            jf = np.arange(m.n - 1)
+        else:
+            jf = np.nonzero(sw.fastn[:-2] & sw.fastn[1:-1])[0]
         if jf.size:                                  # fast closures only on fast faces
             k_face[jf] = closures.conductivity(
                 closures.nu2g0_from_pressure(m.p_f[1:-1][jf], T_face[jf], mat), T_face[jf], mat)
         a.Q[1:-1] = -k_face * T_face * dp / m.dyc
-        for c in sw.crossings:
+        for c in (() if m.kinetic else sw.crossings):
             if c.k + 1 < m.n:
                 a.Q[c.k + 1] = self._series_numpy(m, c, phi, sw.kappa[c.k] if c.up else sw.kappa[c.k + 1])
         if m.grad_bottom is not None:
             T0 = math.exp(a.phi_f[0])
             k0 = (float(closures.conductivity(closures.nu2g0_from_pressure(m.p_f[0], T0, mat), T0, mat))
-                  if sw.fastn[0] else sw.kappa[0])
+                  if sw.wall0_fast or m.kinetic else sw.kappa[0])
             a.Q[0] = -k0 * T0 * m.grad_bottom
 
     @staticmethod
@@ -129,7 +133,7 @@ class EnergyFlux(Term):
                 A[j] = self._series_conductance(f, c, j, sw.kappa[c.k] if c.up else sw.kappa[c.k + 1])
                 dlnA[j] = 0.0                         # the series face stays lagged
         if f.grad_bottom is not None:
-            A[0] = (_fast_conductance(f.p_f[0], T_face[0], mat) if sw.fastn[0]
+            A[0] = (_fast_conductance(f.p_f[0], T_face[0], mat) if sw.wall0_fast
                     else sw.kappa[0] * T_face[0])
         self._coeff.setValue(A)
         velocity = dlnA * A * grad
@@ -228,6 +232,33 @@ class FixedWallTemperature(Term):
         return None
 
 
+class FixedWallSupply(Term):
+    """The fixed bumpy wall at y = 0 reached by the fast flow: its energy flux (12).
+
+    Q(0) = -n Q_B = +Q_B with Q_B = s u_B - c_w p T^1/2 / L of the wall
+    object (:meth:`~granflow.scenes.boundaries.BumpyWall.energy_supply`,
+    :meth:`~granflow.scenes.boundaries.BumpyWall.energy_flux`) at the wall
+    state of :class:`.momentum_terms.FixedWallSlip`, L of (7) there. The
+    bottom face carries ``(1 - w) Q_fixed + w Q(0)`` with the same weight w.
+    FiPy: not carried.
+    """
+
+    name = "fixed wall flux (12)"
+
+    def __init__(self, wall):
+        self.wall = wall
+
+    def numpy(self, a) -> None:
+        b = a.bottom_wall
+        if b is None:
+            return
+        m, wall, p = a.m, self.wall, a.m.p_wall0
+        nu, _ = closures.nu_from_pressure(p, b.T, m.mat)
+        L = wall_correlation_length(nu, b.T, b.du, m.mat, m.opt)
+        Q0 = float(wall.energy_flux(wall.energy_supply(b.s, b.u_B, b.T, L, p)))
+        a.Q[0] = (1.0 - b.weight) * a.Q[0] + b.weight * Q0
+
+
 class _LinearisedSource(Term):
     """A cell source with a FiPy form b - ImplicitSourceTerm(c), b - c phi = the source now."""
 
@@ -321,3 +352,43 @@ class BedSink(_LinearisedSource):
         Tint = halves[0] * log_mean_exp(faces[0], phi) + halves[1] * log_mean_exp(phi, faces[1])
         f.sink = (1.0 - f.switch.fast_frac) * f.switch.kappa * Tint / (f.lam ** 2 * f.vol)
         self._set(f, -f.sink, -f.sink)
+
+
+class KineticBedSink(_LinearisedSource):
+    """The kinetic bed's sink (``bed_energy="kinetic"``): Gamma of (6) with L of (16), no production.
+
+    Gamma = 6 (1-eps^2) p T^1/2 / ((1+e) pi^1/2 L) at the local p and T
+    (:func:`~granflow.physics.closures.kinetic_bed_dissipation`), with T^1/2
+    integrated over the bed part of the cell with the exponential
+    interpolant of phi/2 (exact for the bed's w = T^1/2 ~ e^{y/l}). The
+    conductivity is (5) itself (:class:`EnergyFlux`). FiPy: not carried.
+    """
+
+    name = "kinetic bed sink (6)"
+
+    def numpy(self, a) -> None:
+        m = a.m
+        half, hf = 0.5 * a.phi, 0.5 * a.phi_f
+        w_int = m.half_lo * log_mean_exp(hf[:-1], half) + m.half_hi * log_mean_exp(half, hf[1:])
+        rate = closures.kinetic_bed_dissipation(m.p_c, 1.0, m.mat)        # Gamma / T^1/2
+        a.sink = sink = (1.0 - a.switch.fast_frac) * rate * w_int / m.dx
+        a.add_source("energy", -sink)
+
+
+class CurvilinearDivergence(Term):
+    """The cylindrical divergence of the fast flow's energy flux: (1/r)(rQ)' = Q' - Q/r.
+
+    With ``shear_rate="curvilinear"`` the fast flow's balance is
+    Q' = s gamma - Gamma + Q/r (:func:`~granflow.physics.closures.energy_flux_gradient`):
+    the source curvature * Q in the fast part of each cell, Q the mean of its
+    two face fluxes. The bed keeps the planar divergence of (15), as the BVP's
+    bed does. FiPy: not carried.
+    """
+
+    name = "curvilinear divergence Q/r"
+
+    def numpy(self, a) -> None:
+        m = a.m
+        Qc = 0.5 * (a.Q[1:] + a.Q[:-1])
+        extra = closures.energy_flux_gradient(0.0, 0.0, Qc, m.kappa_c, m.opt)
+        a.add_source("energy", a.switch.fast_frac * extra)

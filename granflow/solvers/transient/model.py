@@ -65,7 +65,27 @@ of a balance is :func:`default_terms`, and ``terms=`` adds to it.
   S = eta_h u'_h. The wall energy flux (12) with T_h extrapolated linearly
   in phi. Fixed wall (``scene.bottom``): its velocity (0) and its condition
   on T where the bed reaches it, T' = T/lambda (``bottom="bed"``, the paper
-  scenes' choice) or Q = 0 (``bottom="adiabatic"``).
+  scenes' choice) or Q = 0 (``bottom="adiabatic"``). Where the fast flow
+  reaches the fixed wall (a thin gap without bed), Richman's conditions
+  there instead, with the sign of a lower wall: the slip (11) as a Robin
+  condition and Q(0) = +Q_B(0) of (12), with the local s, p and T
+  (:class:`.momentum_terms.FixedWallSlip`, :class:`.energy_terms.FixedWallSupply`),
+  weighted by the fast fraction of the first cell's lower half
+  (:func:`.interface.bottom_fast_part`, continuous in the state).
+
+Variants (``scene.options``)
+----------------------------
+* ``bed_energy="kinetic"``: the bed's conductivity is (5) at the local state
+  (no kappa_b, no jump at nu_E), its sink Gamma of (6) with L of (16)
+  (:class:`.energy_terms.KineticBedSink`), no production, and the bottom
+  condition T'/T = 2 w'/w of the scene's kinetic bed at y = 0.
+* ``shear_rate="curvilinear"``: gamma = u' + u/r in the face stress, at both
+  walls and in L; the fast flow's divergence (1/r)(rQ)' as the source Q/r
+  (:class:`.energy_terms.CurvilinearDivergence`); the bed keeps the planar (15).
+* ``pressure="centrifugal"``: p is a third unknown per cell (the state is
+  ``[u, phi, p]``), with the algebraic rows dp/dy = -nu u^2/r from p(0) = 1
+  (no mass in pseudo time); the switch temperature, the walls' and the
+  interface's pressure follow the state (:meth:`TransientModel.set_pressure`).
 * Only fast or partly fast cells (and faces) evaluate the fast closures (L,
   Gamma, k). p(y), r(y), ln T_switch(y), the body force and all geometric
   weights at the nodes and faces are computed once per model; inside a step
@@ -86,14 +106,16 @@ from ...physics import closures
 from ...scenes.base import Scene
 from ...scenes.boundaries import check_layout
 from ..options import BOTTOM_CONDITIONS, MODES, TransientOptions
+from . import centrifugal
+from . import profiles as model_profiles
 from .assembly import NumpyAssembly
 from .discrete import one_sided_weights
-from .energy_terms import (BedSink, Dissipation, EnergyFlux, FixedWallTemperature, Production,
-                           WallEnergySupply)
+from .energy_terms import (BedSink, CurvilinearDivergence, Dissipation, EnergyFlux, FixedWallSupply,
+                           FixedWallTemperature, KineticBedSink, Production, WallEnergySupply)
 from .evaluation import Evaluation
-from .interface import WALL_REGION, bed_regions, locate_switch
+from .interface import WALL_REGION, bed_regions, bottom_interface, locate_switch
 from .mesh import DEFAULT_DX_FINE, TransientMesh, default_mesh
-from .momentum_terms import BodyForce, FixedWallVelocity, StressFlux, WallSlip
+from .momentum_terms import BodyForce, FixedWallSlip, FixedWallVelocity, StressFlux, WallSlip
 from .terms import Term, split_terms
 
 __all__ = ["TransientModel", "BOTTOM_CONDITIONS", "MODES", "default_mesh", "default_terms"]
@@ -107,11 +129,15 @@ def default_terms(scene: Scene, slope: float, drive: str = "velocity",
 
     ``slope`` is d(ln T)/dy at the fixed wall (:meth:`FixedBumpyWall.log_temperature_slope`).
     """
-    momentum = [StressFlux(), WallSlip(drive, S), FixedWallVelocity(scene.bottom.velocity)]
+    momentum = [StressFlux(), WallSlip(drive, S), FixedWallVelocity(scene.bottom.velocity),
+                FixedWallSlip(scene.bottom)]
     if scene.has_body_force:
         momentum.append(BodyForce(scene))
-    energy = [EnergyFlux(), WallEnergySupply(), FixedWallTemperature(slope), Production(),
-              Dissipation(), BedSink()]
+    energy = [EnergyFlux(), WallEnergySupply(), FixedWallTemperature(slope),
+              FixedWallSupply(scene.bottom), Production(), Dissipation(),
+              KineticBedSink() if scene.options.bed_energy == "kinetic" else BedSink()]
+    if scene.options.shear_rate == "curvilinear" and scene.curvature(scene.h) != 0:
+        energy.append(CurvilinearDivergence())
     return tuple(momentum + energy)
 
 
@@ -194,27 +220,52 @@ class TransientModel:
         self.dyn = np.diff(self.yn)                      # segment lengths (n)
         self.half_lo = yc - yf[:-1]                      # lower and upper half cells
         self.half_hi = yf[1:] - yc
-        # scene fields, computed once
-        self.p_c = np.asarray(sc.pressure(yc), dtype=float)
-        self.p_f = np.asarray(sc.pressure(yf), dtype=float)
-        self.p_h = float(self.p_f[-1])
-        # the wall formulas (11)-(12) take the scene's pressure at the wall itself
-        self.p_wall = float(sc.pressure(self.top.position))
+        self.w_face = (yf[1:-1] - yc[:-1]) / (yc[1:] - yc[:-1])
+        self.dyc = yc[1:] - yc[:-1]
         self.r_c2 = np.asarray(sc.radius(yc), dtype=float) ** 2
         self.r_f2 = np.asarray(sc.radius(yf), dtype=float) ** 2
         self.f_c = np.asarray(sc.body_force(yc), dtype=float) if sc.has_body_force else None
-        self.phisw_n = np.log(np.asarray(sc.switch_temperature(self.yn), dtype=float))
-        # slope of ln T_switch per segment (zero in the annular scene)
-        self.sigma_n = np.diff(self.phisw_n) / self.dyn
-        # interpolation weight of each interior face between its two centres
-        self.w_face = (yf[1:-1] - yc[:-1]) / (yc[1:] - yc[:-1])
-        self.dyc = yc[1:] - yc[:-1]
+        # the centrifugal pressure (pressure="centrifugal"): p is a third unknown per cell,
+        # with the algebraic rows dp/dy = -nu u^2/r from p(0) = 1 (:meth:`set_pressure`)
+        self.centrifugal = not sc.pressure_is_known
+        self.nv = 3 if self.centrifugal else 2
+        if self.centrifugal:
+            self.set_pressure(np.ones(self.n))
+        else:
+            # scene fields, computed once
+            self.p_c = np.asarray(sc.pressure(yc), dtype=float)
+            self.p_f = np.asarray(sc.pressure(yf), dtype=float)
+            self.p_h = float(self.p_f[-1])
+            # the wall formulas (11)-(12) take the scene's pressure at the wall itself
+            self.p_wall = float(sc.pressure(self.top.position))
+            self.phisw_n = np.log(np.asarray(sc.switch_temperature(self.yn), dtype=float))
+            self.phisw_0 = float(np.log(sc.switch_temperature(float(yf[0]))))
+            # the fixed wall's Richman conditions (a fast flow reaching it): its pressure
+            self.p_wall0 = float(sc.pressure(self.wall0.position))
+            # slope of ln T_switch per segment (zero in the annular scene)
+            self.sigma_n = np.diff(self.phisw_n) / self.dyn
+        # the second-order one-sided derivative at y = 0 from (0, y_0, y_1)
+        self.beta = one_sided_weights(float(yf[0]), yc[0], yc[1]) if self.n > 1 else (0.0, 0.0, 0.0)
         self.d_lo = np.concatenate(([yc[0] - yf[0]], self.dyc))  # node distance, faces 0 .. n-1
         # second-order one-sided derivative at y = h from (h, y_{n-1}, y_{n-2})
         self.alpha = one_sided_weights(sc.h, yc[-1], yc[-2])
         # the fixed wall: its velocity and d(ln T)/dy where the bed reaches it
         self.u_0 = self.wall0.velocity
-        self.slope0 = self.wall0.log_temperature_slope(self.lam, self.bottom)
+        # the model variants: the kinetic bed (conductivity (5) and sink (6) at the local state),
+        # the curvilinear shear rate gamma = u' + u/r and divergence (1/r)(rQ)' of the fast flow
+        self.kinetic = self.opt.bed_energy == "kinetic"
+        self.curvilinear = self.opt.shear_rate == "curvilinear" and sc.curvature(sc.h) != 0
+        self.kappa_c = np.asarray(sc.curvature(yc), dtype=float)
+        self.kappa_f = np.asarray(sc.curvature(yf), dtype=float)
+        # the decay length of T that the bed continues to the fixed wall: lambda of (15), or
+        # 1/(2 rho) of the kinetic bed with rho = w'/w at y = 0
+        if self.kinetic:
+            rho0 = (float(sc.bed.log_slope(0.0)) if sc.bed.closed_form
+                    else 1.0 / float(closures.kinetic_bed_decay_length(mat)))
+            lam0 = 0.5 / rho0
+        else:
+            lam0 = self.lam
+        self.slope0 = self.wall0.log_temperature_slope(lam0, self.bottom)
         self.nu_E = mat.nu_E
         # the balances as lists of terms, and the constraints their boundary terms state
         split = split_terms(default_terms(sc, self.slope0, self.drive, self.S_drive) + extra)
@@ -232,12 +283,28 @@ class TransientModel:
 
     @property
     def size(self) -> int:
-        """Length of the state vector (2 n)."""
-        return 2 * self.n
+        """Length of the state vector (2 n; 3 n with the centrifugal pressure)."""
+        return self.nv * self.n
 
     def split(self, state):
+        """(u, phi) of a state vector."""
         x = np.asarray(state, dtype=float)
-        return x[: self.n], x[self.n:]
+        return x[: self.n], x[self.n: 2 * self.n]
+
+    # ------------------------------------------------------------------ the centrifugal pressure
+    def set_pressure(self, p_cells) -> None:
+        """The pressure fields of the state being evaluated (:func:`.centrifugal.set_pressure`)."""
+        centrifugal.set_pressure(self, p_cells)
+
+    def pressure_at(self, y) -> float:
+        """p at a height y inside the gap: the scene's, or the state's centrifugal pressure."""
+        if not self.centrifugal:
+            return float(self.scene.pressure(y))
+        return centrifugal.pressure_at(self, y)
+
+    def switch_temperature_at(self, y) -> float:
+        """T at which nu = nu_E under the pressure at y."""
+        return float(self.bed.temperature(self.pressure_at(y)))
 
     def require_numpy(self) -> None:
         """Raise a ValueError if a term has no NumPy assembly (the FiPy engine carries it)."""
@@ -249,17 +316,28 @@ class TransientModel:
     # ------------------------------------------------------------------ states
     def rest_state(self, T_scale: float = 0.5) -> np.ndarray:
         """Grains at rest, T a bed profile just below the switch temperature at the wall."""
+        if self.centrifugal:
+            self.set_pressure(np.ones(self.n))
         phi = (math.log(T_scale) + self.phisw_n[-1] - (self.h - self.yc) / self.lam)
+        if self.centrifugal:              # at rest the pressure is uniform
+            return np.concatenate((np.full(self.n, self.u_0), phi, np.ones(self.n)))
         return np.concatenate((np.full(self.n, self.u_0), phi))
 
-    def state_from_profiles(self, y, u, T) -> np.ndarray:
-        """Interpolate profiles (u linearly, ln T linearly) onto the cell centres."""
+    def state_from_profiles(self, y, u, T, p=None) -> np.ndarray:
+        """Interpolate profiles (u linearly, ln T linearly, p linearly) onto the cell centres.
+
+        ``p`` is used with the centrifugal pressure only (None: p = 1).
+        """
         y = np.asarray(y, dtype=float)
         order = np.argsort(y, kind="stable")
         y, u, T = y[order], np.asarray(u, float)[order], np.asarray(T, float)[order]
         uc = np.interp(self.yc, y, u)
         phic = np.interp(self.yc, y, np.log(T))
-        return np.concatenate((uc, phic))
+        if not self.centrifugal:
+            return np.concatenate((uc, phic))
+        pc = (np.ones(self.n) if p is None or np.size(p) != y.size
+              else np.interp(self.yc, y, np.asarray(p, float)[order]))
+        return np.concatenate((uc, phic, pc))
 
     # ------------------------------------------------------------------ core
     def evaluate(self, state, full: bool = False) -> Evaluation:
@@ -269,6 +347,8 @@ class TransientModel:
         (:func:`.interface.locate_switch`), energy terms. With ``full`` the
         magnitudes of the terms of each balance (``scale_u``, ``scale_E``) are included.
         """
+        if self.centrifugal:
+            self.set_pressure(np.asarray(state, dtype=float)[2 * self.n:])
         a = NumpyAssembly(self, state, full)
         self.counters["residual_calls"] += 1
         for t in self.momentum:
@@ -290,6 +370,19 @@ class TransientModel:
                         fast_frac=sw.fast_frac, T=a.T, P=zeros if a.P is None else a.P,
                         G=zeros if a.G is None else a.G, sink=zeros if a.sink is None else a.sink,
                         T0=math.exp(a.phi_f[0]))
+        if self.centrifugal:
+            ev.R_p = centrifugal.pressure_residual(self, a.u, a.T)
+            if full:
+                ev.scale_p = (np.abs(self.p_c) + np.abs(np.append(self.p_wall0, self.p_c[:-1]))) / self.d_lo
+        b = a.bottom_wall
+        if b is not None:          # Richman's conditions at the fixed wall, by their weight
+            ev.u0 = (1.0 - b.weight) * self.u_0 + b.weight * b.u
+            ev.T0 = math.exp((1.0 - b.weight) * a.phi_f[0] + b.weight * b.phi)
+            ev.u_B0 = b.u_B
+            ev.bottom = b.weight
+            ev.y_bottom = bottom_interface(self, b.weight) if b.weight < 1.0 else 0.0
+        else:
+            ev.u0 = self.u_0
         if full:
             ev.scale_u = (np.abs(F[1:]) + np.abs(F[:-1])) / (self.r_c2 * self.dx) + a.mag_u
             ev.scale_E = (np.abs(Q[1:]) + np.abs(Q[:-1])) / self.dx + a.mag_E
@@ -307,7 +400,11 @@ class TransientModel:
         """Diagonal of the physical mass matrix: rho nu for u, (3/2) rho nu T for phi = ln T."""
         u, phi = self.split(state)
         T = np.exp(phi)
+        if self.centrifugal:
+            self.set_pressure(np.asarray(state, dtype=float)[2 * self.n:])
         nu, _ = closures.nu_from_pressure(self.p_c, T, self.mat)
+        if self.centrifugal:              # the pressure rows are algebraic: no mass
+            return np.concatenate((nu, 1.5 * nu * T, np.zeros(self.n)))
         return np.concatenate((nu, 1.5 * nu * T))
 
     def residual_scale(self, state, ev: Evaluation | None = None) -> np.ndarray:
@@ -316,6 +413,8 @@ class TransientModel:
         su, sE = ev.scale_u, ev.scale_E
         su = su + 1e-14 * np.max(su) + _TINY
         sE = sE + 1e-200 * np.max(sE) + _TINY
+        if self.centrifugal:
+            return np.concatenate((su, sE, ev.scale_p))
         return np.concatenate((su, sE))
 
     def relative_residual(self, state) -> np.ndarray:
@@ -333,6 +432,8 @@ class TransientModel:
         """Local-time-step mass: each balance divided by its scale, u measured in V."""
         sc = self.residual_scale(state, ev)
         vs = np.concatenate((np.full(self.n, max(self.V, 1e-6)), np.ones(self.n)))
+        if self.centrifugal:              # the pressure rows are algebraic: no mass
+            return np.concatenate((sc[: 2 * self.n] / vs, np.zeros(self.n)))
         return sc / vs
 
     def interface_height(self, state) -> float:
@@ -349,6 +450,8 @@ class TransientModel:
         (region :data:`.interface.WALL_REGION`).
         """
         out = []
+        if self.kinetic:             # the kinetic bed's conductivity is local: no window
+            return out
         for i, c in enumerate(ev.crossings):
             out.append((np.arange(max(c.k - 1, 0), min(c.k + 3, self.n)), i if c.up else None))
         if ev.kappa_wall is not None:
@@ -370,6 +473,8 @@ class TransientModel:
         carry the kappa of its region, and nothing else does.
         """
         rows = ev.fast_frac == 0.0
+        if self.kinetic:             # no row is proportional to a region's kappa
+            return rows & False
         for c in ev.crossings:                 # the series face of segment k: cells k, k + 1
             rows[c.k: c.k + 2] = False
         rows[-1] = False                       # the wall flux (12) of the top cell
@@ -380,80 +485,14 @@ class TransientModel:
         return bed_regions(self.yf[:-1], ev.crossings)
 
     def profiles(self, state, ev: Evaluation | None = None) -> dict:
-        """Profiles on [0, h] (the two walls and the cell centres) and the scalars."""
-        ev = self.evaluate(state) if ev is None else ev
-        u, phi = self.split(state)
-        y0 = float(self.yf[0])           # the mesh's bottom: the fixed wall, or a deep-bed cut
-        decay = math.exp(-y0 * self.slope0)       # the decay continued to y = 0 below a cut
-        y = np.concatenate(([0.0], self.yc, [self.h]))
-        uu = np.concatenate(([self.u_0], u, [ev.u_h]))
-        TT = np.concatenate(([ev.T0 * decay], ev.T, [ev.T_h]))
-        p = np.concatenate(([float(self.scene.pressure(0.0)) if y0 > 0 else self.p_f[0]],
-                            self.p_c, [self.p_h]))
-        with np.errstate(divide="ignore"):       # T(0) underflows below a deep bed: nu = nu_c
-            nu, _ = closures.nu_from_pressure(p, TT, self.mat)
-        Qc = self._centre_fluxes(ev)
-        Q = np.concatenate(([ev.Q[0] * decay], Qc, [ev.Q[-1]]))
-        yE = ev.interface_height(self.h)
-        # ln T from the unknowns: finite where T itself underflows below a deep bed
-        log_T = np.concatenate(([math.log(ev.T0) - y0 * self.slope0], phi, [ev.phi_h]))
-        return dict(y=y, u=uu, T=TT, log_T=log_T, nu=nu, Q=Q, delta=self.h - yE, S=ev.S, u_slip=ev.u_B,
-                    y_E=yE, V=float(self.top.velocity_for(ev.u_h, ev.u_B)))
-
-    def _centre_fluxes(self, ev: Evaluation) -> np.ndarray:
-        """Q at the cell centres: the mean of the two faces, except across an interface.
-
-        Q is continuous at y_E but its slope jumps there (the conductivity
-        does), so in the cell whose half holds an up-crossing the centre value
-        is interpolated from the interface, where Q is the bed's flux
-        -kappa_b T_E / lambda (13)/(25), and the face on the centre's side.
-        """
-        Q = ev.Q
-        Qc = 0.5 * (Q[1:] + Q[:-1])
-        for c in ev.crossings:
-            k = c.k
-            if not c.up or k + 2 > self.n:
-                continue
-            Q_E = -c.kappa * float(self.scene.switch_temperature(c.yE)) / self.lam
-            yf = self.yf
-            if c.yE >= yf[k + 1] and k + 1 < self.n:          # centre k + 1 above y_E: fast side
-                i, y_far, Q_far = k + 1, yf[k + 2], Q[k + 2]
-            elif c.yE < yf[k + 1]:                              # centre k below y_E: bed side
-                i, y_far, Q_far = k, yf[k], Q[k]
-            else:
-                continue
-            w = (self.yc[i] - c.yE) / (y_far - c.yE)
-            Qc[i] = Q_E + w * (Q_far - Q_E)
-        return Qc
+        """Profiles on [0, h] (the two walls and the cell centres) and the scalars
+        (:func:`.profiles.profiles`)."""
+        return model_profiles.profiles(self, state, ev)
 
     def interface_flux(self, state) -> dict:
-        """Energy flux at the interface nearest the moving wall, both sides, and (13)/(25).
-
-        The flux has a kink at y_E (the conductivity jumps there), so it is
-        extrapolated to y_E from each side: from the last bed face with the
-        exact bed profile Q ~ exp(y/lambda), and linearly from the first two
-        fast faces. ``Q_paper`` is Eq. (13)/(25) at the interface state,
-        -kappa_b T_E / lambda.
-
-        Returns
-        -------
-        dict with y_E, Q_bed, Q_fast, Q_paper, kappa (NaN without an interface).
-        """
-        ev = self.evaluate(state)
-        ups = [c for c in ev.crossings if c.up]
-        if not ups:
-            return dict(y_E=self.h, Q_bed=math.nan, Q_fast=math.nan, Q_paper=math.nan, kappa=math.nan)
-        c = max(ups, key=lambda c: c.yE)
-        k, yE, Q = c.k, c.yE, ev.Q
-        Q_bed = float(Q[k] * math.exp((yE - self.yf[k]) / self.lam))
-        if k + 3 <= self.n:
-            y1, y2 = self.yf[k + 2], self.yf[k + 3]
-            Q_fast = float(Q[k + 2] + (yE - y1) * (Q[k + 3] - Q[k + 2]) / (y2 - y1))
-        else:
-            Q_fast = float(Q[-1])
-        T_E = float(self.scene.switch_temperature(yE))
-        return dict(y_E=yE, Q_bed=Q_bed, Q_fast=Q_fast, Q_paper=-c.kappa * T_E / self.lam,
-                    kappa=c.kappa)
+        """Energy flux at the interface nearest the moving wall, both sides, and (13)/(25)
+        (:func:`.profiles.interface_flux`)."""
+        return model_profiles.interface_flux(self, state)
 
     # ------------------------------------------------------------------ time stepping
     def run(self, t_end: float, state0, dt0: float = 1e-3, **kw):

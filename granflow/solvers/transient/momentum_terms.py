@@ -15,9 +15,11 @@ import numpy as np
 from ...physics import closures
 from .assembly import WallState, wall_correlation_length
 from .discrete import log_mean_exp
+from .interface import bottom_fast_part
 from .terms import Term
 
-__all__ = ["StressFlux", "WallSlip", "FixedWallVelocity", "BodyForce"]
+__all__ = ["StressFlux", "WallSlip", "FixedWallVelocity", "FixedWallSlip", "BottomWallState",
+           "BodyForce"]
 
 
 class StressFlux(Term):
@@ -45,7 +47,14 @@ class StressFlux(Term):
         ulo = np.empty(m.n)
         ulo[0] = 0.0 if m.u_bottom is None else m.u_bottom
         ulo[1:] = u[:-1]
-        a.F[:-1] = m.r_f2[:-1] * eta * (u - ulo) / m.d_lo
+        if m.curvilinear:            # s = eta gamma with gamma = u' + u/r at the face
+            u_f = np.empty(m.n)
+            u_f[0] = ulo[0]
+            u_f[1:] = u[:-1] + m.w_face * (u[1:] - u[:-1])
+            gamma = closures.shear_rate((u - ulo) / m.d_lo, u_f, m.kappa_f[:-1], m.opt)
+            a.F[:-1] = m.r_f2[:-1] * eta * gamma
+        else:
+            a.F[:-1] = m.r_f2[:-1] * eta * (u - ulo) / m.d_lo
         if m.u_bottom is None:
             a.F[0] = 0.0                     # a boundary-flux term supplies it
 
@@ -94,19 +103,33 @@ class WallSlip(Term):
         T_h = math.exp(phi_h)
         eta_h = float(closures.viscosity(g.p_h, T_h, mat))
         a0, a1, a2 = g.alpha
-        if self.drive == "velocity":
+        if getattr(g, "curvilinear", False):
+            # gamma_h = u'_h + u_h/r_h: u_h + l gamma_h = V, or eta_h gamma_h = S
+            kh = g.kappa_f[-1]
+            if self.drive == "velocity":
+                ell = float(top.slip_length(T_h, eta_h, g.p_wall))
+                u_h = (top.velocity - ell * (a1 * u1 + a2 * u2)) / (1.0 + ell * (a0 + kh))
+                du_h = a0 * u_h + a1 * u1 + a2 * u2
+                gamma_h = float(closures.shear_rate(du_h, u_h, kh, g.opt))
+                S = eta_h * gamma_h
+            else:
+                S = self.S
+                gamma_h = S / eta_h
+                u_h = (gamma_h - a1 * u1 - a2 * u2) / (a0 + kh)
+                du_h = a0 * u_h + a1 * u1 + a2 * u2
+        elif self.drive == "velocity":
             ell = float(top.slip_length(T_h, eta_h, g.p_wall))
             u_h = (top.velocity - ell * (a1 * u1 + a2 * u2)) / (1.0 + ell * a0)
-            du_h = a0 * u_h + a1 * u1 + a2 * u2
+            du_h = gamma_h = a0 * u_h + a1 * u1 + a2 * u2
             S = eta_h * du_h
         else:
             S = self.S
-            du_h = S / eta_h
+            du_h = gamma_h = S / eta_h
             u_h = (du_h - a1 * u1 - a2 * u2) / a0
         u_B = float(top.slip(S, T_h, g.p_wall))
         nu_h, _ = closures.nu_from_pressure(g.p_h, T_h, mat)
-        L_h = wall_correlation_length(nu_h, T_h, du_h, mat, g.opt)
-        return WallState(phi_h, T_h, eta_h, u_h, du_h, S, u_B, float(nu_h), L_h)
+        L_h = wall_correlation_length(nu_h, T_h, gamma_h, mat, g.opt)
+        return WallState(phi_h, T_h, eta_h, u_h, gamma_h, S, u_B, float(nu_h), L_h)
 
     def numpy(self, a) -> None:
         m = a.m
@@ -162,6 +185,92 @@ class FixedWallVelocity(Term):
     def fipy(self, f):
         f.u.constrain(self.velocity, f.mesh.facesLeft)
         return None
+
+
+class BottomWallState:
+    """Richman's conditions at the fixed wall y = 0 at one state (a fast flow reaching it).
+
+    Attributes
+    ----------
+    weight : float
+        Fast fraction of the first cell's lower half (:func:`.interface.bottom_fast_part`),
+        the weight of these conditions against the bed's.
+    phi, T, eta : float
+        ln T (continued linearly from the first two centres), T and the viscosity at the wall.
+    u, du, s, u_B : float
+        Grain velocity, shear rate, shear stress and slip (11) at the wall.
+    """
+
+    __slots__ = ("weight", "phi", "T", "eta", "u", "du", "s", "u_B")
+
+    def __init__(self, weight, phi, T, eta, u, du, s, u_B):
+        self.weight, self.phi, self.T, self.eta = weight, phi, T, eta
+        self.u, self.du, self.s, self.u_B = u, du, s, u_B
+
+
+class FixedWallSlip(Term):
+    """The fixed bumpy wall at y = 0 reached by the fast flow: the slip (11) as a Robin condition.
+
+    With the wall's slip length l and outward normal n = -1 (the wall
+    object's :meth:`~granflow.scenes.boundaries.BumpyWall.slip_length` and
+    :meth:`~granflow.scenes.boundaries.BumpyWall.grain_velocity`), u_0 + n l
+    u'_0 = V_w with the second-order one-sided u'_0 = b0 u_0 + b1 u_c0 + b2
+    u_c1; eliminating u_0 gives the wall stress s_0 = eta_0 u'_0, with T_0
+    and eta_0 at the wall (ln T continued linearly) and the local pressure.
+    The bottom face carries ``(1 - w) F_fixed + w r_0^2 s_0``, w the fast
+    fraction of the first cell's lower half: the no-slip bed condition while
+    the bed covers the wall (w = 0, nothing changes), Richman's once the fast
+    flow reaches it (w = 1), continuously in between, so that the Newton
+    iteration does not chatter between the two.
+
+    FiPy: not carried (:meth:`refresh` refuses a state with w > 0).
+    """
+
+    balance = "momentum"
+    name = "fixed wall slip (11)"
+
+    def __init__(self, wall):
+        self.wall = wall
+
+    def state(self, g, phi, u) -> BottomWallState | None:
+        """The wall state from the cell values (None while the bed covers the wall)."""
+        w, _ = bottom_fast_part(g, phi)
+        if w <= 0.0:
+            return None
+        wall, p = self.wall, g.p_wall0
+        phi_w = float(phi[0] - (phi[1] - phi[0]) * g.half_lo[0] / (g.yc[1] - g.yc[0]))
+        T_w = math.exp(phi_w)
+        eta = float(closures.viscosity(p, T_w, g.mat))
+        ell = float(wall.slip_length(T_w, eta, p))
+        b0, b1, b2 = g.beta
+        n = wall.normal
+        k0 = float(g.kappa_f[0]) if getattr(g, "curvilinear", False) else 0.0
+        # u_0 + n l gamma_0 = V_w, gamma_0 = u'_0 (+ u_0/r_0 with the curvilinear shear rate)
+        u_w = (wall.velocity - n * ell * (b1 * u[0] + b2 * u[1])) / (1.0 + n * ell * (b0 + k0))
+        du = b0 * u_w + b1 * u[0] + b2 * u[1]
+        if k0:
+            du = float(closures.shear_rate(du, u_w, k0, g.opt))
+        s = eta * du
+        return BottomWallState(w, phi_w, T_w, eta, u_w, du, s, float(wall.slip(s, T_w, p)))
+
+    def numpy(self, a) -> None:
+        m = a.m
+        a.bottom_wall = b = self.state(m, a.phi, a.u)
+        if b is not None:
+            a.F[0] = (1.0 - b.weight) * a.F[0] + b.weight * m.r_f2[0] * b.s
+
+    def refresh(self, f) -> None:
+        w, _ = bottom_fast_part(f, np.asarray(f.phi.value, dtype=float))
+        if w > 0.0:
+            raise FixedWallRefusal()
+
+
+class FixedWallRefusal(ValueError):
+    """The FiPy engine does not carry Richman's conditions at the fixed wall."""
+
+    def __init__(self):
+        super().__init__("the fast flow reaches the fixed wall (no bed): engine='fipy' does not "
+                         "carry Richman's conditions there; solve with engine='numpy'")
 
 
 class BodyForce(Term):

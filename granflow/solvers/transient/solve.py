@@ -193,7 +193,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
             mesh = default_mesh(scene, **mesh_kw)
             new = TransientModel(scene, mesh, mode=mode, bottom=bottom, drive=drive, S=S_drive,
                                  terms=terms)
-            x0 = new.state_from_profiles(prof["y"], prof["u"], prof["T"])
+            x0 = new.state_from_profiles(prof["y"], prof["u"], prof["T"], prof["p"])
             calls += model.counters["residual_calls"]
             model = new
             remeshes += 1
@@ -205,9 +205,9 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         message = (f"converged: relative residual {out['residual']:.2e} < tol {tol:g} after "
                    f"{total_steps} steps" + (f" ({total_sweeps} FiPy sweeps)" if engine == "fipy" else "")
                    + (f" ({remeshes} remesh)" if remeshes else ""))
-        if prof["delta"] >= scene.h * (1 - 1e-9):
-            message += ("; the fast flow fills the whole gap (no bed): the bottom condition "
-                        f"({bottom!r}) then acts on the fast flow, outside the paper's model")
+        if prof["bottom"] >= 1.0:
+            message += ("; no bed: the fast flow fills the gap, with Richman's conditions "
+                        "(11)-(12) at the fixed wall")
         under = prof["T"] < np.finfo(float).tiny
         if np.any(under):
             message += (f"; T underflows double precision below y = {prof['y'][under].max():.4g} "
@@ -222,7 +222,10 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
                 dx_fine=mesh.dx_fine, growth=mesh_kw.get("growth", DEFAULT_GROWTH),
                 dx_max=mesh_kw.get("dx_max", scene.decay_length), history=history, rejected=out.get("rejected", 0),
                 sequence=sequence, mesh_bottom=mesh.bottom,
-                state=x.copy(), y_E=prof["y_E"], residual_calls=calls + model.counters["residual_calls"])
+                state=x.copy(), y_E=prof["y_E"], residual_calls=calls + model.counters["residual_calls"],
+                regime=("no-bed" if prof["bottom"] >= 1.0 else "bed" if prof["delta"] > 0
+                        else "no-fast-flow"),
+                bottom_weight=float(prof["bottom"]))
     if engine == "fipy":
         info["fipy_suite"] = out.get("suite")
     if physical is not None:
@@ -234,7 +237,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     return SteadyState(success=converged, status=status, message=message, method="transient",
                        scene=scene, delta=float(prof["delta"]), S=float(prof["S"]),
                        u_slip=float(prof["u_slip"]), y=prof["y"], u=prof["u"], nu=prof["nu"],
-                       T=prof["T"], Q=prof["Q"], log_T=prof["log_T"], seconds=time.perf_counter() - t0, info=info)
+                       T=prof["T"], Q=prof["Q"], p=prof["p"], log_T=prof["log_T"], seconds=time.perf_counter() - t0, info=info)
 
 
 def _first_step(dt0, mode, warm):
@@ -264,7 +267,7 @@ def _initial_state(model: TransientModel, initial):
         if initial.y.size < 2 or not np.all(np.isfinite(initial.T)) or np.any(initial.T <= 0):
             raise ValueError("initial must be a SteadyState with finite, positive profiles "
                              f"(got success={initial.success}, message={initial.message!r})")
-        return model.state_from_profiles(initial.y, initial.u, initial.T)
+        return model.state_from_profiles(initial.y, initial.u, initial.T, initial.p)
     x = np.asarray(initial, dtype=float)
     if x.shape != (model.size,) or not np.all(np.isfinite(x)):
         raise ValueError(f"initial must be a SteadyState or a finite state vector of length "
@@ -278,7 +281,8 @@ def _perturb(model: TransientModel, x, perturbation):
     if callable(perturbation):
         du, dphi = perturbation(model.yc.copy())
         d = np.concatenate((np.broadcast_to(np.asarray(du, float), (model.n,)),
-                            np.broadcast_to(np.asarray(dphi, float), (model.n,))))
+                            np.broadcast_to(np.asarray(dphi, float), (model.n,)),
+                            np.zeros((model.nv - 2) * model.n)))
     else:
         d = np.asarray(perturbation, dtype=float)
         if d.shape != x.shape:
