@@ -51,6 +51,15 @@ def test_fipy_engine_reports_engine_and_sweeps(both):
     assert "FiPy sweeps" in b.message
 
 
+def test_fipy_engine_converges_in_a_bed_that_fills_the_gap():
+    """Fig. 7's slow wall: no fast flow, the bed reaches the fixed wall, whose flux enters the sweeps."""
+    sc = Planar(h=7.0, V=0.0015, g=0.24)
+    a, b = solve_transient(sc), solve_transient(sc, engine="fipy")
+    assert a.success and b.success, (a.message, b.message)
+    assert a.delta == b.delta == 0.0 and abs(b.S / a.S - 1.0) <= 1e-4
+    np.testing.assert_allclose(np.log(b.T), np.log(a.T), atol=1e-6)
+
+
 def test_fipy_engine_warm_started_from_the_numpy_state_needs_few_steps(both):
     a, _ = both
     c = solve_transient(a.scene, engine="fipy", initial=a, **SMALL)

@@ -137,8 +137,9 @@ def test_the_fipy_forms_are_fipy_terms(planar):
     model, _ = planar
     f = FipyAssembly(model)
     assert isinstance(StressFlux().fipy(f), DiffusionTerm)
-    diffusion, convection, lagged = EnergyFlux().fipy(f)
+    diffusion, convection, lagged, wall, wall_lagged = EnergyFlux().fipy(f)
     assert isinstance(diffusion, DiffusionTerm) and isinstance(convection, CentralDifferenceConvectionTerm)
+    assert isinstance(wall, ImplicitSourceTerm) and wall.var is f.phi     # the fixed wall's Newton part
     source, implicit = Dissipation().fipy(f)
     assert isinstance(implicit, ImplicitSourceTerm) and implicit.var is f.phi
     assert [t.name for t in model.energy] == ["energy flux (5)", "wall energy flux (12)",

@@ -105,14 +105,21 @@ class EnergyFlux(Term):
 
     # -- FiPy -------------------------------------------------------------------
     def fipy(self, f):
-        from fipy import CentralDifferenceConvectionTerm, DiffusionTerm, FaceVariable
+        from fipy import (CellVariable, CentralDifferenceConvectionTerm, DiffusionTerm,
+                          FaceVariable, ImplicitSourceTerm)
         self._coeff = FaceVariable(mesh=f.mesh, value=0.0)
         self._velocity = FaceVariable(mesh=f.mesh, rank=1, value=0.0)
         self._lagged = FaceVariable(mesh=f.mesh, rank=1, value=0.0)
+        # the fixed wall's flux -A_0 T'/T is linear in T_0 (phi_f0 = phi_0 + d slope): its
+        # Newton part in the first cell, without which the sweeps of phi in a bed that
+        # reaches the wall cycle instead of settling
+        self._bottom = CellVariable(mesh=f.mesh, value=0.0)
+        self._bottom_lagged = CellVariable(mesh=f.mesh, value=0.0)
         # Newton in the face value: A(phi_f) grad(phi) ~ A* grad(phi) + (dA/dphi_f) grad(phi*) (phi_f - phi*_f)
         return (DiffusionTerm(coeff=self._coeff, var=f.phi),
                 CentralDifferenceConvectionTerm(coeff=self._velocity, var=f.phi),
-                -self._lagged.divergence)
+                -self._lagged.divergence,
+                ImplicitSourceTerm(coeff=self._bottom, var=f.phi), self._bottom_lagged)
 
     def refresh(self, f) -> None:
         sw, mat = f.switch, f.mat
@@ -132,9 +139,15 @@ class EnergyFlux(Term):
             if j < f.n:
                 A[j] = self._series_conductance(f, c, j, sw.kappa[c.k] if c.up else sw.kappa[c.k + 1])
                 dlnA[j] = 0.0                         # the series face stays lagged
+        bottom = np.zeros(f.n)
         if f.grad_bottom is not None:
             A[0] = (_fast_conductance(f.p_f[0], T_face[0], mat) if sw.wall0_fast
                     else sw.kappa[0] * T_face[0])
+            # the first cell gains Q_0 = -A_0 slope through the wall face; d ln A_0 / d phi_0
+            # is 1/2 on a fast face, 1 on a bed face
+            bottom[0] = (0.5 if sw.wall0_fast else 1.0) * (-A[0] * f.grad_bottom) / f.vol[0]
+        self._bottom.setValue(bottom)
+        self._bottom_lagged.setValue(-bottom * np.asarray(f.phi.value, dtype=float))
         self._coeff.setValue(A)
         velocity = dlnA * A * grad
         self._velocity.setValue(velocity[None, :])

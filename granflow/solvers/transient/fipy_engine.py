@@ -44,7 +44,8 @@ __all__ = ["fipy_pseudo_transient"]
 
 _MAX_DPHI = 1.5           # largest change of ln T in one sweep
 _STALL_STEPS = 6          # steps without a 5 % fall below the best residual before dt is cut
-_STALL_CUT = 4.0          # by this factor
+_STALL_CUT = 4.0          # by this factor (near a steady state only)
+_DT_MIN = 1e-6            # a run whose cut dt falls below this stops: the sweeps do not settle
 _TINY = 1e-300
 
 
@@ -201,10 +202,18 @@ def _run(model, x0, *, tol, max_steps, sweeps, dt0, dt_max, ser_cap, max_seconds
             best, stalled = fn, 0
         else:
             stalled += 1
-        if stalled >= _STALL_STEPS:
+        if stalled >= _STALL_STEPS and float(np.max(np.abs(reln))) >= 1e-2:
+            stalled, best = 0, fn             # far from steady, the start-up takes its time
+        elif stalled >= _STALL_STEPS:
             # the lagged coefficients cycle instead of settling at this dt: a smaller
             # step weights the pseudo-time term more and makes the sweeps contract
             ratio, stalled, best = 1.0 / _STALL_CUT, 0, fn
+            if dt < _DT_MIN:
+                message = (f"not converged: relative residual {float(np.max(np.abs(reln))):.2e} "
+                           f"stopped falling and dt fell below {_DT_MIN:g} ({n_sweeps} sweeps)")
+                ev, rel, su, sE, fnorm = evn, reln, sun, sEn, fn
+                rmax = float(np.max(np.abs(rel)))
+                break
         dt = min(dt * min(max(ratio, 1.0 / _STALL_CUT), ser_cap), dt_max)
         ev, rel, su, sE, fnorm = evn, reln, sun, sEn, fn
         rmax = float(np.max(np.abs(rel)))
