@@ -228,7 +228,7 @@ def test_delta_varies_continuously_with_V():
 
 
 def _column_by_column(m, x):
-    from granflow.solvers.transient.stepping import _fd_steps
+    from granflow.solvers.transient.coloured_jacobian import _fd_steps
     R0 = m.residual(x)
     h = _fd_steps(m, x)
     Jd = np.empty((x.size, x.size))
@@ -247,7 +247,7 @@ def test_coloured_jacobian_equals_column_by_column():
     agree to 1e-10 of the largest entry (the differences themselves are
     accurate to ~1e-7), where differencing every column the same way gave 1e-12.
     """
-    from granflow.solvers.transient.stepping import jacobian
+    from granflow.solvers.transient.coloured_jacobian import jacobian
     sc = Annular(h=8.0, V=1.2)
     res = solve_transient(sc, dx_fine=0.25)
     m = TransientModel(sc, default_mesh(sc, fine_depth=res.info["fine_depth"], dx_fine=0.25))

@@ -54,7 +54,7 @@ from granflow.solvers.bed_profiles import bed_profiles, no_fast_flow_state  # no
 from granflow.solvers.bvp import solve_bvp  # noqa: E402
 from granflow.solvers.fast_layer import FastLayer  # noqa: E402
 from granflow.solvers.transient import TransientModel, default_mesh, solve_transient  # noqa: E402
-from granflow.solvers.transient import stepping  # noqa: E402
+from granflow.solvers.transient import coloured_jacobian, stepping  # noqa: E402
 from granflow.solvers.transient.fipy_terms import FipyAssembly  # noqa: E402
 
 RESULTS = os.path.join(HERE, "results", "transient_benchmark.json")
@@ -316,11 +316,11 @@ def run_skips():
     t_skip = per_call(m)
     frac_fast = float(np.mean(m.evaluate(x).fast_frac > 0))
     # coloured Jacobian against one residual per column
-    _, t_col = timed(lambda: stepping.jacobian(m, x), repeat=3)
+    _, t_col = timed(lambda: coloured_jacobian.jacobian(m, x), repeat=3)
     R0 = m.residual(x)
 
     def dense():
-        h = stepping._fd_steps(m, x)
+        h = coloured_jacobian._fd_steps(m, x)
         J = np.empty((x.size, x.size))
         for j in range(x.size):
             xp = x.copy()
@@ -336,7 +336,7 @@ def run_skips():
         f.set_state(x)
         return f.evaluation()
     _, t_fipy = timed(fipy_residual, repeat=20)
-    Jc = stepping.jacobian(m, x).toarray()
+    Jc = coloured_jacobian.jacobian(m, x).toarray()
     jac_diff = float(np.max(np.abs(Jc - Jd)) / np.max(np.abs(Jd)))
     # Jacobian reuse in the pseudo-time steps (default: refreshed every 3 steps or when
     # the residual stops falling) against a fresh Jacobian every step

@@ -39,7 +39,8 @@ agree to round-off (``tests/test_terms.py``). Two engines step them:
 
 * ``engine="numpy"`` (default): implicit pseudo steps solved by Newton with
   the coloured finite-difference Jacobian of the NumPy residual
-  (:mod:`.stepping`), about 0.2 ms per residual and 0.1-0.2 s per solve from
+  (:mod:`.stepping`, :mod:`.coloured_jacobian`), about 0.2 ms per residual and
+  0.1-0.2 s per solve from
   rest for the paper's cases.
 * ``engine="fipy"``: the FiPy equations stepped by FiPy's sweeps and
   linear solver (:mod:`.fipy_engine`), with the same stopping rule and the
@@ -80,7 +81,8 @@ from .mesh import TransientMesh, build_mesh, default_mesh
 from .model import TransientModel, default_terms
 from .momentum_terms import BodyForce, FixedWallSlip, FixedWallVelocity, StressFlux, WallSlip
 from .solve import solve_transient
-from .stepping import integrate, jacobian, pseudo_transient
+from .coloured_jacobian import jacobian
+from .stepping import integrate, pseudo_transient
 from .terms import Term
 
 __all__ = ["solve_transient", "TransientModel", "TransientMesh", "TransientOptions", "Evaluation",

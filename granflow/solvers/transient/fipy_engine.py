@@ -37,6 +37,7 @@ import numpy as np
 
 from .fipy_terms import FipyAssembly, linear_solver, solver_suite
 from .momentum_terms import FixedWallRefusal
+from .stepping import _norm, stop_reason
 
 log = logging.getLogger(__name__)
 
@@ -60,10 +61,6 @@ def _scales(model, ev):
 def _relative(model, ev):
     su, sE = _scales(model, ev)
     return np.concatenate((ev.R_u / su, ev.R_E / sE)), su, sE
-
-
-def _norm(rel):
-    return float(np.sqrt(np.mean(rel * rel)))
 
 
 def fipy_pseudo_transient(model, x0, *, tol=1e-9, max_steps=2000, sweeps=3, dt0=10.0,
@@ -142,14 +139,10 @@ def _run(model, x0, *, tol, max_steps, sweeps, dt0, dt_max, ser_cap, max_seconds
     message = ""
     budget = False
     for steps in range(1, max_steps + 1):
-        if rmax < tol:
+        stop = stop_reason(rmax, tol, t_start, max_seconds, f" ({n_sweeps} sweeps)")
+        if stop is not None:
             steps -= 1
-            break
-        if time.perf_counter() - t_start > max_seconds:
-            steps -= 1
-            budget = True
-            message = (f"not converged: relative residual {rmax:.2e} when the time budget of "
-                       f"{max_seconds:g} s ran out ({n_sweeps} sweeps)")
+            budget, message = stop
             break
         x_old = f.state()
         m_u.setValue(f.w_u * su / vs)

@@ -32,7 +32,7 @@ state without fast flow; the wall flux (12) then uses the same L.
 kappa_b is not lagged: it is recomputed from the state (interface position,
 its temperature and shear rate) at every residual evaluation, so the residual
 is a function of the state alone, and its dependence on the few cells around
-the interface is part of the Jacobian (:func:`.stepping.jacobian`).
+the interface is part of the Jacobian (:func:`.coloured_jacobian.jacobian`).
 nu always follows from the quasi-static normal balance (2),
 closures.nu_from_pressure(p(y), T), cancellation-free.
 

@@ -3,12 +3,8 @@
 Every step solves ``M (x_new - x_old)/dt = R(x_new)`` linearised about the
 current state (one Newton iteration per step in pseudo time; Newton iterations
 to convergence in physical time), with the Jacobian of the discrete residual
-assembled by finite differences. The residual of a cell depends only on its
-own and its two neighbours' unknowns, apart from the bed conductivity, which
-depends on the few cells around each interface: the columns are coloured, the
-interface cells with the rest (:func:`jacobian`, eight residual evaluations
-with an interface, six without). The linear systems are solved by sparse LU,
-equilibrated by rows and columns.
+assembled by finite differences with coloured columns (:mod:`.coloured_jacobian`).
+The linear systems are solved by sparse LU, equilibrated by rows and columns.
 
 Pseudo-transient continuation: dt_{k+1} = dt_k ||F_{k-1}|| / ||F_k|| (switched
 evolution relaxation, capped), a step whose residual grows too much or turns
@@ -32,13 +28,13 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from ..options import TransientOptions
+from .coloured_jacobian import jacobian
 
 log = logging.getLogger(__name__)
 
 __all__ = ["jacobian", "pseudo_transient", "integrate", "StepReport"]
 
 _RANGES = TransientOptions.RANGES
-_FD_REL = 1e-7
 _MAX_DPHI = 1.5           # largest change of ln T in one step (damping)
 _DT_FLOOR = 1e-13         # physical time: smallest step, relative to t
 _STALL_STEPS = 15         # pseudo steps without a 5 % fall below the best residual ...
@@ -48,146 +44,6 @@ _MAX_KICKS = 3
 
 class StepReport(dict):
     """Information handed to a progress callback (step, t, dt, residual, delta, S)."""
-
-
-def _fd_steps(model, x):
-    n = model.n
-    u, phi = x[:n], x[n: 2 * n]
-    hu = _FD_REL * (np.abs(u) + 1e-6 * max(model.V, 1e-6))
-    hphi = np.full(n, _FD_REL) * np.maximum(1.0, np.abs(phi) * 0.1)
-    if model.nv == 3:                         # the centrifugal pressure
-        return np.concatenate((hu, hphi, _FD_REL * np.maximum(1.0, np.abs(x[2 * n:]))))
-    return np.concatenate((hu, hphi))
-
-
-def jacobian(model, x, R0=None, ev0=None):
-    """Sparse Jacobian dR/dx of ``model.residual`` at x (finite differences, coloured).
-
-    The residual of a cell depends on its own and its neighbours' unknowns,
-    and, through the bed conductivity kappa, on the few cells of each
-    interface (:meth:`TransientModel.kappa_windows`). The columns are
-    perturbed in colour groups, cells i = g mod P (P = 3, or 4 when there is
-    an interface, so that each interface has one cell in each group): a
-    group's residual change gives the local band of each of its columns, and
-    the rest comes from the group's interface cell. Where the two overlap --
-    bed rows R = kappa G(phi) in the band of another column of the group --
-    the kappa part is exact: with kappa0 -> kappa and R0 = kappa0 G0, the
-    column's own part is (dR - (kappa - kappa0) G0) kappa0 / kappa (and 0 for a
-    u column, as G depends on phi alone). So the
-    Jacobian takes 2P residuals (8 with an interface, against 6 plus two per
-    interface cell column by column). Where an interface's influence cannot
-    be told apart this way (two windows overlapping in a group) its columns
-    are differenced one by one.
-    """
-    n = model.n
-    nv = model.nv
-    N = nv * n
-    x = np.asarray(x, dtype=float)
-    if ev0 is None:
-        ev0 = model.evaluate(x)
-    if R0 is None:
-        R0 = ev0.residual
-    hstep = _fd_steps(model, x)
-    windows = model.kappa_windows(ev0)
-    P = 4 if windows else 3
-    region = model.bed_regions(ev0)
-    linear = model.kappa_linear_rows(ev0)
-    G0 = np.where(linear, R0[n: 2 * n] / ev0.kappa, 0.0)
-    # the energy rows outside the bands that each window's cells move: the crossing's
-    # own rows (its fast fractions and series face), the top row for the wall's kappa,
-    # and the series rows of a down-crossing whose bed above takes the window's kappa
-    moves = []
-    for (w, r), c in zip(windows, list(ev0.crossings) + [None]):
-        rws = set(range(c.k, min(c.k + 2, n))) if c is not None else {n - 1}
-        if r is not None:
-            for d in ev0.crossings:
-                if not d.up and d.k + 1 < n and region[d.k + 1] == r:
-                    rws.update((d.k, d.k + 1))
-        moves.append((w, r, sorted(rws)))
-    cells = np.arange(n)
-    alone = set()                              # interface cells differenced one by one
-    groups = []
-    for g in range(P):
-        sel = cells[cells % P == g]
-        owner_of_row = np.full(n, -1)
-        for di in (-1, 0, 1):
-            ci = sel + di
-            ok = (ci >= 0) & (ci < n)
-            owner_of_row[ci[ok]] = sel[ok]
-        owner = np.full(len(ev0.crossings) + 2, -1)   # region -> the group's cell that sets its kappa
-        claims = {}                                    # energy row outside the bands -> cells
-        for w, r, rws in moves:
-            mine = w[w % P == g]                       # at most one cell of each window per group
-            if mine.size == 0:
-                continue
-            m_w = int(mine[0])
-            if r is not None:
-                owner[r] = m_w
-            for row in rws:
-                o = int(owner_of_row[row])
-                if o < 0:
-                    claims.setdefault(row, set()).add(m_w)
-                elif o != m_w:                          # moved by two cells of this group
-                    alone.update((m_w, o))
-        far = []
-        for row, cs in claims.items():
-            if len(cs) > 1:
-                alone.update(cs)
-            else:
-                far.append((row, cs.pop()))
-        groups.append((sel, owner, far))
-    rows, cols, vals = [], [], []
-    for var in range(nv):
-        for sel, owner, far in groups:
-            j = sel + var * n
-            xp = x.copy()
-            xp[j] += hstep[j]
-            evp = model.evaluate(xp)
-            dR = evp.residual - R0
-            e = np.nonzero(linear & (evp.kappa != ev0.kappa))[0]
-            if e.size:
-                change = (evp.kappa[e] - ev0.kappa[e]) * G0[e]
-                # the column's own part of a row R = kappa G(phi): G does not depend on u
-                # (no production in the bed), so a u column's part is exactly 0, where the
-                # difference would be round-off over a tiny step of a deep-bed u
-                dR[n + e] = 0.0 if var != 1 else (dR[n + e] - change) * ev0.kappa[e] / evp.kappa[e]
-                c = owner[region[e]]
-                if np.any(c < 0):
-                    alone.update(int(v) for w, _ in windows for v in w[w % P == sel[0] % P])
-                found = c >= 0
-                c = c[found] + var * n
-                rows.append(n + e[found])
-                cols.append(c)
-                vals.append(change[found] / hstep[c])
-            for row, c in far:
-                rows.append(np.array([n + row]))
-                cols.append(np.array([c + var * n]))
-                vals.append(np.array([dR[n + row] / hstep[c + var * n]]))
-            for di in (-1, 0, 1):
-                ci = sel + di
-                ok = (ci >= 0) & (ci < n)
-                for rvar in range(nv):
-                    r = ci[ok] + rvar * n
-                    rows.append(r)
-                    cols.append(j[ok])
-                    vals.append(dR[r] / hstep[j[ok]])
-    J = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(N, N))
-    if alone:
-        J = _columns_one_by_one(model, x, R0, hstep, J, sorted(alone))
-    return J
-
-
-def _columns_one_by_one(model, x, R0, hstep, J, special):
-    """Replace the columns of the cells ``special`` by one-sided differences, one column each."""
-    n = model.n
-    J = J.tolil()
-    for c in special:
-        for var in range(model.nv):
-            j = c + var * n
-            xp = x.copy()
-            xp[j] += hstep[j]
-            J[:, j] = ((model.residual(xp) - R0) / hstep[j])[:, None]
-    return J.tocsc()
 
 
 class _StepMatrix:
@@ -227,7 +83,23 @@ def _limit(model, dx):
     return dx * min(1.0, _MAX_DPHI / dphi) if dphi > 0 else dx
 
 
+def stop_reason(rmax: float, tol: float, t_start: float, max_seconds: float, done: str = ""):
+    """The stopping rule of both engines before a step: None to go on, else (budget, message).
+
+    Converged when the largest relative residual ``rmax`` is below ``tol``
+    (``(False, "")``); out of budget when ``max_seconds`` of wall time have
+    passed since ``t_start`` (``(True, message)``, ``done`` appended to it).
+    """
+    if rmax < tol:
+        return False, ""
+    if time.perf_counter() - t_start > max_seconds:
+        return True, (f"not converged: relative residual {rmax:.2e} when the time budget of "
+                      f"{max_seconds:g} s ran out{done}")
+    return None
+
+
 def _norm(rel):
+    """The root mean square of the relative residuals (the norm the step control follows)."""
     return float(np.sqrt(np.mean(rel * rel)))
 
 
@@ -263,14 +135,10 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     budget = False
     best, stalled, kicks = fnorm, 0, 0
     for steps in range(1, max_steps + 1):
-        if rmax < tol:
+        stop = stop_reason(rmax, tol, t_start, max_seconds)
+        if stop is not None:
             steps -= 1
-            break
-        if time.perf_counter() - t_start > max_seconds:
-            steps -= 1
-            budget = True
-            message = (f"not converged: relative residual {rmax:.2e} when the time budget of "
-                       f"{max_seconds:g} s ran out")
+            budget, message = stop
             break
         if J is None or age >= jac_age or not improving:
             J = jacobian(model, x, R, ev)
