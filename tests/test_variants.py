@@ -68,6 +68,18 @@ def test_finite_volume_methods_take_the_variants_they_solve():
         check_layout(scene, "sharp")
 
 
+def test_stability_methods_name_the_variant_they_cannot_take():
+    curvilinear = granflow.solve(Annular(h=20.0, V=1.0, options=ModelOptions(shear_rate="curvilinear")))
+    with pytest.raises(ValueError, match="shear_rate = 'curvilinear'.*so does method 'fv'"):
+        granflow.state_stability(curvilinear)                       # sharp, the default
+    assert granflow.state_stability(curvilinear, method="fv").success
+    centrifugal = granflow.solve(Annular(h=20.0, V=1.0, options=ModelOptions(pressure="centrifugal")))
+    for method in ("sharp", "fv"):
+        with pytest.raises(ValueError, match=f"method '{method}' does not solve the option "
+                                             "pressure = 'centrifugal'"):
+            granflow.state_stability(centrifugal, method=method)
+
+
 # -- closures by hand -------------------------------------------------------------------------------
 
 def test_curvilinear_shear_rate_and_centrifugal_gradient_by_hand():

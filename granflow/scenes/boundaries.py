@@ -245,6 +245,8 @@ class ErodibleBed(Boundary):
 #: option name; a method not listed solves every value.
 METHOD_OPTIONS = {
     "sharp": {"shear_rate": ("planar",), "pressure": ("uniform",), "bed_energy": ("paper",)},
+    # the centrifugal pressure is an algebraic unknown without mass: no eigenproblem yet
+    "fv": {"pressure": ("uniform",)},
 }
 
 
@@ -258,9 +260,12 @@ def check_layout(scene, method: str) -> None:
     for name, allowed in METHOD_OPTIONS.get(method, {}).items():
         value = getattr(scene.options, name)
         if value not in allowed:
+            others = [m for m, table in METHOD_OPTIONS.items()
+                      if m != method and value in table.get(name, (value,))]
             raise ValueError(f"method {method!r} does not solve the option {name} = {value!r} "
-                             f"(it solves {', '.join(map(repr, allowed))}); the BVP (method='bvp') solves "
-                             "every option")
+                             f"(it solves {', '.join(map(repr, allowed))}); the steady solvers "
+                             "('bvp', 'transient') solve every option"
+                             + (f", and so does method {others[0]!r}" if others else ""))
     problems = []
     top, bottom, interface = scene.top, scene.bottom, scene.interface
     if not (isinstance(top, BumpyWall) and top.normal == 1 and top.position == scene.h):

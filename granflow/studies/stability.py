@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ..scenes.boundaries import DRIVES
+from ..scenes.boundaries import DRIVES, check_layout
 from ..solvers.result import STATUS_FAILED, SteadyState
 from .fd_jacobian import central_jacobian
 from .fv_states import bvp_state_of, fitted_mesh, fv_state
@@ -186,6 +186,7 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
                                             drive=drive, delta=float(result.delta),
                                             V=float(result.V), S=float(result.S))
         return sharp_stability(state, drive=drive, n=n, k=n_eigs, tol=tol)
+    check_layout(result.scene, "fv")
     tr, info = result, {}
     if result.method != "transient" or dx_fine is not None or fine_depth is not None:
         fv = fv_state(result, dx_fine=dx_fine, fine_depth=fine_depth)
