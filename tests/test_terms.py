@@ -245,3 +245,7 @@ def test_a_term_without_numpy_assembly_is_refused_by_the_numpy_engine():
     with pytest.raises(ValueError, match="terms must be granflow Term"):
         TransientModel(Planar(h=10.0, V=0.1), terms=[object()])
     assert math.isfinite(TransientModel(Planar(h=10.0, V=0.1), terms=[FipyOnly()]).h)
+    # the FiPy engine refuses a fast flow at the fixed wall before assembling a state: a
+    # failed result with its reason, not the NumPy assembly's refusal of the added term
+    res = solve_transient(Planar(h=3.0), engine="fipy", terms=[FipyOnly()])
+    assert not res.success and "fixed wall" in res.message and res.info["engine"] == "fipy"

@@ -12,7 +12,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["jacobian"]
+from .interface import WALL_REGION, bed_regions
+
+__all__ = ["jacobian", "kappa_windows", "kappa_linear_rows"]
 
 _FD_REL = 1e-7
 
@@ -32,7 +34,7 @@ def jacobian(model, x, R0=None, ev0=None):
 
     The residual of a cell depends on its own and its neighbours' unknowns,
     and, through the bed conductivity kappa, on the few cells of each
-    interface (:meth:`TransientModel.kappa_windows`). The columns are
+    interface (:func:`kappa_windows`). The columns are
     perturbed in colour groups, cells i = g mod P (P = 3, or 4 when there is
     an interface, so that each interface has one cell in each group): a
     group's residual change gives the local band of each of its columns, and
@@ -55,10 +57,10 @@ def jacobian(model, x, R0=None, ev0=None):
     if R0 is None:
         R0 = ev0.residual
     hstep = _fd_steps(model, x)
-    windows = model.kappa_windows(ev0)
+    windows = kappa_windows(model, ev0)
     P = 4 if windows else 3
-    region = model.bed_regions(ev0)
-    linear = model.kappa_linear_rows(ev0)
+    region = bed_regions(model.yf[:-1], ev0.crossings)
+    linear = kappa_linear_rows(model, ev0)
     G0 = np.where(linear, R0[n: 2 * n] / ev0.kappa, 0.0)
     # the energy rows outside the bands that each window's cells move: the crossing's
     # own rows (its fast fractions and series face), the top row for the wall's kappa,
@@ -155,3 +157,38 @@ def _columns_one_by_one(model, x, R0, hstep, J, special):
             xp[j] += hstep[j]
             J[:, j] = ((model.residual(xp) - R0) / hstep[j])[:, None]
     return J.tocsc()
+
+
+def kappa_windows(model, ev) -> list[tuple[np.ndarray, int | None]]:
+    """The cells each interface depends on, with the bed region whose kappa it sets.
+
+    A crossing in segment k depends on cells k - 1 .. k + 2 (its switch
+    values and the stresses interpolated at y_E); an up-crossing sets the
+    kappa of its region (the index of the crossing), a down-crossing none.
+    A bed reaching the moving wall takes its kappa from the two top cells
+    (region :data:`.interface.WALL_REGION`).
+    """
+    out = []
+    if model.kinetic:             # the kinetic bed's conductivity is local: no window
+        return out
+    for i, c in enumerate(ev.crossings):
+        out.append((np.arange(max(c.k - 1, 0), min(c.k + 3, model.n)), i if c.up else None))
+    if ev.kappa_wall is not None:
+        out.append((np.array([model.n - 2, model.n - 1]), WALL_REGION))
+    return out
+
+
+def kappa_linear_rows(model, ev) -> np.ndarray:
+    """Energy rows exactly proportional to their region's kappa (bed cells below the top cell).
+
+    A cell without a fast part and without a crossing in its two segments
+    has bed nodes on both sides, so its two face fluxes and its sink all
+    carry the kappa of its region, and nothing else does.
+    """
+    rows = ev.fast_frac == 0.0
+    if model.kinetic:             # no row is proportional to a region's kappa
+        return rows & False
+    for c in ev.crossings:                 # the series face of segment k: cells k, k + 1
+        rows[c.k: c.k + 2] = False
+    rows[-1] = False                       # the wall flux (12) of the top cell
+    return rows

@@ -113,7 +113,7 @@ from .discrete import one_sided_weights
 from .energy_terms import (BedSink, CurvilinearDivergence, Dissipation, EnergyFlux, FixedWallSupply,
                            FixedWallTemperature, KineticBedSink, Production, WallEnergySupply)
 from .evaluation import Evaluation
-from .interface import WALL_REGION, bed_regions, bottom_interface, locate_switch
+from .interface import bottom_interface, locate_switch
 from .mesh import DEFAULT_DX_FINE, TransientMesh, default_mesh
 from .momentum_terms import BodyForce, FixedWallSlip, FixedWallVelocity, StressFlux, WallSlip
 from .terms import Term, split_terms
@@ -439,50 +439,6 @@ class TransientModel:
     def interface_height(self, state) -> float:
         """y_E of the crossing nearest the moving wall (h when the wall is in the bed)."""
         return self.evaluate(state).interface_height(self.h)
-
-    def kappa_windows(self, ev: Evaluation) -> list[tuple[np.ndarray, int | None]]:
-        """The cells each interface depends on, with the bed region whose kappa it sets.
-
-        A crossing in segment k depends on cells k - 1 .. k + 2 (its switch
-        values and the stresses interpolated at y_E); an up-crossing sets the
-        kappa of its region (the index of the crossing), a down-crossing none.
-        A bed reaching the moving wall takes its kappa from the two top cells
-        (region :data:`.interface.WALL_REGION`).
-        """
-        out = []
-        if self.kinetic:             # the kinetic bed's conductivity is local: no window
-            return out
-        for i, c in enumerate(ev.crossings):
-            out.append((np.arange(max(c.k - 1, 0), min(c.k + 3, self.n)), i if c.up else None))
-        if ev.kappa_wall is not None:
-            out.append((np.array([self.n - 2, self.n - 1]), WALL_REGION))
-        return out
-
-    def kappa_columns(self, ev: Evaluation) -> np.ndarray:
-        """Cells on which the bed conductivities depend (non-local Jacobian columns)."""
-        cells = set()
-        for window, _ in self.kappa_windows(ev):
-            cells.update(window.tolist())
-        return np.array(sorted(cells), dtype=int)
-
-    def kappa_linear_rows(self, ev: Evaluation) -> np.ndarray:
-        """Energy rows exactly proportional to their region's kappa (bed cells below the top cell).
-
-        A cell without a fast part and without a crossing in its two segments
-        has bed nodes on both sides, so its two face fluxes and its sink all
-        carry the kappa of its region, and nothing else does.
-        """
-        rows = ev.fast_frac == 0.0
-        if self.kinetic:             # no row is proportional to a region's kappa
-            return rows & False
-        for c in ev.crossings:                 # the series face of segment k: cells k, k + 1
-            rows[c.k: c.k + 2] = False
-        rows[-1] = False                       # the wall flux (12) of the top cell
-        return rows
-
-    def bed_regions(self, ev: Evaluation) -> np.ndarray:
-        """The bed region of each cell (:func:`.interface.bed_regions`)."""
-        return bed_regions(self.yf[:-1], ev.crossings)
 
     def profiles(self, state, ev: Evaluation | None = None) -> dict:
         """Profiles on [0, h] (the two walls and the cell centres) and the scalars

@@ -91,6 +91,9 @@ def interface_flux(model, state) -> dict:
     -------
     dict with y_E, Q_bed, Q_fast, Q_paper, kappa (NaN without an interface).
     """
+    if model.kinetic:
+        raise ValueError("interface_flux compares with the printed bed's flux (13)/(25) and its "
+                         "decay exp(y/lambda); with bed_energy = 'kinetic' neither holds")
     ev = model.evaluate(state)
     ups = [c for c in ev.crossings if c.up]
     if not ups:

@@ -199,6 +199,15 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
             remeshes += 1
     x = out["x"]
     converged = bool(out["converged"])
+    if out["ev"] is None and not converged:
+        # refused before any state was assembled (the FiPy engine and a fast first cell):
+        # no profiles, which a term without NumPy assembly could not give anyway
+        return SteadyState(success=False, status=STATUS_FAILED, message=out["message"],
+                           method="transient", scene=scene, seconds=time.perf_counter() - t0,
+                           info=dict(engine=engine, steps=total_steps, sweeps=total_sweeps,
+                                     n_cells=model.n, converged=False, mode=mode,
+                                     dx_fine=mesh.dx_fine, fine_depth=mesh.fine_depth,
+                                     sequence=sequence, history=history))
     prof = model.profiles(x, out["ev"])
     if converged:
         status = STATUS_SUCCESS
