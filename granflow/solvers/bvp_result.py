@@ -23,6 +23,7 @@ __all__ = ["assemble", "no_fast_flow_result", "failure", "status_of"]
 
 
 def status_of(sol) -> int:
+    """The result status of a ``scipy.integrate.solve_bvp`` solution (0 success, 1 node budget, else failed)."""
     return STATUS_SUCCESS if sol.status == 0 else (
         STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED)
 
@@ -75,6 +76,7 @@ def _note_underflow(res: SteadyState) -> None:
 
 
 def no_fast_flow_result(scene: Scene, opts, t0, message, V_on) -> SteadyState:
+    """The state without fast flow (the bed up to the moving wall) as a successful result."""
     y = np.linspace(0.0, scene.h, opts.bed_points + 1)
     st = no_fast_flow_state(scene, y)
     if not st["success"]:
@@ -89,5 +91,6 @@ def no_fast_flow_result(scene: Scene, opts, t0, message, V_on) -> SteadyState:
 
 
 def failure(scene, t0, status, message, **info) -> SteadyState:
+    """A BVP result that did not converge, with its status, reason and diagnostics."""
     return SteadyState(success=False, status=status, message=message, method="bvp", scene=scene,
                        seconds=time.perf_counter() - t0, info=info)

@@ -85,6 +85,7 @@ class StabilityResult:
 
 
 def failed_result(message, residual_norm=math.nan, method="fv", drive=None, **info):
+    """A stability result without a verdict, with the reason in ``message``."""
     return StabilityResult(False, STATUS_FAILED, message, np.empty(0, complex), None, None, None,
                            None, residual_norm, method, drive, info)
 

@@ -58,6 +58,7 @@ class Fold:
     converged: bool = False
 
     def to_dict(self) -> dict[str, Any]:
+        """The fields as a JSON-ready dict (non-finite floats as None)."""
         return {k: _num(v) if isinstance(v, float) else v for k, v in asdict(self).items()}
 
 
@@ -104,6 +105,7 @@ class Onset:
         return self.no_fast_S - self.fast_end_S
 
     def to_dict(self) -> dict[str, Any]:
+        """The fields as a JSON-ready dict (non-finite floats as None)."""
         d = {k: _num(v) if isinstance(v, float) else v for k, v in asdict(self).items()}
         d.update(gap=_num(self.gap), S_jump=_num(self.S_jump))
         return d
@@ -296,6 +298,7 @@ class Branch:
                     bvp_solves=int(self.info.get("solves", 0)))
 
     def to_json(self, **kw) -> str:
+        """:meth:`to_dict` as a JSON string (keywords go to ``json.dumps``)."""
         return json.dumps(self.to_dict(), **kw)
 
     def csv_columns(self) -> list[str]:

@@ -97,10 +97,12 @@ class Layout:
         self.size = o + (1 if self.has_interface else 0)
 
     def u_slice(self, i) -> slice:
+        """The unknowns u of domain i in the state vector."""
         o, n = self.offsets[i], self.domains[i].size
         return slice(o, o + n)
 
     def phi_slice(self, i) -> slice:
+        """The unknowns ln T of domain i in the state vector."""
         o, n = self.offsets[i], self.domains[i].size
         return slice(o + n, o + 2 * n)
 
@@ -113,6 +115,7 @@ class Layout:
         return None
 
     def node_heights(self, yI=None) -> np.ndarray:
+        """Heights y of every node, domain by domain, for the interface at yI (default: the base state's)."""
         yI = self.yI0 if yI is None else yI
         return np.concatenate([d.nodes(yI) for d in self.domains])
 
@@ -125,6 +128,7 @@ class Layout:
         return out
 
     def describe(self) -> list:
+        """Each domain: its kind, its ends and its Chebyshev degree N."""
         return [dict(kind=d.kind, a=float(d.ends(self.yI0)[0]), b=float(d.ends(self.yI0)[1]), N=d.N)
                 for d in self.domains]
 
