@@ -45,7 +45,7 @@ __all__ = ["fipy_pseudo_transient"]
 
 _MAX_DPHI = 1.5           # largest change of ln T in one sweep
 _STALL_STEPS = 6          # steps without a 5 % fall below the best residual before dt is cut
-_STALL_CUT = 4.0          # by this factor (near a steady state only)
+_STALL_CUT = 4.0          # by this factor
 _DT_MIN = 1e-6            # a run whose cut dt falls below this stops: the sweeps do not settle
 _TINY = 1e-300
 
@@ -195,8 +195,10 @@ def _run(model, x0, *, tol, max_steps, sweeps, dt0, dt_max, ser_cap, max_seconds
             best, stalled = fn, 0
         else:
             stalled += 1
-        if stalled >= _STALL_STEPS and float(np.max(np.abs(reln))) >= 1e-2:
-            stalled, best = 0, fn             # far from steady, the start-up takes its time
+        if stalled >= _STALL_STEPS and float(np.max(np.abs(reln))) > 0.9:
+            # a cell whose residual is its one term (a start-up from rest, where a slow bed
+            # has not yet answered the wall): the dynamics, not cycling sweeps; no cut
+            stalled, best = 0, fn
         elif stalled >= _STALL_STEPS:
             # the lagged coefficients cycle instead of settling at this dt: a smaller
             # step weights the pseudo-time term more and makes the sweeps contract
