@@ -348,3 +348,14 @@ def test_branch_traces_a_variant_through_its_onset():
     assert br.onset.no_fast_end == pytest.approx(granflow.onset_velocity(sc), rel=1e-9)
     fast = np.asarray(br.delta) > 0
     assert np.asarray(br.V)[fast].max() > 1.4
+
+
+@pytest.mark.parametrize("opts", [dict(pressure="centrifugal"),
+                                  dict(pressure="centrifugal", shear_rate="curvilinear")])
+def test_centrifugal_fast_wall_cold_bvp_continues_from_a_lower_V(opts):
+    """At V = 10 the uniform-pressure start is too far: the cold BVP continues from V/2."""
+    sc = Annular(h=50.0, V=10.0, options=ModelOptions(**opts))
+    ref, fv = granflow.solve(sc), granflow.solve(sc, method="transient")
+    assert ref.success and fv.success, (ref.message, fv.message)
+    assert abs(fv.delta - ref.delta) <= max(1e-3 * ref.delta, 0.01)
+    assert abs(fv.S / ref.S - 1.0) <= 1e-3

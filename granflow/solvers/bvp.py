@@ -232,12 +232,14 @@ def _solve_prescribed_V(scene: Scene, guess, opts, t0, V_on) -> SteadyState:
     target = "no state with a bed was sought"
     if "bed" in allowed:
         found = _cold(prob, opts)
+        if found is None and prob.coupled and math.isfinite(V_on):
+            found = _from_lower_V(scene, V_on, opts)
         if found is not None:
             return _done(prob, *found, opts, info, t0)
         V_fill = _fill_velocity(scene, opts) if "no-bed" in allowed else math.nan
         info["V_fill"] = V_fill
         if math.isfinite(V_fill) and scene.V >= V_fill:
-            found = _cold(thin, opts) or _no_bed_from(scene, V_fill, opts)
+            found = _cold(thin, opts) or _continued_in_V(scene, V_fill, "no-bed", opts)
             if found is not None:
                 return _done(thin, *found, opts, info, t0)
             return failure(scene, t0, STATUS_FAILED, f"V = {scene.V:g} is above V_fill = "
@@ -281,13 +283,30 @@ def _fill_velocity(scene: Scene, opts) -> float:
     return float(r.info["V"]) if r.success else math.nan
 
 
-def _no_bed_from(scene: Scene, V_from: float, opts):
-    """The state without bed at the scene's V by continuation in V from V_from (bounded)."""
+def _from_lower_V(scene: Scene, V_low: float, opts):
+    """The state with a bed at the scene's V by continuation from a lower V (bounded).
+
+    For the coupled (centrifugal) problem, whose cold start is the uniform-pressure
+    state: at a fast wall the two differ too much for that start. The first of V/2,
+    V/4, V/8, V/16 above ``V_low`` (the onset) where a cold solve converges starts
+    a continuation in V with warm starts.
+    """
+    for k in range(1, 5):
+        V_from = scene.V * 0.5 ** k
+        if not V_from > V_low:
+            break
+        if _cold(FastLayerProblem(scene.with_V(V_from), "bed"), opts) is not None:
+            return _continued_in_V(scene, V_from, "bed", opts)
+    return None
+
+
+def _continued_in_V(scene: Scene, V_from: float, regime: str, opts):
+    """The state of ``regime`` at the scene's V by continuation in V from V_from (bounded)."""
     V_to = scene.V
     V, state = V_from, None
     step = 1.2
     for _ in range(_MAX_V_STEPS):
-        prob = FastLayerProblem(scene.with_V(V), "no-bed")
+        prob = FastLayerProblem(scene.with_V(V), regime)
         if state is None:
             found = _cold(prob, opts)
         else:
