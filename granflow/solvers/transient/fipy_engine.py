@@ -47,19 +47,12 @@ _MAX_DPHI = 1.5           # largest change of ln T in one sweep
 _STALL_STEPS = 6          # steps without a 5 % fall below the best residual before dt is cut
 _STALL_CUT = 4.0          # by this factor
 _DT_MIN = 1e-6            # a run whose cut dt falls below this stops: the sweeps do not settle
-_TINY = 1e-300
-
-
-def _scales(model, ev):
-    """The unit of each cell's relative residual: the magnitude of its terms (as the NumPy engine)."""
-    su, sE = ev.scale_u, ev.scale_E
-    su = su + 1e-14 * np.max(su) + _TINY
-    sE = sE + 1e-200 * np.max(sE) + _TINY
-    return su, sE
 
 
 def _relative(model, ev):
-    su, sE = _scales(model, ev)
+    """Each cell's residual over the magnitude of its terms (the NumPy engine's unit, one home)."""
+    scale = model.residual_scale(None, ev)
+    su, sE = scale[: model.n], scale[model.n: 2 * model.n]
     return np.concatenate((ev.R_u / su, ev.R_E / sE)), su, sE
 
 
