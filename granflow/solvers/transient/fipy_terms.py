@@ -244,15 +244,19 @@ class FipyAssembly:
         for t in self.momentum:
             t.refresh(self)
 
-    def momentum_fluxes(self) -> np.ndarray:
-        """Face fluxes r^2 s at the current u (and the wall state, ``self.wall``)."""
-        F = np.zeros(self.n + 1)
-        for t in self.momentum:
+    def _face_fluxes(self, terms) -> np.ndarray:
+        """The sum of the face fluxes of the terms that have one, at the current FiPy state."""
+        out = np.zeros(self.n + 1)
+        for t in terms:
             flux = getattr(t, "fipy_flux", None)
             if flux is not None:
-                F += flux(self)
-        self.F = F
-        return F
+                out += flux(self)
+        return out
+
+    def momentum_fluxes(self) -> np.ndarray:
+        """Face fluxes r^2 s at the current u (and the wall state, ``self.wall``)."""
+        self.F = self._face_fluxes(self.momentum)
+        return self.F
 
     def refresh_energy(self) -> None:
         """The switch and the coefficients of the energy terms at the current u and phi."""
@@ -270,13 +274,9 @@ class FipyAssembly:
         self.refresh_energy()
 
     def energy_fluxes(self) -> np.ndarray:
-        Q = np.zeros(self.n + 1)
-        for t in self.energy:
-            flux = getattr(t, "fipy_flux", None)
-            if flux is not None:
-                Q += flux(self)
-        self.Q = Q
-        return Q
+        """Face fluxes Q of the energy terms at the current state."""
+        self.Q = self._face_fluxes(self.energy)
+        return self.Q
 
     # ------------------------------------------------------------------ results
     def residuals(self):
