@@ -41,9 +41,9 @@ import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 import granflow
-from granflow.studies.fv_states import fv_state
-from granflow.studies.hysteresis import ramp, reachable_states
-from granflow.studies.stability import point_stability, state_stability
+from granflow.studies.stability.fv_states import fv_state
+from granflow.studies.branches.hysteresis import ramp, reachable_states
+from granflow.studies.stability.verdicts import point_stability, state_stability
 
 # ---- parameters -------------------------------------------------------------------
 V_MIN, V_MAX = 0.3, 6.0
@@ -141,7 +141,7 @@ def through_the_fold(scene, at, d_fold, d_Smin):
 
 def resolution_table(points):
     """Rates against resolution: sharp degree n, FV spacing bound (x1, 1/2, 1/4 of default)."""
-    from granflow.studies.fv_states import fitted_mesh
+    from granflow.studies.stability.fv_states import fitted_mesh
     table = []
     for seg, st in points:
         dx0 = fitted_mesh(st.delta).dx_fine

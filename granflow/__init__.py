@@ -11,7 +11,7 @@ from .physics.material import (ANNULAR_PAPER, B_RICHMAN_LIKELY, B_RICHMAN_PRINTE
                                PLANAR_PAPER, Material, ModelOptions)
 from .scenes import Annular, Planar, Scene, Units
 from .solvers import METHODS, BVPOptions, SteadyState, TransientOptions, solve, solve_bvp
-from .solvers.bed_profiles import onset_velocity
+from .solvers.bvp.bed_profiles import onset_velocity
 from .studies import Branch, branch, point_stability, state_stability, states_at, sweep
 
 __version__ = "0.1.0"

@@ -138,7 +138,7 @@ def _main(argv, stderr=None):
 
 @pytest.mark.parametrize("path", ["/proc/x.csv", "", "DIR"])
 def test_cli_unwritable_out_exits_2_before_any_solve(path, tmp_path, monkeypatch):
-    module = sys.modules["granflow.studies.branch"]
+    module = sys.modules["granflow.studies.branches.branch"]
     calls = []
     monkeypatch.setattr(module, "branch", lambda *a, **k: calls.append(a))
     path = str(tmp_path) if path == "DIR" else path

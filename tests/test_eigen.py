@@ -5,8 +5,8 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg  # noqa: F401  (sp.linalg)
 
-from granflow.studies.eigen import blas_threads, rightmost_eigenvalues
-from granflow.studies.stability import linear_stability
+from granflow.solvers.linalg.eigen import blas_threads, rightmost_eigenvalues
+from granflow.studies.stability.verdicts import linear_stability
 
 
 def _toeplitz(n, D, b, c):

@@ -1,7 +1,7 @@
 """Hysteresis and reachability across the fold near the onset of the fast flow."""
 
 import granflow
-from granflow.studies.hysteresis import ramp, reachable_states
+from granflow.studies.branches.hysteresis import ramp, reachable_states
 
 
 def test_slow_ramp_jumps_at_the_onset_going_up_and_at_the_fold_going_down():

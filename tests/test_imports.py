@@ -91,7 +91,7 @@ def test_the_graph_sees_known_imports():
     g = import_graph()
     assert "granflow.physics.coefficients" in g["granflow.physics.material"]
     assert "granflow.physics.closures" in g["granflow.physics.boundary"]
-    assert "granflow.scenes.base" in g["granflow.solvers.bvp"]
+    assert "granflow.scenes.base" in g["granflow.solvers.bvp.solve"]
 
 
 def test_no_import_circle_inside_granflow():
@@ -100,3 +100,26 @@ def test_no_import_circle_inside_granflow():
 
 def test_the_circle_finder_finds_a_circle():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+#: The layers, lowest first: a module may import its own layer and those below it only.
+LAYERS = ["granflow.physics", "granflow.scenes", "granflow.solvers", "granflow.studies",
+          "granflow.cli"]
+
+
+def _layer(module: str) -> int | None:
+    for i, prefix in enumerate(LAYERS):
+        if module == prefix or module.startswith(prefix + "."):
+            return i
+    return None
+
+
+def test_every_import_goes_downward():
+    upward = sorted((mod, t) for mod, targets in import_graph().items() for t in targets
+                    if _layer(mod) is not None and _layer(t) is not None
+                    and _layer(t) > _layer(mod))
+    assert upward == []
+
+
+def test_the_layer_check_sees_an_upward_import():
+    assert _layer("granflow.studies.branches.branch") > _layer("granflow.solvers.sharp.stability")

@@ -8,7 +8,7 @@ import pytest
 
 import granflow
 from granflow import solve_bvp
-from granflow.studies.eigen import rightmost_eigenvalues
+from granflow.solvers.linalg.eigen import rightmost_eigenvalues
 from granflow.solvers.sharp import (SharpModel, build_layout, chebyshev, initial_state,
                                     linearise, newton, sharp_stability, wall_values)
 
@@ -88,7 +88,7 @@ def test_growth_rate_converges_with_n(lower_planar, drive):
 def test_finite_volume_rate_approaches_the_sharp_rate(lower_planar):
     """The FV model (another discretisation of the same equations) at fine spacing."""
     from granflow.solvers.transient import jacobian, solve_transient
-    from granflow.studies.stability import model_of
+    from granflow.studies.stability.verdicts import model_of
     ref = sharp_stability(lower_planar, drive="stress", n=12).growth_rate
     tr = solve_transient(lower_planar.scene, initial=lower_planar, dx_fine=0.0125)
     assert tr.success and abs(tr.delta - lower_planar.delta) < 0.01

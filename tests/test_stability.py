@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from granflow.studies.stability import (finite_difference_jacobian, linear_stability,
+from granflow.studies.stability.verdicts import (finite_difference_jacobian, linear_stability,
                                         nonlinear_growth_rate)
 
 
@@ -102,7 +102,7 @@ def test_bad_drive_is_rejected(planar_state):
 
 @pytest.mark.parametrize("drive", ["velocity", "stress"])
 def test_linear_and_nonlinear_rates_agree_on_the_model(planar_state, drive):
-    from granflow.studies.stability import state_stability
+    from granflow.studies.stability.verdicts import state_stability
     st = state_stability(planar_state, drive=drive, nonlinear=True)
     assert st.residual_norm < 1e-8
     assert st.verdict in ("stable", "unstable")
@@ -114,7 +114,7 @@ def test_linear_and_nonlinear_rates_agree_on_the_model(planar_state, drive):
 # -- input checks (issue 13, rows 6 and 13) ------------------------------------------
 
 def test_state_stability_of_nothing_names_the_parameter():
-    from granflow.studies.stability import point_stability, state_stability
+    from granflow.studies.stability.verdicts import point_stability, state_stability
     for bad in (None, "x"):
         with pytest.raises(TypeError, match="result must be a granflow SteadyState"):
             state_stability(bad)
@@ -124,7 +124,7 @@ def test_state_stability_of_nothing_names_the_parameter():
 
 def test_unconverged_state_is_refused_with_its_message():
     import granflow
-    from granflow.studies.stability import state_stability
+    from granflow.studies.stability.verdicts import state_stability
     tr = granflow.solve(granflow.Planar(), method="transient", max_steps=2)
     assert not tr.success
     for method in ("fv", "sharp"):
@@ -133,7 +133,7 @@ def test_unconverged_state_is_refused_with_its_message():
 
 
 def test_bad_method_and_options_are_rejected(lower_state):
-    from granflow.studies.stability import point_stability, state_stability
+    from granflow.studies.stability.verdicts import point_stability, state_stability
     with pytest.raises(ValueError, match="method = 'exact'"):
         state_stability(lower_state, method="exact")
     with pytest.raises(ValueError, match="nonlinear"):
@@ -145,7 +145,7 @@ def test_bad_method_and_options_are_rejected(lower_state):
 # -- the fitted mesh and the matching of states ---------------------------------------
 
 def test_fitted_mesh_follows_delta_and_places_the_interface():
-    from granflow.studies.fv_states import CELLS_PER_DELTA, DX_FLOOR, fitted_mesh
+    from granflow.studies.stability.fv_states import CELLS_PER_DELTA, DX_FLOOR, fitted_mesh
     assert CELLS_PER_DELTA >= 8                   # spacing <= delta/8 down to the floor
     for delta in (0.0005, 0.001, 0.01, 0.04, 0.15, 0.4, 2.0, 7.4):
         m = fitted_mesh(delta)
@@ -167,7 +167,7 @@ def test_fitted_mesh_follows_delta_and_places_the_interface():
 def test_a_neighbouring_state_does_not_match():
     """Issue 9: a solve that ends at delta = 0.204 from annular delta = 0.16 is not that state."""
     from types import SimpleNamespace
-    from granflow.studies.fv_states import fitted_mesh, matches
+    from granflow.studies.stability.fv_states import fitted_mesh, matches
     ref = SimpleNamespace(delta=0.16, S=0.5142)
     dx = fitted_mesh(0.16).dx_fine
     assert not matches(SimpleNamespace(delta=0.204, S=0.5098), ref, dx)[0]
@@ -186,7 +186,7 @@ def lower_state():
 
 @pytest.mark.parametrize("drive", ["velocity", "stress"])
 def test_fv_rate_at_the_default_settings_is_within_5_percent_of_the_sharp_rate(lower_state, drive):
-    from granflow.studies.stability import point_stability
+    from granflow.studies.stability.verdicts import point_stability
     sharp = point_stability(lower_state, drive=drive)
     fv = point_stability(lower_state, drive=drive, method="fv")
     assert sharp["method"] == "sharp" and fv["method"] == "fv"
@@ -201,7 +201,7 @@ def test_fv_rate_at_the_default_settings_is_within_5_percent_of_the_sharp_rate(l
 
 
 def test_fv_check_resolution_compares_rates(lower_state):
-    from granflow.studies.stability import point_stability
+    from granflow.studies.stability.verdicts import point_stability
     v = point_stability(lower_state, method="fv", check_resolution=True)
     assert v["resolution_2x"] == pytest.approx(v["dx_fine"] / 2, rel=0.05)
     assert v["rate_difference"] == pytest.approx(abs(v["growth_rate_2x"] - v["growth_rate"]))
@@ -212,9 +212,9 @@ def test_fv_check_resolution_compares_rates(lower_state):
 def test_fv_sparse_and_dense_eigenvalues_agree_on_the_model(lower_state):
     """The sparse shift ladder on the finite-volume pencil gives the dense rate."""
     from granflow.solvers.transient import jacobian
-    from granflow.studies.eigen import rightmost_eigenvalues
-    from granflow.studies.fv_states import fv_state
-    from granflow.studies.stability import model_of
+    from granflow.solvers.linalg.eigen import rightmost_eigenvalues
+    from granflow.studies.stability.fv_states import fv_state
+    from granflow.studies.stability.verdicts import model_of
     fv = fv_state(lower_state)
     assert fv.success, fv.message
     model, x = model_of(fv.result, "stress")
@@ -227,7 +227,7 @@ def test_fv_sparse_and_dense_eigenvalues_agree_on_the_model(lower_state):
 
 def test_transient_state_by_the_sharp_method(planar_state):
     """A transient state goes to its BVP state; both methods agree on its rate."""
-    from granflow.studies.stability import state_stability
+    from granflow.studies.stability.verdicts import state_stability
     sharp = state_stability(planar_state, method="sharp")
     fv = state_stability(planar_state)
     assert sharp.method == "sharp" and fv.method == "fv" and sharp.success and fv.success
@@ -239,7 +239,7 @@ def test_transient_state_by_the_sharp_method(planar_state):
 def test_fold_point_has_a_verdict():
     """At the fold of V(delta) a real eigenvalue is zero and the leading rate is positive."""
     import granflow
-    from granflow.studies.stability import point_stability
+    from granflow.studies.stability.verdicts import point_stability
     st = granflow.solve_bvp(granflow.Planar(h=70, g=0.05), delta=0.41177)   # the fold, to 1e-5
     sharp = point_stability(st, n_eigs=4)
     assert sharp["verdict"] == "unstable" and 0.1 < sharp["growth_rate"] < 0.3
@@ -252,7 +252,7 @@ def test_fold_point_has_a_verdict():
 def test_fv_state_at_the_minimum_of_S_falls_back_to_the_velocity_drive():
     """At the minimum of S the stress-driven solve is degenerate; the prescribed-V one is not."""
     import granflow
-    from granflow.studies.fv_states import fv_state
+    from granflow.studies.stability.fv_states import fv_state
     st = granflow.solve_bvp(granflow.Annular(h=50), delta=1.8919)
     fv = fv_state(st)
     assert fv.success, fv.message
@@ -263,7 +263,7 @@ def test_fv_state_at_the_minimum_of_S_falls_back_to_the_velocity_drive():
 def test_central_jacobian_of_a_known_map():
     """Coloured central differences reproduce an analytic sparse Jacobian."""
     import scipy.sparse as sp
-    from granflow.studies.fd_jacobian import central_jacobian, column_colours
+    from granflow.solvers.linalg.fd_jacobian import central_jacobian, column_colours
     n = 40
     rng = np.random.default_rng(1)
     a = rng.uniform(0.5, 2.0, n)
@@ -288,7 +288,7 @@ def test_central_jacobian_of_a_known_map():
 def test_fv_rate_converges_to_the_sharp_rate_under_refinement():
     """On fitted meshes the finite-volume rate converges to the sharp one (no drift)."""
     import granflow
-    from granflow.studies.stability import point_stability
+    from granflow.studies.stability.verdicts import point_stability
     st = granflow.solve_bvp(granflow.Planar(h=70, g=0.05), delta=0.05)
     ref = point_stability(st, drive="stress")["growth_rate"]
     for dx in (0.05 / 4.75, 0.05 / 64.75):

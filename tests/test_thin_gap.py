@@ -90,7 +90,7 @@ def test_state_without_bed_meets_richman_at_both_walls(thin, kind):
 def test_regime_rule_at_h5_planar():
     """Below V_fill the state with a bed; above, the one without; both exist in the overlap."""
     opts = granflow.solvers.BVPOptions()
-    from granflow.solvers.bvp import _fill_velocity
+    from granflow.solvers.bvp.solve import _fill_velocity
     V_fill = _fill_velocity(Planar(h=5.0), opts)
     assert 0.5 < V_fill < 2.0
     below = granflow.solve(Planar(h=5.0, V=0.98 * V_fill))
@@ -133,7 +133,7 @@ def test_centrifugal_thin_gap_keeps_p_0_at_1():
 
 def test_fixed_wall_values_by_the_outward_normal():
     """FastLayer.bottom_values: u(0) = +u_B and Q(0) = +Q_B at the wall below (n = -1)."""
-    from granflow.solvers.fast_layer import FastLayer
+    from granflow.solvers.bvp.fast_layer import FastLayer
     sc = Planar(h=5.0, V=3.0)
     fl = FastLayer(sc)
     z, S = math.log(0.02), 0.4

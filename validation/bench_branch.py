@@ -35,7 +35,7 @@ import time
 
 import granflow as gf
 from granflow.studies import branch, states_at
-from granflow.studies.stability import METHODS, point_stability
+from granflow.studies.stability.verdicts import METHODS, point_stability
 
 RESULTS = pathlib.Path(__file__).resolve().parent / "results" / "branch_benchmark.json"
 POINTS = {"planar": (0.42249, 0.42774, 0.43689, 1.0), "annular": (0.37803, 0.38101, 1.0)}

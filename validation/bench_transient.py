@@ -50,9 +50,9 @@ sys.path.insert(0, os.path.dirname(HERE))
 
 import granflow  # noqa: E402
 from granflow.scenes import Annular, Planar  # noqa: E402
-from granflow.solvers.bed_profiles import bed_profiles, no_fast_flow_state  # noqa: E402
-from granflow.solvers.bvp import solve_bvp  # noqa: E402
-from granflow.solvers.fast_layer import FastLayer  # noqa: E402
+from granflow.solvers.bvp.bed_profiles import bed_profiles, no_fast_flow_state  # noqa: E402
+from granflow.solvers.bvp.solve import solve_bvp  # noqa: E402
+from granflow.solvers.bvp.fast_layer import FastLayer  # noqa: E402
 from granflow.solvers.transient import TransientModel, default_mesh, solve_transient  # noqa: E402
 from granflow.solvers.transient import coloured_jacobian, stepping  # noqa: E402
 from granflow.solvers.transient.fipy_terms import FipyAssembly  # noqa: E402

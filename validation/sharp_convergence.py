@@ -48,7 +48,7 @@ from granflow import solve_bvp
 from granflow.scenes.boundaries import DRIVES
 from granflow.solvers.sharp import linearise, sharp_stability
 from granflow.studies import point_stability
-from granflow.studies.eigen import rightmost_eigenvalues
+from granflow.solvers.linalg.eigen import rightmost_eigenvalues
 
 RESULTS = pathlib.Path(__file__).resolve().parent / "results" / "sharp_convergence.json"
 BVP_TOL = 1e-10
@@ -181,9 +181,9 @@ def fv_rates(st, sharp, dxs, factors=(1.0, 0.25, 1.0 / 16)):
       unknowns (the sparse eigen-solver).
     """
     from granflow.solvers.transient import jacobian, solve_transient
-    from granflow.studies.fd_jacobian import central_jacobian
-    from granflow.studies.fv_states import fitted_mesh
-    from granflow.studies.stability import model_of
+    from granflow.solvers.linalg.fd_jacobian import central_jacobian
+    from granflow.studies.stability.fv_states import fitted_mesh
+    from granflow.studies.stability.verdicts import model_of
     out = []
     dx0 = fitted_mesh(st.delta).dx_fine
     for f in factors:
@@ -229,8 +229,8 @@ def fv_rates(st, sharp, dxs, factors=(1.0, 0.25, 1.0 / 16)):
 def sawtooth(st, sharp, k=8, fractions=np.arange(0.0, 1.0, 0.1)):
     """FV rate against where the interface sits in its cell: spacing delta / (k + f)."""
     from granflow.solvers.transient import solve_transient
-    from granflow.studies.fv_states import CELLS_BELOW
-    from granflow.studies.stability import state_stability
+    from granflow.studies.stability.fv_states import CELLS_BELOW
+    from granflow.studies.stability.verdicts import state_stability
     rows = []
     for f in fractions:
         dx = st.delta / (k + f) if f > 0 else st.delta / k * (1 - 1e-9)

@@ -36,7 +36,7 @@ import numpy as np
 
 import granflow
 from granflow import Annular, ModelOptions, Planar
-from granflow.solvers.bvp import FILL_FRACTION, _fill_velocity
+from granflow.solvers.bvp.solve import FILL_FRACTION, _fill_velocity
 from granflow.solvers.diagnostics import check_invariants
 
 RESULTS = Path(__file__).resolve().parent / "results" / "variants_bvp.json"

@@ -46,9 +46,9 @@ import sys
 from .. import __version__
 from ..solvers.result import STATUS_SUCCESS
 from ..physics.material import check_range
-from ..studies.fv_states import fitted_mesh
-from ..studies.stability import METHODS as STABILITY_METHODS
-from ..studies.stability import SHARP_N
+from ..studies.stability.fv_states import fitted_mesh
+from ..studies.stability.verdicts import METHODS as STABILITY_METHODS
+from ..studies.stability.verdicts import SHARP_N
 from .common import (EXIT_NOT_CONVERGED, EXIT_OK, UsageError, add_output_arguments,
                      add_scene_arguments, number, positive_int, print_json, scene_from_args)
 
@@ -154,7 +154,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``branch`` or ``stability`` (dispatch on ``args.command``) and return the exit code."""
     if getattr(args, "command", "branch") == "stability":
         return run_stability(args)
-    from ..studies.branch import branch
+    from ..studies.branches.branch import branch
 
     scene = scene_from_args(args)
     check_writable("--out", args.out)
@@ -281,8 +281,8 @@ def _describe(args) -> str:
 
 def run_stability(args: argparse.Namespace) -> int:
     """``granflow stability``: every steady state at one V, with its segment and verdict."""
-    from ..studies.branch import states_at
-    from ..studies.stability import point_stability
+    from ..studies.branches.branch import states_at
+    from ..studies.stability.verdicts import point_stability
 
     scene = scene_from_args(args)
     opts = _stability_options(args)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Callable, NamedTuple
 
 from ..scenes.base import Scene
-from .bvp import solve_bvp
+from .bvp.solve import solve_bvp
 from .options import BVPOptions, SolverOptions, TransientOptions
 from .result import SteadyState
 

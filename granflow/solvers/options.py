@@ -97,7 +97,7 @@ class BVPOptions(SolverOptions):
     regime : {"bed", "no-bed"} or None
         The state with fast flow to seek, also below the onset: above a bed,
         or filling the gap (a thin gap) with Richman's conditions at both
-        walls; None: the rule of :mod:`granflow.solvers.bvp` (no fast flow up
+        walls; None: the rule of :mod:`granflow.solvers.bvp.solve` (no fast flow up
         to the onset, then a bed wherever the branch with one has not reached
         the fixed wall).
     """

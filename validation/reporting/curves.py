@@ -15,7 +15,7 @@ import numpy as np
 
 import granflow
 from granflow import onset_velocity
-from granflow.solvers.bed_profiles import no_fast_flow_state
+from granflow.solvers.bvp.bed_profiles import no_fast_flow_state
 
 from .common import Page, Progress, fmt, ok
 

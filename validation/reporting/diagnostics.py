@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from granflow.solvers.fast_layer import FastLayer
+from granflow.solvers.bvp.fast_layer import FastLayer
 
 
 def fast_layer_derivatives(res):

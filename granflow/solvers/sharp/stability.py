@@ -228,7 +228,7 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
     rtol = check_range("rtol", rtol, 0.0, 1.0)
     atol = check_range("atol", atol, 0.0, math.inf, low_open=False)
     tol = check_range("tol", tol, 0.0, math.inf, low_open=False)
-    from ...studies.eigen import rightmost_eigenvalues
+    from ..linalg.eigen import rightmost_eigenvalues
 
     runs = []
     for N in (n, n2):

@@ -18,7 +18,7 @@ from scipy.interpolate import CubicSpline
 
 from ...physics import closures
 from ...physics.bed import bed_temperature, bed_velocity_prefactor
-from ..bed_profiles import no_fast_flow_state
+from ..bvp.bed_profiles import no_fast_flow_state
 from .grid import Layout
 from .model import SharpModel
 

@@ -4,7 +4,7 @@ A steady state with fast flow is a point (delta, p) of a curve, p the control
 parameter. :class:`Tracer` holds the two correctors (delta fixed, p fixed);
 :func:`trace_direction` follows the curve by pseudo-arclength steps with the
 local parametrisation, :func:`trace_curve` both ways from two points (the
-turns between traced points are refined in :mod:`granflow.studies.turns`).
+turns between traced points are refined in :mod:`granflow.studies.branches.turns`).
 :func:`no_fast_branch` gives the state without fast
 flow (delta = 0) and where it ends, :func:`seeds_at` every fast-flow state at
 one parameter value.
@@ -20,11 +20,11 @@ from typing import Any, Callable, NamedTuple
 import numpy as np
 from scipy.optimize import brentq
 
-from ..scenes.base import H_RANGE, V_RANGE, Scene
-from ..scenes.planar import G_RANGE
-from ..solvers.bed_profiles import onset_velocity
-from ..solvers.bvp import solve_bvp
-from ..solvers.result import SteadyState
+from ...scenes.base import H_RANGE, V_RANGE, Scene
+from ...scenes.planar import G_RANGE
+from ...solvers.bvp.bed_profiles import onset_velocity
+from ...solvers.bvp.solve import solve_bvp
+from ...solvers.result import SteadyState
 from .journal import MISSING
 
 log = logging.getLogger(__name__)

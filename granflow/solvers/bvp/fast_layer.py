@@ -17,8 +17,8 @@ import math
 
 import numpy as np
 
-from ..physics import closures
-from ..scenes.base import Scene
+from ...physics import closures
+from ...scenes.base import Scene
 
 __all__ = ["FastLayer"]
 

@@ -14,10 +14,10 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from ..physics import closures
-from ..physics.bed import bed_velocity_prefactor
-from ..scenes.base import Scene
-from .bvp_bed import centrifugal_bed_alone, uniform_counterpart, wall_closure
+from ...physics import closures
+from ...physics.bed import bed_velocity_prefactor
+from ...scenes.base import Scene
+from .bed import centrifugal_bed_alone, uniform_counterpart, wall_closure
 
 __all__ = ["bed_profiles", "bed_state", "no_fast_flow_state", "onset_velocity"]
 

@@ -11,7 +11,7 @@ A model is anything with
 
 Linearising about x* gives J v = sigma M v; the growth rate is the largest
 real part of sigma. The eigenvalues come from
-:func:`granflow.studies.eigen.rightmost_eigenvalues`: dense (BLAS threads
+:func:`granflow.solvers.linalg.eigen.rightmost_eigenvalues`: dense (BLAS threads
 limited) up to a few thousand unknowns, the sparse shift ladder with its
 Cayley cross-check beyond.
 """
@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
-from .eigen import DENSE_LIMIT, rightmost_eigenvalues
-from .eigen import METHODS as EIGEN_METHODS
+from ...solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
+from ...solvers.linalg.eigen import DENSE_LIMIT, rightmost_eigenvalues
+from ...solvers.linalg.eigen import METHODS as EIGEN_METHODS
 
 __all__ = ["StabilityResult", "finite_difference_jacobian", "linear_stability",
            "nonlinear_growth_rate", "failed_result"]
@@ -122,7 +122,7 @@ def linear_stability(model, x_star, *, n_eigs: int = 6, tol: float = 1e-8,
     rel_step : float
         Relative step of the finite-difference Jacobian (models without ``jacobian``).
     eigen_method : {"auto", "dense", "sparse"}
-        Passed to :func:`~granflow.studies.eigen.rightmost_eigenvalues`
+        Passed to :func:`~granflow.solvers.linalg.eigen.rightmost_eigenvalues`
         ("auto": dense up to ``dense_limit`` unknowns, sparse beyond).
     dense_limit : int
         Size limit of the dense eigen-solver under "auto".

@@ -29,9 +29,9 @@ import math
 
 import numpy as np
 
-from ..physics import bed_equations
-from ..physics.bed import bed_velocity_prefactor
-from ..scenes.base import Scene
+from ...physics import bed_equations
+from ...physics.bed import bed_velocity_prefactor
+from ...scenes.base import Scene
 from .fast_layer import FastLayer
 
 __all__ = ["FastLayerProblem", "REGIMES", "exp_of"]

@@ -15,11 +15,11 @@ with the physical masses:
   what ``solve(..., method="transient")`` computes, and it is the model of
   the nonlinear physical-time check (``nonlinear=True``). A BVP state is
   first taken onto a mesh fitted to its interface
-  (:mod:`granflow.studies.fv_states`).
+  (:mod:`granflow.studies.stability.fv_states`).
 
 The model-level machinery (:func:`linear_stability`, :func:`nonlinear_growth_rate`,
-:class:`StabilityResult`) is in :mod:`granflow.studies.linear`, the matching of
-finite-volume states to BVP states in :mod:`granflow.studies.fv_states`; both
+:class:`StabilityResult`) is in :mod:`granflow.studies.stability.linear`, the matching of
+finite-volume states to BVP states in :mod:`granflow.studies.stability.fv_states`; both
 are re-exported here.
 """
 
@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from ..scenes.boundaries import DRIVES, check_layout
-from ..solvers.result import STATUS_FAILED, SteadyState
-from .fd_jacobian import central_jacobian
+from ...scenes.boundaries import DRIVES, check_layout
+from ...solvers.result import STATUS_FAILED, SteadyState
+from ...solvers.linalg.fd_jacobian import central_jacobian
 from .fv_states import bvp_state_of, fitted_mesh, fv_state
 from .linear import (StabilityResult, failed_result, finite_difference_jacobian,
                      linear_stability, nonlinear_growth_rate)
@@ -59,7 +59,7 @@ def model_of(result, drive: str = "velocity"):
     Under ``drive="stress"`` the wall stress is held at the state's S, so the
     same steady state is analysed with a Neumann instead of a slip condition.
     """
-    from ..solvers.transient import TransientModel, default_mesh
+    from ...solvers.transient import TransientModel, default_mesh
     if drive not in DRIVES:
         raise ValueError(f"drive = {drive!r} is not allowed: choose one of {DRIVES}")
     if result.method != "transient" or "state" not in result.info:
@@ -79,12 +79,12 @@ class _Linearised:
     """Adapter giving a transient model an accurate sparse Jacobian of its residual.
 
     The pattern is that of the solver's coloured one-sided Jacobian; the values
-    are coloured central differences (:mod:`granflow.studies.fd_jacobian`),
+    are coloured central differences (:mod:`granflow.solvers.linalg.fd_jacobian`),
     whose error does not grow as the mesh is refined.
     """
 
     def __init__(self, model):
-        from ..solvers.transient import jacobian
+        from ...solvers.transient import jacobian
         self._model = model
         self._jac = jacobian
 
@@ -138,7 +138,7 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
         given to "sharp" is first taken to its BVP state (the BVP with delta
         prescribed at its delta as a warm start, then at its V or S); a BVP
         state given to "fv" is first taken onto a mesh fitted to its
-        interface (:func:`granflow.studies.fv_states.fv_state`).
+        interface (:func:`granflow.studies.stability.fv_states.fv_state`).
     drive : {"velocity", "stress"}
         Wall held at the state's V (the paper's case) or at its S.
     n_eigs : int
@@ -177,7 +177,7 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
         if nonlinear:
             raise ValueError("nonlinear = True needs method = 'fv' (the run is one of the "
                              "finite-volume model)")
-        from ..solvers.sharp import SharpStabilityResult, sharp_stability
+        from ...solvers.sharp import SharpStabilityResult, sharp_stability
         state = result
         if result.method != "bvp":
             state, why = bvp_state_of(result)
@@ -274,7 +274,7 @@ def point_stability(state, *, method: str = "sharp", drive: str = "velocity",
         "sharp": Chebyshev degree.
     dx_fine, fine_depth : float, optional
         "fv": largest fine-zone spacing and depth of the fine zone
-        (:func:`granflow.studies.fv_states.fitted_mesh`).
+        (:func:`granflow.studies.stability.fv_states.fitted_mesh`).
 
     Returns
     -------

@@ -17,9 +17,9 @@ from types import SimpleNamespace
 import numpy as np
 from scipy.integrate import solve_bvp as _scipy_solve_bvp
 
-from .bvp_bed import Finite
-from .bvp_guess import DELTA_TRIALS, crude_guess, guess_S, shooting_guess
-from .bvp_problem import FastLayerProblem
+from .bed import Finite
+from .guess import DELTA_TRIALS, crude_guess, guess_S, shooting_guess
+from .problem import FastLayerProblem
 
 __all__ = ["run", "solve_delta", "S_of", "continue_in_delta", "secant_in_delta", "crude_delta",
            "sample_branch", "SEARCH_TOL", "MAX_SECANT"]

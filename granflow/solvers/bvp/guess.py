@@ -17,12 +17,12 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..physics import closures
-from ..physics.bed import bed_velocity_prefactor
-from ..scenes.base import Scene
+from ...physics import closures
+from ...physics.bed import bed_velocity_prefactor
+from ...scenes.base import Scene
 from .bed_profiles import no_fast_flow_state
-from .bvp_bed import bed_region_guess
-from .bvp_problem import FastLayerProblem
+from .bed import bed_region_guess
+from .problem import FastLayerProblem
 
 __all__ = ["CRUDE_TRIALS", "DELTA_TRIALS", "NO_BED_TRIALS", "crude_guess", "no_bed_guess", "shooting_guess",
            "guess_S", "coupled_guess"]
@@ -100,7 +100,7 @@ def coupled_guess(prob: FastLayerProblem, x, Yf, delta, S):
 
     The pressure row is integrated from the interface with p' = -nu u^2/r on
     the guess (starting at 1), the bed rows upward from the fixed wall
-    (:func:`granflow.solvers.bvp_bed.bed_region_guess`). None if that fails.
+    (:func:`granflow.solvers.bvp.bed.bed_region_guess`). None if that fails.
     """
     sc = prob.scene
     y = prob.y_of(x, delta)

@@ -27,7 +27,7 @@ has mu = (sigma - b + a)/(sigma - b - a) outside the unit circle exactly when
 Re sigma > b, so its largest-magnitude eigenvalues are those right of the
 line Re sigma = b, found independently of the ladder; the two sets are
 compared and the agreement reported. The sparse path is in
-:mod:`granflow.studies.eigen_sparse`.
+:mod:`granflow.solvers.linalg.eigen_sparse`.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 
-from ..physics.material import check_range
+from ...physics.material import check_range
 from .eigen_sparse import sparse_rightmost
 
 log = logging.getLogger(__name__)

@@ -38,10 +38,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..physics.material import check_range
-from ..solvers.bvp import solve_bvp
-from ..solvers.options import DEFAULT_DX_FINE
-from ..solvers.result import SteadyState
+from ...physics.material import check_range
+from ...solvers.bvp.solve import solve_bvp
+from ...solvers.options import DEFAULT_DX_FINE
+from ...solvers.result import SteadyState
 
 log = logging.getLogger(__name__)
 
@@ -155,7 +155,7 @@ def fv_state(state: SteadyState, *, dx_fine: float | None = None,
     dx_fine, fine_depth : float, optional
         See :func:`fitted_mesh`.
     """
-    from ..solvers.transient import solve_transient
+    from ...solvers.transient import solve_transient
 
     mesh = fitted_mesh(state.delta, dx_fine, fine_depth)
     attempts = []

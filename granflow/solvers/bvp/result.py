@@ -13,11 +13,11 @@ import time
 
 import numpy as np
 
-from ..scenes.base import Scene
+from ...scenes.base import Scene
 from .bed_profiles import bed_state, no_fast_flow_state
-from .bvp_bed import coupled_bed_profiles
-from .bvp_problem import FastLayerProblem
-from .result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
+from .bed import coupled_bed_profiles
+from .problem import FastLayerProblem
+from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 
 __all__ = ["assemble", "no_fast_flow_result", "failure", "status_of"]
 

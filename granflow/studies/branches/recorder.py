@@ -2,7 +2,7 @@
 
 :class:`Recorder` gives each point in the range its stability verdict (once,
 or read back from the file's log), reports it to the callback and writes it
-to the ``out`` file through its :class:`~granflow.studies.journal.Journal`.
+to the ``out`` file through its :class:`~granflow.studies.branches.journal.Journal`.
 """
 
 from __future__ import annotations
@@ -15,10 +15,10 @@ from typing import Callable
 
 import numpy as np
 
-from ..scenes.base import Scene
+from ...scenes.base import Scene
 from .continuation import Point, Tracer
 from .journal import MISSING, Journal
-from .stability import point_stability
+from ..stability.verdicts import point_stability
 
 __all__ = ["Recorder", "signature", "open_journal"]
 

@@ -37,7 +37,7 @@ not a dependency of granflow)::
     from dask.distributed import Client
     client = Client("scheduler-address:8786")        # or Client() for a local cluster
     with client.get_executor(pure=False) as ex:
-        granflow.studies.sweep(func, points, out="grid.csv", executor=ex)
+        granflow.sweep(func, points, out="grid.csv", executor=ex)
 
 The file is written by the process that calls :func:`sweep`, never by the
 workers, so the workers need no shared file system. Dask reruns a task whose
@@ -61,8 +61,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable
 
-from ..physics.material import check_range
-from .sweep_io import Writer, canonical, identity, keyed_by_point, load, open_format, plain
+from ...physics.material import check_range
+from .io import Writer, canonical, identity, keyed_by_point, load, open_format, plain
 
 log = logging.getLogger(__name__)
 

@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from ..scenes.base import Scene
-from ..solvers.result import STATUS_SUCCESS, _num
+from ...scenes.base import Scene
+from ...solvers.result import STATUS_SUCCESS, _num
 
 __all__ = ["Fold", "Onset", "Branch"]
 

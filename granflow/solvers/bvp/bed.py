@@ -23,9 +23,9 @@ from dataclasses import replace
 import numpy as np
 from scipy.integrate import solve_bvp, solve_ivp
 
-from ..physics import bed_equations, closures
-from ..physics.bed import bed_velocity_prefactor
-from ..scenes.base import Scene
+from ...physics import bed_equations, closures
+from ...physics.bed import bed_velocity_prefactor
+from ...scenes.base import Scene
 
 __all__ = ["Finite", "centrifugal_bed_alone", "coupled_bed_profiles", "uniform_counterpart",
            "bed_region_guess", "wall_closure"]

@@ -16,8 +16,8 @@ import math
 
 import numpy as np
 
-from ..physics.material import check_range
-from ..scenes.base import Scene
+from ...physics.material import check_range
+from ...scenes.base import Scene
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +52,7 @@ def reachable_states(scene: Scene, *, hot_factor: float = 10.0, neighbours=None,
     -------
     dict of start name -> dict(delta, S, success, message)
     """
-    from ..solvers.transient import TransientModel, solve_transient
+    from ...solvers.transient import TransientModel, solve_transient
     check_range("hot_factor", hot_factor, 1.0, 1e6)
     starts = {"rest": None}
     model = TransientModel(scene)
@@ -93,7 +93,7 @@ def ramp(scene: Scene, V_low: float, V_high: float, n: int = 25, **options) -> d
     delta_before, delta_after) where delta changed by more than a third of its
     larger value) and ``all_converged``.
     """
-    from ..solvers.transient import solve_transient
+    from ...solvers.transient import solve_transient
     V_low = check_range("V_low", V_low, 0.0, math.inf)
     V_high = check_range("V_high", V_high, V_low, math.inf)
     n = int(check_range("n", n, 2, 1000, False, False))

@@ -1,4 +1,4 @@
-"""The sparse path of :func:`granflow.studies.eigen.rightmost_eigenvalues`.
+"""The sparse path of :func:`granflow.solvers.linalg.eigen.rightmost_eigenvalues`.
 
 Shift-invert Arnoldi finds the eigenvalues *nearest* its shift, so a shift at
 0 returns the slowest modes, not the fastest-growing ones. The shifts here

@@ -26,7 +26,7 @@ import json
 import logging
 import os
 
-from .sweep_io import crc, replace_file
+from ..sweeps.io import crc, replace_file
 
 log = logging.getLogger(__name__)
 

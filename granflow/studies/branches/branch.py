@@ -29,7 +29,7 @@ state is not the delta -> 0 limit of the fast-flow conditions, e.g. with a
 different correlation length at the wall).
 
 With ``stability=True`` (or ``"sharp"``) each point gets the verdict of
-:func:`granflow.studies.stability.point_stability` from the sharp-interface
+:func:`granflow.studies.stability.verdicts.point_stability` from the sharp-interface
 reference (:func:`granflow.solvers.sharp.sharp_stability`, linearised about
 the BVP state, regular at folds); with ``stability="fv"`` from the
 finite-volume model of the transient solver, with its physical mass, on a
@@ -37,12 +37,12 @@ mesh fitted to the point's interface.
 
 Each point can be reported as it is found (``callback=``) and written to a
 file (``out=``) from which a rerun with the same arguments resumes
-(:mod:`granflow.studies.journal`).
+(:mod:`granflow.studies.branches.journal`).
 
-The result objects are in :mod:`granflow.studies.results`, the continuation
-engine (correctors, tracer) in :mod:`granflow.studies.continuation`, the
-refinement of turns in :mod:`granflow.studies.turns`, what happens to each
-point found in :mod:`granflow.studies.recorder`; this module assembles them.
+The result objects are in :mod:`granflow.studies.branches.results`, the continuation
+engine (correctors, tracer) in :mod:`granflow.studies.branches.continuation`, the
+refinement of turns in :mod:`granflow.studies.branches.turns`, what happens to each
+point found in :mod:`granflow.studies.branches.recorder`; this module assembles them.
 """
 
 from __future__ import annotations
@@ -56,18 +56,18 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
-from ..physics.material import check_range
-from ..scenes.base import Scene
-from ..solvers.bed_profiles import onset_velocity
-from ..solvers.bvp import solve_bvp
-from ..scenes.boundaries import DRIVES
-from ..solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
+from ...physics.material import check_range
+from ...scenes.base import Scene
+from ...solvers.bvp.bed_profiles import onset_velocity
+from ...solvers.bvp.solve import solve_bvp
+from ...scenes.boundaries import DRIVES
+from ...solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
 from .continuation import (P_SCALE, PARAMETERS, RANGES, Point, TraceOptions, Tracer, covered,
                            no_fast_branch, onset_extrapolation, seeds_at, trace_curve)
 from .recorder import Recorder, open_journal, signature
 from .results import Branch, Fold, Onset
-from .stability import METHODS as STABILITY_METHODS
-from .stability import point_stability
+from ..stability.verdicts import METHODS as STABILITY_METHODS
+from ..stability.verdicts import point_stability
 from .turns import Turn, refine_turn, turning_indices
 
 log = logging.getLogger(__name__)
@@ -335,7 +335,7 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
         at the end it holds what :meth:`Branch.to_csv` writes, then the log.
         If the file exists (an interrupted or finished run with the same
         arguments) the trace resumes from it: what is in its log is read,
-        not computed again (see :mod:`granflow.studies.journal`); a file
+        not computed again (see :mod:`granflow.studies.branches.journal`); a file
         written with other arguments is refused (ValueError). States read
         back have no profiles (``Branch.states`` holds None for them).
 

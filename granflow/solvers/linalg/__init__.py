@@ -1,0 +1,12 @@
+"""Linear algebra shared by the solvers and the studies: rightmost eigenvalues and finite-difference Jacobians.
+
+It imports nothing of granflow's above :mod:`granflow.physics`, so that both
+the sharp-interface stability (:mod:`granflow.solvers.sharp`) and the studies
+(:mod:`granflow.studies`) can use it without importing upward.
+"""
+
+from .eigen import DENSE_LIMIT, EigenResult, blas_threads, rightmost_eigenvalues
+from .fd_jacobian import central_jacobian, column_colours
+
+__all__ = ["EigenResult", "rightmost_eigenvalues", "blas_threads", "DENSE_LIMIT",
+           "central_jacobian", "column_colours"]
