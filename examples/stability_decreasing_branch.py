@@ -41,8 +41,8 @@ import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 import granflow
-from granflow.studies.stability.fv_states import fv_state
 from granflow.studies.branches.hysteresis import ramp, reachable_states
+from granflow.studies.stability.fv_states import fv_state
 from granflow.studies.stability.verdicts import point_stability, state_stability
 
 # ---- parameters -------------------------------------------------------------------
@@ -163,11 +163,11 @@ for name, scene in ({} if PLOT_ONLY else SCENES).items():
     br = granflow.branch(scene, V_MIN, V_MAX, keep_states=True)
     labels = br.segment_labels()
     at = AtDelta(scene)
-    d_fold = float(minimize_scalar(lambda d: at(d).V, bracket=(0.5 * br.fold_points[0].delta,
+    d_fold = float(minimize_scalar(lambda d, at=at: at(d).V, bracket=(0.5 * br.fold_points[0].delta,
                                    br.fold_points[0].delta, 2 * br.fold_points[0].delta),
                                    method="brent", tol=1e-9).x)
     s_min = [f for f in br.folds if f.kind == "S_min"]
-    d_Smin = float(minimize_scalar(lambda d: at(d).S, bracket=(0.7 * s_min[0].delta,
+    d_Smin = float(minimize_scalar(lambda d, at=at: at(d).S, bracket=(0.7 * s_min[0].delta,
                                    s_min[0].delta, 1.3 * s_min[0].delta),
                                    method="brent", tol=1e-9).x)
     _progress(f"{name}: verdicts of {len(br)} points by both methods and drives")

@@ -7,8 +7,15 @@ Quick use::
     >>> print(res.delta, res.S)  # doctest: +SKIP
 """
 
-from .physics.material import (ANNULAR_PAPER, B_RICHMAN_LIKELY, B_RICHMAN_PRINTED, CITATION,
-                               PLANAR_PAPER, Material, ModelOptions)
+from .physics.material import (
+    ANNULAR_PAPER,
+    B_RICHMAN_LIKELY,
+    B_RICHMAN_PRINTED,
+    CITATION,
+    PLANAR_PAPER,
+    Material,
+    ModelOptions,
+)
 from .scenes import Annular, Planar, Scene, Units
 from .solvers import METHODS, BVPOptions, SteadyState, TransientOptions, solve, solve_bvp
 from .solvers.bvp.bed_profiles import onset_velocity
@@ -30,6 +37,7 @@ def __getattr__(name):
 
 __all__ = ["Material", "ModelOptions", "PLANAR_PAPER", "ANNULAR_PAPER", "B_RICHMAN_LIKELY",
            "B_RICHMAN_PRINTED", "CITATION", "Scene", "Units", "Planar", "Annular", "solve",
-           "solve_bvp", "SteadyState", "METHODS", "BVPOptions", "TransientOptions", "onset_velocity", "solve_transient",
+           "solve_bvp", "SteadyState", "METHODS", "BVPOptions", "TransientOptions", "onset_velocity",
+           "solve_transient",
            "TransientModel", "branch", "Branch", "states_at", "point_stability",
            "state_stability", "sweep", "__version__"]

@@ -83,7 +83,8 @@ def test_planar_bed_eq18_printed_form_where_it_does_not_overflow():
     lam = bed_decay_length(mat)
     h, g, delta, S, T_E = 70.0, 0.5, 3.9, 0.58, 2.7e-3
     C = 5 * math.sqrt(math.pi) * 1.9 / (4 * J_coefficient(0.9))
-    a = lambda y: (1 + 0.6 * g * (h - y)) / (1.2 * g * lam)
+    def a(y):
+        return (1 + 0.6 * g * (h - y)) / (1.2 * g * lam)
     aE = (1 + 0.6 * g * delta) / (1.2 * g * lam)
     y = np.array([20.0, 50.0, 60.0, h - delta])
     printed = C * S * math.sqrt(T_E) / (0.6 * g) * np.exp(aE) * (exp1(a(y)) - exp1(a(0.0)))
@@ -110,7 +111,8 @@ def test_planar_bed_zero_gravity_is_the_limit():
     b = bed.planar_bed_shape(y, 7.0, 70.0, 1e-9, lam)
     assert a == pytest.approx(b, rel=1e-7)
     # g = 0: u' ~ e^{-(yE - y)/(2 lambda)}, shape = 2 lambda (e^{-(yE-y)/(2 lambda)} - e^{-yE/(2 lambda)})
-    assert a == pytest.approx(2 * lam * (np.exp(-(63 - y) / (2 * lam)) - math.exp(-63 / (2 * lam))), rel=1e-13)
+    assert a == pytest.approx(2 * lam * (np.exp(-(63 - y) / (2 * lam)) - math.exp(-63 / (2 * lam))),
+                              rel=1e-13)
 
 
 ANNULAR_CASES = [(50.0, 7.56), (100.0, 8.8), (200.0, 9.8), (500.0, 10.0), (2.0, 0.5), (50.0, 1e-8)]
@@ -155,7 +157,8 @@ def test_annular_bed_eq29_printed_form():
     lam = bed_decay_length(mat)
     h, delta, S, T_E = 50.0, 7.56, 0.52, 3.1e-3
     C = 5 * math.sqrt(math.pi) * 1.7 / (4 * J_coefficient(0.7))
-    Ei = lambda x: -exp1(-x)           # Ei(x) for x < 0
+    def Ei(x):
+        return -exp1(-x)           # Ei(x) for x < 0
     E = math.exp((h + delta) / (2 * lam))
     bracket = (E * Ei(-(h + delta) / (2 * lam)) / (2 * lam) + 1 / (h + delta)
                - E * Ei(-h / lam) / (2 * lam) - math.exp(-(h - delta) / (2 * lam)) / (2 * h))
@@ -180,14 +183,16 @@ def test_bed_temperature_eq17_by_hand():
     assert bed.bed_temperature(60.0, 3e-3, 60.0, 2.0) == pytest.approx(3e-3, rel=1e-15)
     # satisfies (15): T'' = T/lambda^2
     y, hstep = 50.0, 1e-3
-    T = lambda yy: bed.bed_temperature(yy, 3e-3, 60.0, 2.0)
+    def T(yy):
+        return bed.bed_temperature(yy, 3e-3, 60.0, 2.0)
     assert (T(y + hstep) - 2 * T(y) + T(y - hstep)) / hstep ** 2 == pytest.approx(T(y) / 4.0, rel=1e-6)
 
 
 def test_bed_velocity_prefactor_by_hand():
     # C = 5 pi^1/2 (1+e)/(4J); e = 0.9: 5 * 1.7724539 * 1.9 / (4 * 1.1596559) = 16.838312/4.6386235 = 3.6300
     J = 0.95 + math.pi * 3.61 * 1.7 / 91.96
-    assert bed.bed_velocity_prefactor(PLANAR_PAPER) == pytest.approx(5 * math.sqrt(math.pi) * 1.9 / (4 * J), rel=1e-14)
+    assert bed.bed_velocity_prefactor(PLANAR_PAPER) == pytest.approx(5 * math.sqrt(math.pi) * 1.9 / (4 * J),
+                                                                     rel=1e-14)
     assert bed.bed_velocity_prefactor(PLANAR_PAPER) == pytest.approx(16.838312 / 4.6386235, rel=1e-7)
 
 
@@ -222,8 +227,8 @@ def test_scaled_exp1_against_scipy_where_it_does_not_overflow():
         F = bed.scaled_exp1(x)
     assert F == pytest.approx(np.exp(x) * exp1(x), rel=1e-12)
     small = x < 0.5     # where 1 - x e^x E1(x) loses at most a digit
-    assert bed.scaled_exp1_complement(x[small]) == pytest.approx(1 - x[small] * np.exp(x[small]) * exp1(x[small]),
-                                                                 rel=1e-13)
+    expected = 1 - x[small] * np.exp(x[small]) * exp1(x[small])
+    assert bed.scaled_exp1_complement(x[small]) == pytest.approx(expected, rel=1e-13)
 
 
 def test_scaled_exp1_against_asymptotics_up_to_1e8():

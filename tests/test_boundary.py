@@ -7,8 +7,14 @@ import pytest
 
 from granflow.physics import boundary as bc
 from granflow.physics import coefficients
-from granflow.physics.material import (ANNULAR_PAPER, B_RICHMAN_LIKELY, B_RICHMAN_PRINTED,
-                                       PLANAR_PAPER, Material, ModelOptions)
+from granflow.physics.material import (
+    ANNULAR_PAPER,
+    B_RICHMAN_LIKELY,
+    B_RICHMAN_PRINTED,
+    PLANAR_PAPER,
+    Material,
+    ModelOptions,
+)
 
 pytestmark = pytest.mark.usefixtures("fp_raise")   # NumPy floating-point errors raise
 
@@ -108,7 +114,8 @@ def test_bed_energy_flux_eq13_planar_by_hand():
     expected = -2 * 1.222 * math.sqrt(3 * M09 * 0.3 / (math.pi * 1.9516981)) * math.sqrt(2.74e-3)
     assert expected == pytest.approx(-1.222 * 0.9744106 * 0.05234501, rel=1e-6)
     assert bc.bed_energy_flux(p_E, 2.74e-3, 1.9516981, PL) == pytest.approx(expected, rel=1e-13)
-    assert bc.bed_energy_flux(p_E, 2.74e-3, 1.9516981, PL, ModelOptions()) == pytest.approx(expected, rel=1e-13)
+    assert (bc.bed_energy_flux(p_E, 2.74e-3, 1.9516981, PL, ModelOptions())
+            == pytest.approx(expected, rel=1e-13))
 
 
 def test_bed_energy_flux_eq25_annular_by_hand():

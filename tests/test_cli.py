@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import importlib
 import json
@@ -391,7 +392,7 @@ def test_number_parser():
     assert common.number("0.5*pi") == pytest.approx(math.pi / 2)
     assert common.number("pi") == pytest.approx(math.pi)
     for bad in ("abc", "pi/0", "pi/", "1/2", ""):
-        with pytest.raises(Exception):
+        with pytest.raises(argparse.ArgumentTypeError, match="not a number"):
             common.number(bad)
 
 

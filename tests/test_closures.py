@@ -183,7 +183,8 @@ def test_bed_conductivity_factor():
     # bed k = 2 M p / (pi^1/2 T^1/2) = (1+e) times Eq. (5) at the same p, T; "continuous" drops (1+e)
     p, Tb = 1.4, 2e-3
     k5 = cl.conductivity(cl.nu2g0_from_pressure(p, Tb, PL), Tb, PL)
-    assert cl.bed_conductivity(p, Tb, PL) == pytest.approx(2 * M09 * 1.4 / (SQPI * math.sqrt(2e-3)), rel=1e-14)
+    assert cl.bed_conductivity(p, Tb, PL) == pytest.approx(2 * M09 * 1.4 / (SQPI * math.sqrt(2e-3)),
+                                                           rel=1e-14)
     assert cl.bed_conductivity(p, Tb, PL) == pytest.approx(1.9 * k5, rel=1e-13)
     assert cl.bed_conductivity(p, Tb, PL, ModelOptions(bed_flux="continuous")) == pytest.approx(k5, rel=1e-13)
 

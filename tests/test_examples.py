@@ -84,8 +84,9 @@ def _table(section, first_cell, nth=0):
 def test_variants_table_has_every_variant_and_its_methods(quick_report):
     """One row per variant and scene; the transient is named where it accepts the variant."""
     mod, out, text, built = quick_report
-    from granflow.scenes.boundaries import check_layout
     from reporting import variants
+
+    from granflow.scenes.boundaries import check_layout
     section = text.split("## Transcription choices")[1].split("\n## ")[0]
     rows = _table(section, "variant")
     assert [(r[0], r[1]) for r in rows] == [(v.name, k) for v in variants.VARIANTS
@@ -200,11 +201,11 @@ def test_run_planar(monkeypatch, tmp_path):
 def test_siavoshi(monkeypatch, tmp_path):
     ns = _run("siavoshi.py", monkeypatch, tmp_path, main=True, GRANFLOW_METHODS="bvp")
     assert (tmp_path / "fig7_siavoshi.png").stat().st_size > 1000
-    for h, (y, s) in ns["profiles"].items():
+    for _y, s in ns["profiles"].values():
         assert s[-1] == pytest.approx(1.0)          # u = u_E at the moving plane
         assert abs(s[0]) < 1e-12                     # no slip at the fixed plane
         assert np.all(np.diff(s) > 0)
-    for (h, method), res in ns["solutions"].items():
+    for (h, _method), res in ns["solutions"].items():
         assert res.success and res.delta == 0.0      # no fast flow, as the paper expects
         y, s = ns["profiles"][h]
         assert np.allclose(np.interp(y, res.y, res.u / res.u[-1]), s, atol=1e-3)

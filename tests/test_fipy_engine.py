@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 import granflow
 from granflow.cli import main as cli_main
 from granflow.scenes import Annular, Planar

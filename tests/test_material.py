@@ -5,9 +5,16 @@ import math
 import pytest
 
 import granflow
-from granflow.physics.material import (ANNULAR_PAPER, B_RICHMAN_LIKELY, B_RICHMAN_PRINTED,
-                                       PLANAR_PAPER, PSI_SINGULAR, Material, ModelOptions,
-                                       check_range)
+from granflow.physics.material import (
+    ANNULAR_PAPER,
+    B_RICHMAN_LIKELY,
+    B_RICHMAN_PRINTED,
+    PLANAR_PAPER,
+    PSI_SINGULAR,
+    Material,
+    ModelOptions,
+    check_range,
+)
 
 pytestmark = pytest.mark.usefixtures("fp_raise")   # NumPy floating-point errors raise
 
@@ -17,7 +24,8 @@ def test_paper_sets_are_those_of_sections_2_3_and_3_3():
     assert (PLANAR_PAPER.e, PLANAR_PAPER.eps, PLANAR_PAPER.nu_c, PLANAR_PAPER.nu_E) == (0.9, 0.7, 0.587, 0.58)
     assert PLANAR_PAPER.psi == pytest.approx(math.pi / 6, rel=1e-15)
     # Section 3.3: e = 0.7, eps = 0.5, same nu_c, nu_E, psi.
-    assert (ANNULAR_PAPER.e, ANNULAR_PAPER.eps, ANNULAR_PAPER.nu_c, ANNULAR_PAPER.nu_E) == (0.7, 0.5, 0.587, 0.58)
+    A = ANNULAR_PAPER
+    assert (A.e, A.eps, A.nu_c, A.nu_E) == (0.7, 0.5, 0.587, 0.58)
     assert ANNULAR_PAPER.psi == pytest.approx(math.pi / 6, rel=1e-15)
     assert granflow.CITATION
 

@@ -9,8 +9,16 @@ import pytest
 import granflow
 from granflow import solve_bvp
 from granflow.solvers.linalg.eigen import rightmost_eigenvalues
-from granflow.solvers.sharp import (SharpModel, build_layout, chebyshev, initial_state,
-                                    linearise, newton, sharp_stability, wall_values)
+from granflow.solvers.sharp import (
+    SharpModel,
+    build_layout,
+    chebyshev,
+    initial_state,
+    linearise,
+    newton,
+    sharp_stability,
+    wall_values,
+)
 
 PLANAR = granflow.Planar(h=70, g=0.05)
 ANNULAR = granflow.Annular(h=50)
@@ -35,7 +43,7 @@ def test_layout_follows_the_interface():
     assert kinds[-1] == "fast" and kinds.count("fast") == 1 and kinds[0] == "bed"
     ends = [d.ends(lay.yI0) for d in lay.domains]
     assert ends[0][0] == 0.0 and ends[-1][1] == pytest.approx(70.0)
-    for (a0, b0), (a1, b1) in zip(ends[:-1], ends[1:]):
+    for (_a0, b0), (a1, _b1) in zip(ends[:-1], ends[1:]):
         assert b0 == pytest.approx(a1)
     # moving y_I by 0.1 moves the interface and the layers above the deepest one, not the walls
     moved = [d.ends(lay.yI0 + 0.1) for d in lay.domains]

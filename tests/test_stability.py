@@ -4,8 +4,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from granflow.studies.stability.verdicts import (finite_difference_jacobian, linear_stability,
-                                        nonlinear_growth_rate)
+from granflow.studies.stability.verdicts import (
+    finite_difference_jacobian,
+    linear_stability,
+    nonlinear_growth_rate,
+)
 
 
 class Toy:
@@ -167,6 +170,7 @@ def test_fitted_mesh_follows_delta_and_places_the_interface():
 def test_a_neighbouring_state_does_not_match():
     """Issue 9: a solve that ends at delta = 0.204 from annular delta = 0.16 is not that state."""
     from types import SimpleNamespace
+
     from granflow.studies.stability.fv_states import fitted_mesh, matches
     ref = SimpleNamespace(delta=0.16, S=0.5142)
     dx = fitted_mesh(0.16).dx_fine
@@ -211,8 +215,8 @@ def test_fv_check_resolution_compares_rates(lower_state):
 
 def test_fv_sparse_and_dense_eigenvalues_agree_on_the_model(lower_state):
     """The sparse shift ladder on the finite-volume pencil gives the dense rate."""
-    from granflow.solvers.transient import jacobian
     from granflow.solvers.linalg.eigen import rightmost_eigenvalues
+    from granflow.solvers.transient import jacobian
     from granflow.studies.stability.fv_states import fv_state
     from granflow.studies.stability.verdicts import model_of
     fv = fv_state(lower_state)
@@ -263,6 +267,7 @@ def test_fv_state_at_the_minimum_of_S_falls_back_to_the_velocity_drive():
 def test_central_jacobian_of_a_known_map():
     """Coloured central differences reproduce an analytic sparse Jacobian."""
     import scipy.sparse as sp
+
     from granflow.solvers.linalg.fd_jacobian import central_jacobian, column_colours
     n = 40
     rng = np.random.default_rng(1)

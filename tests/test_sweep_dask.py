@@ -6,7 +6,7 @@ import os
 import signal
 import time
 
-import distributed          # in the test extra: this test runs, never skips
+import distributed  # in the test extra: this test runs, never skips
 import pytest
 
 from granflow.studies import grid, read_sweep, sweep

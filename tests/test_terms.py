@@ -18,8 +18,17 @@ from fipy import CentralDifferenceConvectionTerm, DiffusionTerm, ImplicitSourceT
 
 from granflow.physics import closures
 from granflow.scenes import Annular, Planar
-from granflow.solvers.transient import (BedSink, Dissipation, EnergyFlux, StressFlux, Term,
-                                        TransientModel, WallSlip, default_mesh, solve_transient)
+from granflow.solvers.transient import (
+    BedSink,
+    Dissipation,
+    EnergyFlux,
+    StressFlux,
+    Term,
+    TransientModel,
+    WallSlip,
+    default_mesh,
+    solve_transient,
+)
 from granflow.solvers.transient.discrete import log_mean_exp
 from granflow.solvers.transient.fipy_terms import FipyAssembly
 

@@ -14,8 +14,8 @@ import pytest
 import granflow
 from granflow.physics import boundary, closures
 from granflow.scenes import Annular, Planar
-from granflow.solvers.diagnostics import check_invariants
 from granflow.solvers.bvp.fast_layer import FastLayer
+from granflow.solvers.diagnostics import check_invariants
 from granflow.solvers.transient import TransientModel, solve_transient
 from granflow.solvers.transient.mesh import default_mesh
 

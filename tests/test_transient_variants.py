@@ -85,8 +85,8 @@ def test_the_fipy_engine_refuses_a_variant_by_name(opts):
 def test_coloured_jacobian_equals_column_by_column(scene):
     """The pressure unknowns, the local kinetic bed and the fixed wall's Richman conditions
     keep the Jacobian banded: the coloured one equals the column-by-column one."""
-    from granflow.solvers.transient.mesh import default_mesh
     from granflow.solvers.transient.coloured_jacobian import _fd_steps, jacobian
+    from granflow.solvers.transient.mesh import default_mesh
     res = solve_transient(scene, dx_fine=0.25 if scene.h > 5 else None)
     m = TransientModel(scene, default_mesh(scene, fine_depth=res.info["fine_depth"],
                                            dx_fine=res.info["dx_fine"]))

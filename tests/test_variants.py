@@ -15,7 +15,8 @@ from scipy.special import expn
 
 import granflow
 from granflow import Annular, ModelOptions, Planar
-from granflow.physics import bed, boundary, closures as cl
+from granflow.physics import bed, boundary
+from granflow.physics import closures as cl
 from granflow.physics.material import ANNULAR_PAPER, PLANAR_PAPER
 from granflow.solvers.diagnostics import check_invariants
 

@@ -32,6 +32,7 @@ import os
 import pathlib
 import statistics
 import time
+from functools import partial
 
 import granflow as gf
 from granflow.studies import branch, states_at
@@ -58,10 +59,10 @@ def bench_verdicts(methods, repeat):
         for V in POINTS[kind]:
             states = [s for s in states_at(scene.with_V(V)) if s.delta > 0]
             st = min(states, key=lambda s: s.delta) if V < 0.5 else max(states, key=lambda s: s.delta)
-            t_bvp, _ = _best(lambda: gf.solve_bvp(scene.with_V(V)), repeat)
+            t_bvp, _ = _best(partial(gf.solve_bvp, scene.with_V(V)), repeat)
             for method in methods:
                 for drive in ("velocity", "stress"):
-                    dt, v = _best(lambda: point_stability(st, method=method, drive=drive), repeat)
+                    dt, v = _best(partial(point_stability, st, method=method, drive=drive), repeat)
                     rows.append(dict(scene=kind, V=V, delta=float(st.delta),
                                      segment=st.info.get("segment"), method=method, drive=drive,
                                      seconds=dt, bvp_seconds=t_bvp, ratio_to_bvp=dt / t_bvp,
@@ -71,7 +72,7 @@ def bench_verdicts(methods, repeat):
 
 
 def bench_branch(scene, V_min, V_max, max_step, repeat, method):
-    dt, b = _best(lambda: branch(scene, V_min, V_max, max_step=max_step,
+    dt, b = _best(partial(branch, scene, V_min, V_max, max_step=max_step,
                                  stability=method or False), repeat)
     n_fast = int((b.branch >= 1).sum())
     return dict(scene=scene.kind, method=method, V_min=V_min, V_max=V_max, max_step=max_step,

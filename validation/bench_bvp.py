@@ -36,6 +36,7 @@ import pstats
 import statistics
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +66,7 @@ def _timed(fn):
 def bench_cold(scene, repeats):
     times, res = [], None
     for _ in range(repeats):
-        dt, res = _timed(lambda: granflow.solve(scene))
+        dt, res = _timed(partial(granflow.solve, scene))
         times.append(dt)
     return times, res
 
@@ -74,7 +75,7 @@ def bench_warm(scene, base, repeats, **opts):
     target = scene.with_V(scene.V * 1.01)
     times, res = [], None
     for _ in range(repeats):
-        dt, res = _timed(lambda: granflow.solve(target, guess=base, **opts))
+        dt, res = _timed(partial(granflow.solve, target, guess=base, **opts))
         times.append(dt)
     return times, res
 
@@ -113,7 +114,7 @@ def bench_tolerance(scene, base, repeats):
         times, r = bench_warm(scene, base, repeats, tol=tol)
         cold_times, c = [], None
         for _ in range(max(1, repeats // 4)):
-            dt, c = _timed(lambda: granflow.solve(target, tol=tol))
+            dt, c = _timed(partial(granflow.solve, target, tol=tol))
             cold_times.append(dt)
         out.append(dict(tol=tol, warm_ms=1e3 * statistics.median(times), nodes=r.info.get("nodes"),
                         success=bool(r.success),
@@ -201,7 +202,8 @@ def main(argv=None) -> int:
     for name, d in report["scenes"].items():
         rs = d["sweep_resampled_warm_start"]
         print(f"{name:8s} {d['cold']['ms']:9.1f} {d['warm']['ms']:9.1f} {d['sweep']['ms_per_point']:12.1f} "
-              f"{d['sweep']['converged']:>5d}/{SWEEP_POINTS:<4d} {d['cold']['nodes']!s:>10s}/{d['sweep']['max_nodes']:<10d}"
+              f"{d['sweep']['converged']:>5d}/{SWEEP_POINTS:<4d} "
+              f"{d['cold']['nodes']!s:>10s}/{d['sweep']['max_nodes']:<10d}"
               f" {rs['ms_per_point']:22.1f} {rs['max_nodes']:>6d}")
     print("load average before/after:", report["environment"]["load_average_before"],
           report["environment"]["load_average_after"])
@@ -212,7 +214,8 @@ def main(argv=None) -> int:
         for row in d["tolerance"]["rows"]:
             print(f"{name:8s} {row['tol']:7.0e} {row['warm_ms']:9.1f} {row['nodes']!s:>6s} "
                   f"{row['delta_rel_error']:10.2e} {row['S_rel_error']:9.2e} {row['cold_ms']:9.1f} "
-                  f"{row['cold_nodes']!s:>6s} {row['cold_delta_rel_error']:10.2e} {row['cold_S_rel_error']:9.2e}")
+                  f"{row['cold_nodes']!s:>6s} {row['cold_delta_rel_error']:10.2e} "
+                  f"{row['cold_S_rel_error']:9.2e}")
     worst = max(d["warm"]["ms"] for d in report["scenes"].values())
     report["warm_within_target"] = worst <= TARGET_WARM_MS
     print(f"\nworst warm solve {worst:.1f} ms (target <= {TARGET_WARM_MS:.0f} ms): "

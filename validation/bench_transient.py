@@ -41,6 +41,7 @@ import math
 import os
 import sys
 import time
+from functools import partial
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -51,10 +52,14 @@ sys.path.insert(0, os.path.dirname(HERE))
 import granflow  # noqa: E402
 from granflow.scenes import Annular, Planar  # noqa: E402
 from granflow.solvers.bvp.bed_profiles import bed_profiles, no_fast_flow_state  # noqa: E402
-from granflow.solvers.bvp.solve import solve_bvp  # noqa: E402
 from granflow.solvers.bvp.fast_layer import FastLayer  # noqa: E402
-from granflow.solvers.transient import TransientModel, default_mesh, solve_transient  # noqa: E402
-from granflow.solvers.transient import coloured_jacobian, stepping  # noqa: E402
+from granflow.solvers.bvp.solve import solve_bvp  # noqa: E402
+from granflow.solvers.transient import (  # noqa: E402  # noqa: E402
+    TransientModel,
+    coloured_jacobian,
+    default_mesh,
+    solve_transient,
+)
 from granflow.solvers.transient.fipy_terms import FipyAssembly  # noqa: E402
 
 RESULTS = os.path.join(HERE, "results", "transient_benchmark.json")
@@ -149,13 +154,13 @@ def reference(sc):
     then leaves for its own solution.
     """
     try:
-        ref, t = timed(lambda: solve_bvp(sc))
+        ref, t = timed(partial(solve_bvp, sc))
     except ValueError:
         ref, t = None, math.nan
     if ref is not None and ref.success:
         return ref, t, "cold"
     start = solve_transient(sc, dx_fine=0.0025)
-    ref, t = timed(lambda: solve_bvp(sc, guess=start))
+    ref, t = timed(partial(solve_bvp, sc, guess=start))
     return ref, t, "from a fine transient state"
 
 
@@ -163,8 +168,8 @@ def run_sweep(quick):
     rows = []
     for label, sc in sweep_cases(quick):
         ref, t_bvp, ref_start = reference(sc)
-        res, t_fv = timed(lambda: solve_transient(sc))
-        fp, t_fp = timed(lambda: solve_transient(sc, engine="fipy"))
+        res, t_fv = timed(partial(solve_transient, sc))
+        fp, t_fp = timed(partial(solve_transient, sc, engine="fipy"))
         e = errors(res, ref) if res.success and ref.success else {}
         ef = errors(fp, ref) if fp.success and ref.success else {}
         same = bool(fp.success and res.success and fp.info["n_cells"] == res.info["n_cells"]
@@ -207,11 +212,11 @@ def run_convergence(quick):
         pts, fipy_pts = [], []
         for r in levels:
             kw = dict(refined(r), dx_max=min(lam / r, 4 * lam), tol=1e-11)
-            res, t = timed(lambda: solve_transient(sc, **kw))
+            res, t = timed(partial(solve_transient, sc, **kw))
             e = errors(res, ref)
             pts.append(dict(level=r, dx_fine=kw["dx_fine"], n_cells=res.info["n_cells"],
                             success=bool(res.success), seconds=t, **{f"err_{k}": v for k, v in e.items()}))
-            fp, t = timed(lambda: solve_transient(sc, engine="fipy", **kw))
+            fp, t = timed(partial(solve_transient, sc, engine="fipy", **kw))
             e = errors(fp, ref)
             fipy_pts.append(dict(level=r, dx_fine=kw["dx_fine"], n_cells=fp.info["n_cells"],
                                  success=bool(fp.success), seconds=t, sweeps=fp.info["sweeps"],
@@ -233,7 +238,7 @@ def run_work_precision(conv):
         ref = solve_bvp(sc, tol=1e-11, max_nodes=400000)
         bvp_pts = []
         for tol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
-            res, t = timed(lambda: solve_bvp(sc, tol=tol), repeat=2)
+            res, t = timed(partial(solve_bvp, sc, tol=tol), repeat=2)
             bvp_pts.append(dict(tol=tol, seconds=t, err_S=abs(res.S / ref.S - 1.0),
                                 err_delta=abs(res.delta - ref.delta), success=bool(res.success)))
         fv_pts = [dict(dx_fine=p["dx_fine"], seconds=p["seconds"], err_S=p["err_S"],
@@ -269,17 +274,17 @@ def run_speed(repeat):
         best = dict(numpy=math.inf, fipy=math.inf, bvp=math.inf)
         cold = fp = None
         for _ in range(repeat):           # alternated, so that the load hits all three alike
-            cold, t = timed(lambda: solve_transient(sc))
+            cold, t = timed(partial(solve_transient, sc))
             best["numpy"] = min(best["numpy"], t)
-            fp, t = timed(lambda: solve_transient(sc, engine="fipy"))
+            fp, t = timed(partial(solve_transient, sc, engine="fipy"))
             best["fipy"] = min(best["fipy"], t)
-            _, t = timed(lambda: solve_bvp(sc))
+            _, t = timed(partial(solve_bvp, sc))
             best["bvp"] = min(best["bvp"], t)
         near = solve_transient(sc.with_V(V_near))
-        warm, t_warm = timed(lambda: solve_transient(sc, initial=near), repeat=repeat)
+        warm, t_warm = timed(partial(solve_transient, sc, initial=near), repeat=repeat)
         near_bvp = solve_bvp(sc.with_V(V_near))
-        warm_b, t_warm_b = timed(lambda: solve_transient(sc, initial=near_bvp), repeat=repeat)
-        fp_warm, t_fp_warm = timed(lambda: solve_transient(sc, engine="fipy", initial=near),
+        warm_b, t_warm_b = timed(partial(solve_transient, sc, initial=near_bvp), repeat=repeat)
+        fp_warm, t_fp_warm = timed(partial(solve_transient, sc, engine="fipy", initial=near),
                                    repeat=repeat)
         out.append(dict(scene=sc.kind, V=sc.V, from_rest_s=best["numpy"],
                         steps_from_rest=cold.info["steps"],
@@ -316,7 +321,7 @@ def run_skips():
     t_skip = per_call(m)
     frac_fast = float(np.mean(m.evaluate(x).fast_frac > 0))
     # coloured Jacobian against one residual per column
-    _, t_col = timed(lambda: coloured_jacobian.jacobian(m, x), repeat=3)
+    _, t_col = timed(partial(coloured_jacobian.jacobian, m, x), repeat=3)
     R0 = m.residual(x)
 
     def dense():
@@ -341,13 +346,14 @@ def run_skips():
     # Jacobian reuse in the pseudo-time steps (default: refreshed every 3 steps or when
     # the residual stops falling) against a fresh Jacobian every step
     import functools
+
     import granflow.solvers.transient.solve as solve_mod
     orig = solve_mod.pseudo_transient
     lag = {}
     for age in (1, 3):
         solve_mod.pseudo_transient = functools.partial(orig, jac_age=age)
         try:
-            r, t = timed(lambda: solve_transient(sc), repeat=3)
+            r, t = timed(partial(solve_transient, sc), repeat=3)
         finally:
             solve_mod.pseudo_transient = orig
         lag[age] = (t, r.info["steps"], r.info["residual_calls"], r.S)
@@ -368,7 +374,7 @@ def run_physical():
     out = []
     for sc in (Planar(h=70, V=2.0, g=0.05), Annular(h=50, V=2.5)):
         a = solve_transient(sc)
-        b, t = timed(lambda: solve_transient(sc, mode="physical"))
+        b, t = timed(partial(solve_transient, sc, mode="physical"))
         out.append(dict(scene=sc.kind, seconds=t, success=bool(b.success), steps=b.info["steps"],
                         physical_steps=b.info["physical_steps"], physical_time=b.info["physical_time"],
                         delta_diff=abs(a.delta - b.delta), S_diff=abs(b.S / a.S - 1.0)))
@@ -421,7 +427,8 @@ def report(out):
               f"{'lnT':>9s} {'sec':>6s} {'fipy sec':>8s} {'sweeps':>6s} {'fipy S_err':>10s}")
         for p, q in zip(c["points"], c["fipy_points"]):
             print(f"  {p['dx_fine']:8.4f} {p['n_cells']:6d} {p['err_delta']:9.2e} {p['err_S']:9.2e} "
-                  f"{p['err_u_fast']:9.2e} {p['err_u_bed']:9.2e} {p['err_lnT_fast']:9.2e} {p['seconds']:6.2f} "
+                  f"{p['err_u_fast']:9.2e} {p['err_u_bed']:9.2e} {p['err_lnT_fast']:9.2e} "
+                  f"{p['seconds']:6.2f} "
                   f"{q['seconds']:8.2f} {q['sweeps']:6d} {q['err_S']:10.2e}")
         print("  fitted orders: " + ", ".join(f"{k} {v:.2f}" for k, v in c["orders"].items()))
     print("\nWork-precision (error in S): time at equal error")
@@ -434,18 +441,22 @@ def report(out):
                   f"FiPy engine {fmt(a['fipy_s'])} ({a['fipy_sweeps']} sweeps)")
     print("\nSpeed at the default resolution (best of the alternated repeats)")
     for s in out["speed"]:
-        print(f"{s['scene']} V={s['V']:g}: from rest NumPy {s['from_rest_s']:.3f}s ({s['steps_from_rest']} steps, "
+        print(f"{s['scene']} V={s['V']:g}: from rest NumPy {s['from_rest_s']:.3f}s "
+              f"({s['steps_from_rest']} steps, "
               f"{s['n_cells']} cells), FiPy {s['fipy_from_rest_s']:.2f}s ({s['fipy_steps']} steps, "
-              f"{s['fipy_sweeps']} sweeps, {s['fipy_ms_per_sweep']:.1f} ms per sweep), BVP {s['bvp_s']:.3f}s; "
+              f"{s['fipy_sweeps']} sweeps, {s['fipy_ms_per_sweep']:.1f} ms per sweep), "
+              f"BVP {s['bvp_s']:.3f}s; "
               f"FiPy/NumPy {s['fipy_over_numpy']:.0f}x, FiPy/BVP {s['fipy_over_bvp']:.0f}x, "
-              f"NumPy/BVP {s['numpy_over_bvp']:.2f}x; warm from V-0.1: NumPy {s['warm_from_transient_s']:.3f}s "
+              f"NumPy/BVP {s['numpy_over_bvp']:.2f}x; "
+              f"warm from V-0.1: NumPy {s['warm_from_transient_s']:.3f}s "
               f"({s['steps_warm']} steps), FiPy {s['fipy_warm_from_transient_s']:.2f}s "
               f"({s['fipy_sweeps_warm']} sweeps); warm from BVP {s['warm_from_bvp_s']:.3f}s "
               f"({s['steps_warm_bvp']} steps)")
     k = out["skips"]
     print(f"\nSkips: residual {k['residual_fast_cells_only_ms']:.3f} ms with fast closures only in "
           f"fast cells ({100 * k['fast_cell_fraction']:.0f}% of {k['n_cells']}); Jacobian coloured "
-          f"{k['jacobian_coloured_ms']:.1f} ms vs column by column {k['jacobian_column_by_column_ms']:.0f} ms "
+          f"{k['jacobian_coloured_ms']:.1f} ms vs column by column "
+          f"{k['jacobian_column_by_column_ms']:.0f} ms "
           f"(max rel. difference {k['jacobian_max_relative_difference']:.1e}); the same residual by the FiPy "
           f"assembly {k['fipy_assembly_residual_ms']:.1f} ms")
     print(f"Jacobian reuse: from rest {k['jacobian_lagged_s']:.3f}s ({k['jacobian_lagged_steps']} steps, "

@@ -46,9 +46,9 @@ from scipy.optimize import brentq, minimize_scalar
 import granflow
 from granflow import solve_bvp
 from granflow.scenes.boundaries import DRIVES
+from granflow.solvers.linalg.eigen import rightmost_eigenvalues
 from granflow.solvers.sharp import linearise, sharp_stability
 from granflow.studies import point_stability
-from granflow.solvers.linalg.eigen import rightmost_eigenvalues
 
 RESULTS = pathlib.Path(__file__).resolve().parent / "results" / "sharp_convergence.json"
 BVP_TOL = 1e-10
@@ -138,7 +138,8 @@ def parity_crossing(br: Branch, drive, lo, hi, n=24, tol=1e-7):
 
 def leading_crossing(br: Branch, drive, lo, hi, n=24):
     """Where the leading rate changes sign between delta = lo and hi (brentq), or None."""
-    f = lambda d: sharp_stability(br.at(d), drive=drive, n=n, k=2, vectors=False).growth_rate
+    def f(d):
+        return sharp_stability(br.at(d), drive=drive, n=n, k=2, vectors=False).growth_rate
     flo, fhi = f(lo), f(hi)
     if flo * fhi > 0:
         return dict(found=False, rate_lo=flo, rate_hi=fhi)
@@ -180,8 +181,8 @@ def fv_rates(st, sharp, dxs, factors=(1.0, 0.25, 1.0 / 16)):
       Jacobian and with central differences; at 0.003125 it has more than 2500
       unknowns (the sparse eigen-solver).
     """
-    from granflow.solvers.transient import jacobian, solve_transient
     from granflow.solvers.linalg.fd_jacobian import central_jacobian
+    from granflow.solvers.transient import jacobian, solve_transient
     from granflow.studies.stability.fv_states import fitted_mesh
     from granflow.studies.stability.verdicts import model_of
     out = []
@@ -226,7 +227,7 @@ def fv_rates(st, sharp, dxs, factors=(1.0, 0.25, 1.0 / 16)):
     return out
 
 
-def sawtooth(st, sharp, k=8, fractions=np.arange(0.0, 1.0, 0.1)):
+def sawtooth(st, sharp, k=8, fractions=tuple(0.1 * i for i in range(10))):
     """FV rate against where the interface sits in its cell: spacing delta / (k + f)."""
     from granflow.solvers.transient import solve_transient
     from granflow.studies.stability.fv_states import CELLS_BELOW
@@ -280,7 +281,7 @@ def run(quick=False):
         upper = [(br.V(UPPER_DELTA[kind]), UPPER_DELTA[kind])]
         upper += [(V, br.delta_at_V(V, d_f + 1e-4)) for V in UPPER_V[kind]]
         for seg, pts in (("lower", lower), ("upper", upper)):
-            for V, d in pts:
+            for _V, d in pts:
                 st = br.at(d)
                 tab = convergence_table(st, ns)
                 res["table"].append(dict(segment=seg, V=float(st.V), delta=float(d),

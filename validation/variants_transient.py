@@ -33,7 +33,7 @@ from granflow import Annular, ModelOptions, Planar
 from granflow.solvers.diagnostics import check_invariants
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from variants_bvp import CASES, VARIANTS  # noqa: E402  (the same variants and cases)
+from variants_bvp import CASES, VARIANTS
 
 RESULTS = Path(__file__).resolve().parent / "results" / "variants_transient.json"
 THIN_H = (2.0, 3.0, 5.0, 8.0, 10.0)

@@ -49,7 +49,7 @@ import argparse
 import importlib
 import logging
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 from .. import __version__
 from .common import EXIT_INTERNAL, EXIT_USAGE, ArgumentParser, one_line
@@ -119,7 +119,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:  # noqa: BLE001 - a bug: say so in one line, never a fake result
+    except Exception as exc:
         logging.getLogger(__name__).debug("internal error", exc_info=True)
         print(f"{prog}: internal error ({type(exc).__name__}: {one_line(exc)}); please "
               "report it (run with -vv for the traceback)", file=sys.stderr)

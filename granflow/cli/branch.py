@@ -44,13 +44,22 @@ import os
 import sys
 
 from .. import __version__
-from ..solvers.result import STATUS_SUCCESS
 from ..physics.material import check_range
+from ..solvers.result import STATUS_SUCCESS
 from ..studies.stability.fv_states import fitted_mesh
 from ..studies.stability.verdicts import METHODS as STABILITY_METHODS
 from ..studies.stability.verdicts import SHARP_N
-from .common import (EXIT_NOT_CONVERGED, EXIT_OK, UsageError, add_output_arguments,
-                     add_scene_arguments, number, positive_int, print_json, scene_from_args)
+from .common import (
+    EXIT_NOT_CONVERGED,
+    EXIT_OK,
+    UsageError,
+    add_output_arguments,
+    add_scene_arguments,
+    number,
+    positive_int,
+    print_json,
+    scene_from_args,
+)
 
 __all__ = ["add_parser", "run"]
 

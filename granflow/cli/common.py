@@ -16,7 +16,8 @@ import math
 import os
 import re
 import sys
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 from ..physics.material import MATERIAL_RANGES, ModelOptions
 from ..scenes import SCENES, Scene
@@ -49,7 +50,8 @@ MATERIAL_FLAGS = (
     ("--e", "e", f"coefficient of normal restitution, {_in('e')}"),
     ("--eps", "eps", f"effective coefficient of restitution (friction included), {_in('eps')}"),
     ("--nu-c", "nu_c", f"critical volume fraction, {_in('nu_c')}"),
-    ("--nu-E", "nu_E", f"volume fraction at the fast-flow/bed interface, in ({MATERIAL_RANGES['nu_E'].low:g}, nu_c)"),
+    ("--nu-E", "nu_E", "volume fraction at the fast-flow/bed interface, "
+                       f"in ({MATERIAL_RANGES['nu_E'].low:g}, nu_c)"),
     ("--psi", "psi", "bumpiness of the walls in radians, in (0, pi/2]; accepts e.g. pi/6"),
     ("--B", "B", "Richman's constant of Eq. (11); default pi/(12 sqrt 2), printed 12 pi/sqrt 2"),
 )
@@ -96,7 +98,7 @@ class ArgumentParser(argparse.ArgumentParser):
         # values such as -inf, -nan, -1e5 or -pi/6 are values, not flags
         self._negative_number_matcher = _NEGATIVE_VALUE
 
-    def error(self, message: str):  # noqa: D401 - argparse API
+    def error(self, message: str):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {one_line(message)} "
                               f"(see '{self.prog} --help')\n")
 
@@ -116,7 +118,8 @@ def one_line(text: Any) -> str:
     return " ".join(str(text).split())
 
 
-_PI_FORM = re.compile(r"^\s*([0-9]*\.?[0-9]*(?:[eE][-+]?[0-9]+)?)\s*\*?\s*pi\s*(?:/\s*([0-9]*\.?[0-9]+))?\s*$")
+_PI_FORM = re.compile(r"^\s*([0-9]*\.?[0-9]*(?:[eE][-+]?[0-9]+)?)\s*\*?\s*pi"
+                      r"\s*(?:/\s*([0-9]*\.?[0-9]+))?\s*$")
 
 
 def number(text: str) -> float:

@@ -24,9 +24,19 @@ from dataclasses import fields
 from .. import __version__, solvers
 from ..solvers.options import DEFAULT_DX_FINE, TransientOptions
 from ..solvers.result import SteadyState
-from .common import (EXIT_NOT_CONVERGED, EXIT_OK, UsageError, add_output_arguments,
-                     add_scene_arguments, check_output_path, number, positive_int, print_json,
-                     scalar_items, scene_from_args)
+from .common import (
+    EXIT_NOT_CONVERGED,
+    EXIT_OK,
+    UsageError,
+    add_output_arguments,
+    add_scene_arguments,
+    check_output_path,
+    number,
+    positive_int,
+    print_json,
+    scalar_items,
+    scene_from_args,
+)
 
 __all__ = ["add_parser", "run"]
 

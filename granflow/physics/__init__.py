@@ -6,9 +6,17 @@ modules import in one direction: ``coefficients`` (J, M, the wall factors on
 plain numbers) <- ``material`` <- ``closures`` <- ``boundary`` and ``bed``.
 """
 
-from .material import (ANNULAR_PAPER, B_RICHMAN_LIKELY, B_RICHMAN_PRINTED, CITATION,
-                       PLANAR_PAPER, Material, ModelOptions, check_range)
-from . import coefficients, closures, boundary, bed
+from . import bed, boundary, closures, coefficients
+from .material import (
+                       ANNULAR_PAPER,
+                       B_RICHMAN_LIKELY,
+                       B_RICHMAN_PRINTED,
+                       CITATION,
+                       PLANAR_PAPER,
+                       Material,
+                       ModelOptions,
+                       check_range,
+)
 
 __all__ = ["Material", "ModelOptions", "PLANAR_PAPER", "ANNULAR_PAPER",
            "B_RICHMAN_LIKELY", "B_RICHMAN_PRINTED", "CITATION", "check_range",

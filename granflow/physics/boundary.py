@@ -17,8 +17,13 @@ from __future__ import annotations
 import numpy as np
 
 from . import coefficients
-from .closures import (SQRT_PI, M_coefficient, bed_correlation_length, correlation_length,
-                       kinetic_bed_decay_length)
+from .closures import (
+    SQRT_PI,
+    M_coefficient,
+    bed_correlation_length,
+    correlation_length,
+    kinetic_bed_decay_length,
+)
 from .material import Material, ModelOptions
 
 __all__ = [

@@ -252,7 +252,7 @@ class Material:
                 f"({c:.3g}) for e = {self.e:g}, B = {self.B:g}: allowed psi in (0, pi/2] where "
                 "it is positive (for the paper's sets, outside about 1.11 to 1.27 rad)")
 
-    def replace(self, **changes) -> "Material":
+    def replace(self, **changes) -> Material:
         """Return a copy with some fields changed (validated again)."""
         return replace(self, **changes)
 

@@ -4,10 +4,10 @@
 argument); a new scene is a module of this package and one entry there.
 """
 
+from .annular import Annular
 from .base import Scene, Units
 from .boundaries import Boundary, BumpyWall, ErodibleBed, FixedBumpyWall, MovingBumpyWall
 from .planar import Planar
-from .annular import Annular
 
 #: Scene name -> scene class.
 SCENES = {cls.kind: cls for cls in (Planar, Annular)}

@@ -96,7 +96,7 @@ class Annular(Scene):
 
     @classmethod
     def from_si(cls, d: float, rho_p: float, P: float, V: float, h: float,
-                material: Material = ANNULAR_PAPER, options: ModelOptions | None = None) -> "Annular":
+                material: Material = ANNULAR_PAPER, options: ModelOptions | None = None) -> Annular:
         """Build the scene from SI values: d [m], rho_p [kg/m^3], P [Pa], V [m/s], h [m].
 
         The dimensionless controls are h/d and V (rho_p/P)^1/2.

@@ -258,11 +258,11 @@ class Scene(ABC):
         """Temperature at which nu = nu_E under the local pressure p(y)."""
         return self.interface.temperature(self.pressure(y))
 
-    def with_V(self, V: float) -> "Scene":
+    def with_V(self, V: float) -> Scene:
         """The same scene with another wall velocity."""
         return self.replace(V=V)
 
-    def replace(self, **changes) -> "Scene":
+    def replace(self, **changes) -> Scene:
         """A copy with some constructor arguments changed (validated again)."""
         args = self._args()
         args.update(changes)

@@ -75,7 +75,7 @@ class Planar(Scene):
 
     @classmethod
     def from_si(cls, d: float, rho_p: float, P: float, V: float, h: float, g: float = 9.81,
-                material: Material = PLANAR_PAPER, options: ModelOptions | None = None) -> "Planar":
+                material: Material = PLANAR_PAPER, options: ModelOptions | None = None) -> Planar:
         """Build the scene from dimensional values in SI units.
 
         Parameters

@@ -7,7 +7,8 @@ method means one entry here.
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 from ..scenes.base import Scene
 from .bvp.solve import solve_bvp

@@ -105,7 +105,10 @@ def _regime(res: SteadyState) -> str:
 
 
 def _weight(sc, y):
-    """Weight of the energy balance: r with the curvilinear divergence ((rQ)' = r (s gamma - Gamma)), else 1."""
+    """Weight of the energy balance: r with the curvilinear divergence, else 1.
+
+    With the curvilinear divergence the balance is (rQ)' = r (s gamma - Gamma).
+    """
     kappa = np.asarray(sc.curvature(y), dtype=float)
     if sc.options.shear_rate == "curvilinear" and np.any(kappa != 0):
         return 1.0 / kappa
@@ -167,7 +170,7 @@ def energy_budget(res: SteadyState) -> dict:
         if regime == "bed":
             yf, uf, Tf, pf = with_interface(fast_sel, first=True)
         else:
-            yf, uf, Tf, pf = y, u, T, p
+            yf, _uf, Tf, pf = y, u, T, p
         nu, n2g, s, gamma = local(yf, Tf, pf)
         L = closures.correlation_length(nu, Tf, gamma, m, sc.options)
         wf = _weight(sc, yf) / r_h

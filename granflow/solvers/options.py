@@ -72,7 +72,7 @@ class SolverOptions:
         return {f.name: f.default for f in fields(cls)}
 
     @classmethod
-    def from_kwargs(cls, **options) -> "SolverOptions":
+    def from_kwargs(cls, **options) -> SolverOptions:
         """The options from keyword arguments; an unknown name raises a ValueError listing the allowed."""
         unknown = set(options) - set(cls.names())
         if unknown:

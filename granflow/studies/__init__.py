@@ -1,7 +1,10 @@
-"""Studies built on the solvers: branches of steady states (:mod:`.branches`), their stability (:mod:`.stability`), parameter sweeps (:mod:`.sweeps`)."""
+"""Studies built on the solvers.
 
-from .branches import (PARAMETERS, Branch, Fold, Onset, branch, ramp, reachable_states,
-                       states_at)
+Branches of steady states (:mod:`.branches`), their stability
+(:mod:`.stability`), parameter sweeps (:mod:`.sweeps`).
+"""
+
+from .branches import PARAMETERS, Branch, Fold, Onset, branch, ramp, reachable_states, states_at
 from .stability import linear_stability, nonlinear_growth_rate, point_stability, state_stability
 from .sweeps import SerialExecutor, SweepResult, grid, read_sweep, sweep
 

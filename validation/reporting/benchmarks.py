@@ -36,8 +36,8 @@ def _sweep_table(page: Page, sweep: list[dict]) -> None:
     page.table(["set", "scene", "h", "V", "g", "delta BVP", "delta transient", "|d delta|",
                 "|dS|/S", "NumPy engine [s]", "BVP [s]", "passed", "FiPy |d delta|", "FiPy |dS|/S",
                 "FiPy engine [s]", "FiPy sweeps", "FiPy passed"], rows)
-    n_fipy = sum(bool((r.get("fipy") or {}).get("passed")) and bool((r.get("fipy") or {}).get("same_as_numpy"))
-                 for r in sweep)
+    n_fipy = sum(bool((r.get("fipy") or {}).get("passed"))
+                 and bool((r.get("fipy") or {}).get("same_as_numpy")) for r in sweep)
     page.add(f"{sum(bool(r.get('passed')) for r in sweep)} of {len(sweep)} cases pass with the NumPy "
              f"engine, {n_fipy} of {len(sweep)} with the FiPy engine.\n")
 

@@ -17,8 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import (annular, claims, convergence, external, header, planar, profiles, siavoshi,
-               thin_gap, variants)
+from . import annular, claims, convergence, external, header, planar, profiles, siavoshi, thin_gap, variants
 from .common import HERE, RESULTS, Page, TransientRuns
 
 #: The scripts whose results the report reads, run first by ``--all`` (each
@@ -49,7 +48,7 @@ def run_section(page: Page, name: str, fn, *args, failures: list[str] | None = N
     """
     try:
         return True, fn(page, *args)
-    except Exception as exc:  # noqa: BLE001 - the report states what failed and carries on
+    except Exception as exc:
         sys.stderr.write(f"\nsection '{name}' failed:\n{traceback.format_exc()}\n")
         if failures is not None:
             failures.append(name)

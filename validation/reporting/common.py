@@ -13,11 +13,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import matplotlib.ticker  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import matplotlib.ticker
+import numpy as np
 
-import granflow  # noqa: E402
+import granflow
 
 #: The validation directory (the report, its figures and the results files live there).
 HERE = Path(__file__).resolve().parents[1]
@@ -96,7 +96,7 @@ def ok(res) -> bool:
 
 def written(p: Path) -> str:
     """When a results file was written (its modification time, UTC)."""
-    return _dt.datetime.fromtimestamp(p.stat().st_mtime, _dt.timezone.utc).strftime(
+    return _dt.datetime.fromtimestamp(p.stat().st_mtime, _dt.UTC).strftime(
         "%Y-%m-%d %H:%M UTC")
 
 
@@ -152,7 +152,7 @@ class TransientRuns:
         t = time.perf_counter()
         try:
             r = granflow.solve(scene, method="transient")
-        except Exception as exc:  # noqa: BLE001 - one failed point is reported, not fatal
+        except Exception as exc:
             sys.stderr.write(f"\ntransient solve of {scene!r} raised {type(exc).__name__}: {exc}\n")
             return None
         self.count += 1

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass
+from functools import partial
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -45,9 +46,9 @@ def study(name, sc, dxs, tols, prog) -> Study:
     rows = []
     for dx in dxs:
         try:
-            r, wall = _timed(lambda: granflow.solve(sc, method="transient", dx_fine=dx,
+            r, wall = _timed(partial(granflow.solve, sc, method="transient", dx_fine=dx,
                                                     dx_max=lam * dx / 0.1))
-        except Exception as exc:  # noqa: BLE001 - one failed resolution is reported, not fatal
+        except Exception as exc:
             sys.stderr.write(f"\ntransient dx = {dx} raised {exc}\n")
             r, wall = None, 0.0
         if ok(r):
@@ -56,7 +57,7 @@ def study(name, sc, dxs, tols, prog) -> Study:
         prog.step()
     bvp_rows = []
     for tol in tols:
-        r, wall = _timed(lambda: granflow.solve_bvp(sc, tol=tol))
+        r, wall = _timed(partial(granflow.solve_bvp, sc, tol=tol))
         if ok(r):
             bvp_rows.append(dict(method="bvp", tol=tol, n=r.info.get("nodes"), seconds=wall,
                                  **_errors(r, ref, sc)))

@@ -39,7 +39,7 @@ class FastBranch:
     traced: granflow.Branch
 
     @classmethod
-    def of(cls, b: granflow.Branch) -> "FastBranch":
+    def of(cls, b: granflow.Branch) -> FastBranch:
         sel = b.branch == 1
         states = [s for s, k in zip(b.states or [None] * len(b), sel) if k]
         return cls(b.V[sel], b.delta[sel], b.S[sel], states, b)
@@ -154,7 +154,7 @@ class VSweep:
     transient: list = field(default_factory=list)   # (V, transient result)
 
     @classmethod
-    def compute(cls, scene, V_max: float, Vs, *, quick: bool) -> "VSweep":
+    def compute(cls, scene, V_max: float, Vs, *, quick: bool) -> VSweep:
         """Trace the branch up to V_max and solve at each V of ``Vs``."""
         on = onset_velocity(scene)
         V0, S0 = no_fast_flow_curve(scene, on)

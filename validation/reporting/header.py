@@ -40,7 +40,7 @@ def environment(quick: bool) -> list[tuple[str, str]]:
     vers = [(mod, importlib.import_module(mod).__version__)
             for mod in ("numpy", "scipy", "matplotlib", "fipy")]
     commit = git_commit()
-    now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     load = (", ".join(f"{x:.2f}" for x in os.getloadavg()) if hasattr(os, "getloadavg")
             else "n/a")
     return [("date", now), ("mode", "quick" if quick else "full"),

@@ -17,8 +17,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import granflow
-from granflow import (ANNULAR_PAPER, B_RICHMAN_PRINTED, PLANAR_PAPER, Annular, ModelOptions, Planar,
-                      onset_velocity)
+from granflow import (
+    ANNULAR_PAPER,
+    B_RICHMAN_PRINTED,
+    PLANAR_PAPER,
+    Annular,
+    ModelOptions,
+    Planar,
+    onset_velocity,
+)
 from granflow.physics.bed import planar_scaled_bed_profile
 from granflow.scenes.boundaries import check_layout
 

@@ -20,8 +20,8 @@ from scipy.integrate import solve_ivp
 from ...physics import closures
 from ...physics.bed import bed_velocity_prefactor
 from ...scenes.base import Scene
-from .bed_profiles import no_fast_flow_state
 from .bed import bed_region_guess
+from .bed_profiles import no_fast_flow_state
 from .problem import FastLayerProblem
 
 __all__ = ["CRUDE_TRIALS", "DELTA_TRIALS", "NO_BED_TRIALS", "crude_guess", "no_bed_guess", "shooting_guess",

@@ -86,7 +86,10 @@ class FastLayerProblem:
 
     # -- the equations ---------------------------------------------------------------
     def bed_rhs(self, y, Yb, S):
-        """Right-hand side of the bed equations coupled to the fast layer (:func:`.bed_equations.coupled_bed_rhs`)."""
+        """Right-hand side of the bed equations coupled to the fast layer.
+
+        See :func:`granflow.physics.bed_equations.coupled_bed_rhs`.
+        """
         sc = self.scene
         return bed_equations.coupled_bed_rhs(y, Yb, S, sc.stress_shape(y), sc.curvature(y),
                                              sc.material, sc.options, self.rho_paper)

@@ -14,16 +14,19 @@ import time
 import numpy as np
 
 from ...scenes.base import Scene
-from .bed_profiles import bed_state, no_fast_flow_state
-from .bed import coupled_bed_profiles
-from .problem import FastLayerProblem
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
+from .bed import coupled_bed_profiles
+from .bed_profiles import bed_state, no_fast_flow_state
+from .problem import FastLayerProblem
 
 __all__ = ["assemble", "no_fast_flow_result", "failure", "status_of"]
 
 
 def status_of(sol) -> int:
-    """The result status of a ``scipy.integrate.solve_bvp`` solution (0 success, 1 node budget, else failed)."""
+    """The result status of a ``scipy.integrate.solve_bvp`` solution.
+
+    0 success, 1 node budget exhausted, anything else failed.
+    """
     return STATUS_SUCCESS if sol.status == 0 else (
         STATUS_NOT_CONVERGED if sol.status == 1 else STATUS_FAILED)
 

@@ -52,14 +52,14 @@ import numpy as np
 from ...physics.material import check_range
 from ...scenes.base import V_RANGE, Scene
 from ...scenes.boundaries import S_RANGE, check_layout
+from ..options import BVPOptions
+from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 from . import search
-from .bed_profiles import onset_velocity
 from .bed import uniform_counterpart
+from .bed_profiles import onset_velocity
 from .guess import CRUDE_TRIALS, NO_BED_TRIALS, coupled_guess, crude_guess, no_bed_guess
 from .problem import REGIMES, FastLayerProblem
 from .result import assemble, failure, no_fast_flow_result, status_of
-from ..options import BVPOptions
-from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 
 log = logging.getLogger(__name__)
 

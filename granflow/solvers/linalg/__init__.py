@@ -1,4 +1,4 @@
-"""Linear algebra shared by the solvers and the studies: rightmost eigenvalues and finite-difference Jacobians.
+"""Linear algebra of the solvers and the studies: rightmost eigenvalues, finite-difference Jacobians.
 
 It imports nothing of granflow's above :mod:`granflow.physics`, so that both
 the sharp-interface stability (:mod:`granflow.solvers.sharp`) and the studies

@@ -7,8 +7,8 @@ Chebyshev collocation and linearised about the BVP's steady state.
 
 from .grid import Layout, build_layout, chebyshev
 from .model import SharpModel
-from .steady import initial_state, newton, wall_values
 from .stability import SharpStabilityResult, linearise, sharp_stability
+from .steady import initial_state, newton, wall_values
 
 __all__ = ["Layout", "build_layout", "chebyshev", "SharpModel", "initial_state", "newton",
            "wall_values", "SharpStabilityResult", "linearise", "sharp_stability"]

@@ -22,10 +22,9 @@ import numpy as np
 
 from ...physics import boundary
 from ...physics.material import check_range
-from ...scenes.boundaries import DRIVES
+from ...scenes.boundaries import DRIVES, check_layout
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 from .grid import build_layout
-from ...scenes.boundaries import check_layout
 from .model import BOTTOM_CONDITIONS, SharpModel
 from .steady import initial_state, newton, wall_values
 

@@ -72,8 +72,18 @@ jacobian
 
 from ..options import BOTTOM_CONDITIONS, ENGINES, MODES, TransientOptions
 from . import stepping
-from .energy_terms import (BedSink, CurvilinearDivergence, Dissipation, EnergyFlux, FixedWallSupply,
-                           FixedWallTemperature, KineticBedSink, Production, WallEnergySupply)
+from .coloured_jacobian import jacobian
+from .energy_terms import (
+                           BedSink,
+                           CurvilinearDivergence,
+                           Dissipation,
+                           EnergyFlux,
+                           FixedWallSupply,
+                           FixedWallTemperature,
+                           KineticBedSink,
+                           Production,
+                           WallEnergySupply,
+)
 from .evaluation import Evaluation
 from .fipy_engine import fipy_pseudo_transient
 from .fipy_terms import FipyAssembly
@@ -81,7 +91,6 @@ from .mesh import TransientMesh, build_mesh, default_mesh
 from .model import TransientModel, default_terms
 from .momentum_terms import BodyForce, FixedWallSlip, FixedWallVelocity, StressFlux, WallSlip
 from .solve import solve_transient
-from .coloured_jacobian import jacobian
 from .stepping import integrate, pseudo_transient
 from .terms import Term
 

@@ -105,8 +105,13 @@ class EnergyFlux(Term):
 
     # -- FiPy -------------------------------------------------------------------
     def fipy(self, f):
-        from fipy import (CellVariable, CentralDifferenceConvectionTerm, DiffusionTerm,
-                          FaceVariable, ImplicitSourceTerm)
+        from fipy import (
+            CellVariable,
+            CentralDifferenceConvectionTerm,
+            DiffusionTerm,
+            FaceVariable,
+            ImplicitSourceTerm,
+        )
         self._coeff = FaceVariable(mesh=f.mesh, value=0.0)
         self._velocity = FaceVariable(mesh=f.mesh, rank=1, value=0.0)
         self._lagged = FaceVariable(mesh=f.mesh, rank=1, value=0.0)
@@ -115,7 +120,8 @@ class EnergyFlux(Term):
         # reaches the wall cycle instead of settling
         self._bottom = CellVariable(mesh=f.mesh, value=0.0)
         self._bottom_lagged = CellVariable(mesh=f.mesh, value=0.0)
-        # Newton in the face value: A(phi_f) grad(phi) ~ A* grad(phi) + (dA/dphi_f) grad(phi*) (phi_f - phi*_f)
+        # Newton in the face value:
+        #   A(phi_f) grad(phi) ~ A* grad(phi) + (dA/dphi_f) grad(phi*) (phi_f - phi*_f)
         return (DiffusionTerm(coeff=self._coeff, var=f.phi),
                 CentralDifferenceConvectionTerm(coeff=self._velocity, var=f.phi),
                 -self._lagged.divergence,

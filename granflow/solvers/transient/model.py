@@ -110,8 +110,17 @@ from . import centrifugal
 from . import profiles as model_profiles
 from .assembly import NumpyAssembly
 from .discrete import one_sided_weights
-from .energy_terms import (BedSink, CurvilinearDivergence, Dissipation, EnergyFlux, FixedWallSupply,
-                           FixedWallTemperature, KineticBedSink, Production, WallEnergySupply)
+from .energy_terms import (
+    BedSink,
+    CurvilinearDivergence,
+    Dissipation,
+    EnergyFlux,
+    FixedWallSupply,
+    FixedWallTemperature,
+    KineticBedSink,
+    Production,
+    WallEnergySupply,
+)
 from .evaluation import Evaluation
 from .interface import bottom_interface, locate_switch
 from .mesh import DEFAULT_DX_FINE, TransientMesh, default_mesh

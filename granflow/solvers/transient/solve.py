@@ -10,12 +10,12 @@ import numpy as np
 
 from ...physics.material import check_range
 from ...scenes.base import Scene
-from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 from ..options import DEFAULT_DX_FINE, TransientOptions
+from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 from . import resolution
+from .fipy_engine import fipy_pseudo_transient
 from .mesh import DEFAULT_GROWTH, default_fine_depth, default_mesh
 from .model import TransientModel
-from .fipy_engine import fipy_pseudo_transient
 from .stepping import integrate, pseudo_transient
 
 log = logging.getLogger(__name__)
@@ -227,9 +227,11 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         status, message = STATUS_FAILED, out["message"]
     info = dict(engine=engine, steps=total_steps, sweeps=total_sweeps, residual=out["residual"],
                 n_cells=model.n, converged=converged,
-                remeshes=remeshes, mode=mode, bottom=bottom, drive=drive, V=prof["V"], fine_depth=mesh.fine_depth,
+                remeshes=remeshes, mode=mode, bottom=bottom, drive=drive, V=prof["V"],
+                fine_depth=mesh.fine_depth,
                 dx_fine=mesh.dx_fine, growth=mesh_kw.get("growth", DEFAULT_GROWTH),
-                dx_max=mesh_kw.get("dx_max", scene.decay_length), history=history, rejected=out.get("rejected", 0),
+                dx_max=mesh_kw.get("dx_max", scene.decay_length), history=history,
+                rejected=out.get("rejected", 0),
                 sequence=sequence, mesh_bottom=mesh.bottom,
                 state=x.copy(), y_E=prof["y_E"], residual_calls=calls + model.counters["residual_calls"],
                 regime=("no-bed" if prof["bottom"] >= 1.0 else "bed" if prof["delta"] > 0
@@ -246,7 +248,8 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     return SteadyState(success=converged, status=status, message=message, method="transient",
                        scene=scene, delta=float(prof["delta"]), S=float(prof["S"]),
                        u_slip=float(prof["u_slip"]), y=prof["y"], u=prof["u"], nu=prof["nu"],
-                       T=prof["T"], Q=prof["Q"], p=prof["p"], log_T=prof["log_T"], seconds=time.perf_counter() - t0, info=info)
+                       T=prof["T"], Q=prof["Q"], p=prof["p"], log_T=prof["log_T"],
+                       seconds=time.perf_counter() - t0, info=info)
 
 
 def _first_step(dt0, mode, warm):

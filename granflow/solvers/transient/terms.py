@@ -42,15 +42,13 @@ NumPy engine. ``examples/add_a_term.py`` adds a side-wall energy sink this way.
 
 from __future__ import annotations
 
-from abc import ABC
-
 __all__ = ["Term", "BALANCES", "split_terms"]
 
 #: The balances of the model, in the order they are assembled.
 BALANCES = ("momentum", "energy")
 
 
-class Term(ABC):
+class Term:
     """One term of a balance of the finite-volume model.
 
     Attributes

@@ -51,23 +51,35 @@ import logging
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ...physics.material import check_range
 from ...scenes.base import Scene
+from ...scenes.boundaries import DRIVES
 from ...solvers.bvp.bed_profiles import onset_velocity
 from ...solvers.bvp.solve import solve_bvp
-from ...scenes.boundaries import DRIVES
 from ...solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
-from .continuation import (P_SCALE, PARAMETERS, RANGES, Point, TraceOptions, Tracer, covered,
-                           no_fast_branch, onset_extrapolation, seeds_at, trace_curve)
-from .recorder import Recorder, open_journal, signature
-from .results import Branch, Fold, Onset
 from ..stability.verdicts import METHODS as STABILITY_METHODS
 from ..stability.verdicts import point_stability
+from .continuation import (
+    P_SCALE,
+    PARAMETERS,
+    RANGES,
+    Point,
+    TraceOptions,
+    Tracer,
+    covered,
+    no_fast_branch,
+    onset_extrapolation,
+    seeds_at,
+    trace_curve,
+)
+from .recorder import Recorder, open_journal, signature
+from .results import Branch, Fold, Onset
 from .turns import Turn, refine_turn, turning_indices
 
 log = logging.getLogger(__name__)

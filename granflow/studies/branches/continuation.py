@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, Callable, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.optimize import brentq
@@ -79,7 +80,7 @@ class Replayed:
     scene: _ReplayedScene
 
     @classmethod
-    def of(cls, value: dict) -> "Replayed":
+    def of(cls, value: dict) -> Replayed:
         return cls(bool(value["success"]), float(value["delta"]), float(value["S"]),
                    _ReplayedScene(float(value["V"])))
 
@@ -115,7 +116,7 @@ def in_range(parameter: str, p: float) -> bool:
 class Tracer:
     """Corrector solves in the (delta, p) plane for one scene and one parameter."""
 
-    def __init__(self, scene: Scene, parameter: str, bvp_options: dict,  # noqa: D107
+    def __init__(self, scene: Scene, parameter: str, bvp_options: dict,
                  journal=None):
         self.scene = scene
         self.parameter = parameter

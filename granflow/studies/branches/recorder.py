@@ -11,14 +11,14 @@ import csv
 import io
 import os
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
 from ...scenes.base import Scene
+from ..stability.verdicts import point_stability
 from .continuation import Point, Tracer
 from .journal import MISSING, Journal
-from ..stability.verdicts import point_stability
 
 __all__ = ["Recorder", "signature", "open_journal"]
 

@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
 from ...solvers.linalg.eigen import DENSE_LIMIT, rightmost_eigenvalues
 from ...solvers.linalg.eigen import METHODS as EIGEN_METHODS
+from ...solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
 
 __all__ = ["StabilityResult", "finite_difference_jacobian", "linear_stability",
            "nonlinear_growth_rate", "failed_result"]

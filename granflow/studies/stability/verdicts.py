@@ -33,11 +33,16 @@ from typing import Any
 import numpy as np
 
 from ...scenes.boundaries import DRIVES, check_layout
-from ...solvers.result import STATUS_FAILED, SteadyState
 from ...solvers.linalg.fd_jacobian import central_jacobian
+from ...solvers.result import STATUS_FAILED, SteadyState
 from .fv_states import bvp_state_of, fitted_mesh, fv_state
-from .linear import (StabilityResult, failed_result, finite_difference_jacobian,
-                     linear_stability, nonlinear_growth_rate)
+from .linear import (
+    StabilityResult,
+    failed_result,
+    finite_difference_jacobian,
+    linear_stability,
+    nonlinear_growth_rate,
+)
 
 log = logging.getLogger(__name__)
 

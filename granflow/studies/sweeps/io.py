@@ -16,7 +16,8 @@ import logging
 import math
 import os
 import zlib
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 log = logging.getLogger(__name__)
 
@@ -254,7 +255,7 @@ def load(fmt, ident: Callable[[dict], str]) -> tuple[dict[str, dict], int]:
     path = fmt.path
     if not os.path.exists(path):
         return {}, 0
-    with open(path, "r", encoding="utf-8", newline="") as fh:
+    with open(path, encoding="utf-8", newline="") as fh:
         raw = fh.read()
     lines = raw.splitlines(keepends=True)
     done: dict[str, dict] = {}
@@ -277,7 +278,7 @@ def load(fmt, ident: Callable[[dict], str]) -> tuple[dict[str, dict], int]:
             continue
         try:
             rec = fmt.decode(body)
-        except Exception:                       # noqa: BLE001 - any broken line is redone
+        except Exception:
             dropped += 1
             log.warning("sweep file %s: dropping unreadable line %d", path, i + 1)
             continue

@@ -58,8 +58,9 @@ import os
 import pickle
 import sys
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable
+from typing import Any
 
 from ...physics.material import check_range
 from .io import Writer, canonical, identity, keyed_by_point, load, open_format, plain
@@ -77,7 +78,7 @@ class SerialExecutor(cf.Executor):
         fut: cf.Future = cf.Future()
         try:
             fut.set_result(fn(*args, **kwargs))
-        except BaseException as exc:        # noqa: BLE001 - delivered through the future
+        except BaseException as exc:
             if isinstance(exc, KeyboardInterrupt):
                 raise
             fut.set_exception(exc)
@@ -157,7 +158,7 @@ def _call(func, point):
     """Run in the worker: (result dict, None) or (None, error message)."""
     try:
         value = func(point)
-    except Exception as exc:                  # noqa: BLE001 - reported per point
+    except Exception as exc:
         return None, f"{type(exc).__name__}: {exc}"
     result = plain(dict(value) if isinstance(value, dict) else {"value": value})
     try:
@@ -199,7 +200,7 @@ class _Progress:
 def _check_picklable(func) -> None:
     try:
         pickle.dumps(func)
-    except Exception as exc:                  # noqa: BLE001 - any pickling failure
+    except Exception as exc:
         raise ValueError(
             f"func = {func!r} cannot be sent to worker processes ({type(exc).__name__}: "
             f"{exc}): define it at module level of an importable module, or pass "
@@ -258,7 +259,7 @@ class _Run:
         ident, k, p = self.pending.pop(fut)
         try:
             result, error = fut.result()
-        except Exception as exc:              # noqa: BLE001 - the point did not run to the end
+        except Exception as exc:
             self.res.lost += 1
             log.warning("sweep: point %s not run to the end (%s: %s); not written", k,
                         type(exc).__name__, exc)
