@@ -5,6 +5,8 @@ Quick use::
     >>> import granflow
     >>> res = granflow.solve(granflow.Annular(h=50, V=2.5), method="bvp")
     >>> print(res.delta, res.S)  # doctest: +SKIP
+    >>> flow = granflow.solve(granflow.Inclined(theta=24, H=20))   # theta in degrees
+    >>> print(flow.summary()["froude"])  # doctest: +SKIP
 """
 
 from .physics.material import (
@@ -16,7 +18,7 @@ from .physics.material import (
     Material,
     ModelOptions,
 )
-from .scenes import Annular, Planar, Scene, Units
+from .scenes import Annular, Inclined, Planar, Scene, Units
 from .solvers import METHODS, BVPOptions, SteadyState, TransientOptions, solve, solve_bvp
 from .solvers.bvp.bed_profiles import onset_velocity
 from .studies import Branch, branch, point_stability, state_stability, states_at, sweep
@@ -36,7 +38,7 @@ def __getattr__(name):
     raise AttributeError(f"module 'granflow' has no attribute {name!r}")
 
 __all__ = ["Material", "ModelOptions", "PLANAR_PAPER", "ANNULAR_PAPER", "B_RICHMAN_LIKELY",
-           "B_RICHMAN_PRINTED", "CITATION", "Scene", "Units", "Planar", "Annular", "solve",
+           "B_RICHMAN_PRINTED", "CITATION", "Scene", "Units", "Planar", "Annular", "Inclined", "solve",
            "solve_bvp", "SteadyState", "METHODS", "BVPOptions", "TransientOptions", "onset_velocity",
            "solve_transient",
            "TransientModel", "branch", "Branch", "states_at", "point_stability",

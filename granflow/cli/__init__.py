@@ -7,6 +7,8 @@ Usage::
                                   [--correlation-length printed|floor]
                                   [--interface-L fast|bed] [--bed-flux paper|continuous]
                                   [--method bvp|transient] [--json] [--profile FILE.csv]
+    granflow solve inclined [--theta DEG --H H] [material, --correlation-length, ...]
+                            [--method bvp|transient] [--json] [--profile FILE.csv]
 
 Exit codes (every command): 0 success, 1 a solver did not converge (the output
 says why), 2 bad input (one line on stderr that names the parameter; argparse

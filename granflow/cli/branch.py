@@ -52,6 +52,7 @@ from ..studies.stability.verdicts import SHARP_N
 from .common import (
     EXIT_NOT_CONVERGED,
     EXIT_OK,
+    WALL_SCENES,
     UsageError,
     add_output_arguments,
     add_scene_arguments,
@@ -75,7 +76,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "parametrisation that passes folds; report folds (where V turns back) "
                     "and the onset of the fast flow. Other parameters default to the paper's.",
         epilog="Exit codes: 0 traced, 1 the trace stopped early, 2 bad input.")
-    add_scene_arguments(p, with_V=False)
+    add_scene_arguments(p, with_V=False, scenes=WALL_SCENES)
     rng = p.add_argument_group("range")
     rng.add_argument("--V-min", dest="V_min", type=number, required=True, metavar="A",
                      help="smallest wall velocity")
@@ -109,7 +110,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "without fast flow (when it exists) and each fast-flow state, on both "
                     "sides of any fold, each with its linear-stability verdict.",
         epilog="Exit codes: 0 at least one state found, 1 none converged, 2 bad input.")
-    add_scene_arguments(q)
+    add_scene_arguments(q, scenes=WALL_SCENES)
     q.add_argument("--drive", choices=("velocity", "stress"), default="velocity",
                    help="how the wall is driven in the stability analysis: at the state's V "
                         "(default) or at its wall stress S")

@@ -28,7 +28,7 @@ __all__ = [
     "ArgumentParser", "UsageError", "number", "positive_int",
     "add_scene_arguments", "scene_from_args", "add_output_arguments", "check_output_path",
     "one_line", "jsonable", "scalar_items", "print_json",
-    "SCENES", "MATERIAL_FLAGS", "OPTION_FLAGS",
+    "SCENES", "WALL_SCENES", "GEOMETRY_FLAGS", "MATERIAL_FLAGS", "OPTION_FLAGS",
 ]
 
 #: The solver converged (or the command did what was asked).
@@ -152,7 +152,16 @@ def positive_int(text: str) -> int:
     return value
 
 
-def add_scene_arguments(parser: argparse.ArgumentParser, *, with_V: bool = True) -> None:
+#: The scenes driven by a moving wall (the paper's): the commands that vary V take these.
+WALL_SCENES = tuple(name for name, cls in SCENES.items() if "V" in inspect.signature(cls).parameters)
+
+#: Geometry flags: (flag, constructor argument). A flag is allowed for the scenes whose
+#: constructor takes its argument.
+GEOMETRY_FLAGS = (("--h", "h"), ("--V", "V"), ("--g", "g"), ("--theta", "theta"), ("--H", "H"))
+
+
+def add_scene_arguments(parser: argparse.ArgumentParser, *, with_V: bool = True,
+                        scenes: tuple[str, ...] | None = None) -> None:
     """Add the scene positional and the geometry, material and model-option flags.
 
     Parameters
@@ -161,12 +170,16 @@ def add_scene_arguments(parser: argparse.ArgumentParser, *, with_V: bool = True)
         The subcommand's parser.
     with_V : bool
         Add ``--V`` (a command that sweeps V may add its own range flags instead).
+    scenes : tuple of str, optional
+        The scenes the command takes (default: every scene of :data:`SCENES`;
+        :data:`WALL_SCENES` for a command that varies the wall velocity).
 
     Every flag defaults to None, meaning "the paper's value for this scene";
     :func:`scene_from_args` fills them in.
     """
-    parser.add_argument("scene", choices=tuple(SCENES),
-                        help="; ".join(f"{name}: {cls.summary}" for name, cls in SCENES.items()))
+    scenes = tuple(SCENES) if scenes is None else tuple(scenes)
+    parser.add_argument("scene", choices=scenes,
+                        help="; ".join(f"{name}: {SCENES[name].summary}" for name in scenes))
     geo = parser.add_argument_group("geometry and driving (default: the paper's values)")
     geo.add_argument("--h", type=number, metavar="H",
                      help=f"gap in grain diameters ({scene_defaults('h')})")
@@ -177,8 +190,17 @@ def add_scene_arguments(parser: argparse.ArgumentParser, *, with_V: bool = True)
     geo.add_argument("--g", type=number, metavar="G",
                      help=f"gravity in units of P/(rho_p d) ({scene_defaults('g')}; the other "
                           "scenes have no gravity)")
+    if "inclined" in scenes:
+        geo.add_argument("--theta", type=number, metavar="DEG",
+                         help="inclined: angle of the plane in degrees, in (0, 90) "
+                              f"({scene_defaults('theta')}; steady flow needs the window of the "
+                              "material, which the output names)")
+        geo.add_argument("--H", type=number, metavar="H",
+                         help="inclined: depth of the layer in grain diameters, in [1, 1e4] "
+                              f"({scene_defaults('H')}; units d, (g d)^1/2, rho_p g d)")
     mat = parser.add_argument_group(
-        "material (default: the paper's set of the scene, planar sec. 2.3, annular sec. 3.3)")
+        "material (default: the paper's set of the scene, planar sec. 2.3, annular sec. 3.3; "
+        "inclined: the planar set)")
     for flag, dest, text in MATERIAL_FLAGS:
         mat.add_argument(flag, dest=dest, type=number, metavar=dest.upper(), help=text)
     opt = parser.add_argument_group("model options (default: the printed equations)")
@@ -218,7 +240,16 @@ def scene_from_args(args: argparse.Namespace, **overrides) -> Scene:
     cls = SCENES[args.scene]
     if not cls.has_gravity and getattr(args, "g", None) is not None:
         raise UsageError(f"--g = {args.g:g} is not allowed for the {args.scene} scene, "
-                         "which has no gravity: remove --g")
+                         "which has no gravity" + (" (gravity is its unit)" if "theta" in
+                                                   inspect.signature(cls).parameters else "")
+                         + ": remove --g")
+    takes = inspect.signature(cls).parameters
+    for flag, name in GEOMETRY_FLAGS:
+        value = getattr(args, name, None)
+        if value is not None and name not in takes:
+            allowed = " ".join(f for f, n in GEOMETRY_FLAGS if n in takes)
+            raise UsageError(f"{flag} = {value:g} is not allowed for the {args.scene} scene: its "
+                             f"geometry flags are {allowed}")
     defaults = cls()  # the paper's scene; its material is the paper's set
     material_changes = {dest: getattr(args, dest) for _, dest, _ in MATERIAL_FLAGS
                         if getattr(args, dest, None) is not None}
@@ -229,7 +260,7 @@ def scene_from_args(args: argparse.Namespace, **overrides) -> Scene:
     option_changes = {dest: getattr(args, dest) for _, dest, _ in OPTION_FLAGS
                       if getattr(args, dest, None) is not None}
     kwargs: dict[str, Any] = dict(material=material, options=ModelOptions(**option_changes))
-    for name in ("h", "V", "g"):
+    for _, name in GEOMETRY_FLAGS:
         value = getattr(args, name, None)
         if value is not None:
             kwargs[name] = value

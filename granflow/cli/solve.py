@@ -9,6 +9,7 @@ Examples
     granflow solve planar --g 0.5 --profile p.csv  # profiles y, u, nu, T, Q to a CSV file
     granflow solve annular --method transient      # the finite-volume solver
     granflow solve annular --method transient --engine fipy   # stepped by FiPy's sweeps
+    granflow solve inclined --theta 24 --H 20 --json # flow down an incline (theta in degrees)
 
 Exit codes: 0 converged, 1 the solver did not converge (the output says why),
 2 bad input (one line on stderr naming the parameter).
@@ -194,7 +195,11 @@ def format_table(result: SteadyState, profile: str | None = None) -> str:
     state = "converged" if result.success else f"NOT CONVERGED (status {result.status})"
     outcome = (result.message if result.message.lower().startswith(state.lower())
                else f"{state}: {result.message}")
-    geometry = f"h = {sc.h:g}, V = {sc.V:g}" + (f", g = {sc.g:g}" if sc.has_gravity else "")
+    geometry = ", ".join(f"{k} = {v:g}" for k, v in sc._args().items()
+                         if isinstance(v, (int, float)) and not isinstance(v, bool))
+    if sc.outcome_keys:
+        lo, hi = s["theta_min"], s["theta_max"]
+        geometry += f" (window of steady flow {lo:.4g} to {hi:.4g} deg; units d, (g d)^1/2, rho_p g d)"
     rows = [
         ("scene", f"{sc.kind}: {geometry}"),
         ("material", f"e = {m.e:g}, eps = {m.eps:g}, nu_c = {m.nu_c:g}, nu_E = {m.nu_E:g}, "
@@ -203,7 +208,13 @@ def format_table(result: SteadyState, profile: str | None = None) -> str:
         ("method", result.method),
         ("outcome", outcome),
     ]
-    if result.success:
+    if result.success and sc.outcome_keys:
+        what = dict(u_surface="velocity at the free surface", u_mean="depth average (1/H) int u dy",
+                    u_slip="slip at the base, Eq. (11)", mass_flux="int nu u dy",
+                    hold_up="int nu dy", froude="u_mean / (H cos theta)^1/2")
+        rows += [(k, f"{s[k]:.6g}   ({what.get(k, k)})") for k in sc.outcome_keys]
+        rows.append(("S", f"{result.S:.6g}   (shear stress on the base, p(0) tan theta)"))
+    elif result.success:
         rows += [
             ("delta", f"{result.delta:.6g}   (thickness of the fast flow)"),
             ("S", f"{result.S:.6g}   (shear stress at the moving wall)"),

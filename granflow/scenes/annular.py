@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..physics import closures
 from ..physics.bed import annular_bed_shape, annular_curvilinear_bed_shape
 from ..physics.material import ANNULAR_PAPER, Material, ModelOptions
 from .base import Scene
@@ -75,6 +76,15 @@ class Annular(Scene):
     def uniform_pressure(self) -> bool:
         """Uniform unless the pressure is centrifugal."""
         return self.options.pressure != "centrifugal"
+
+    def solved_pressure_gradient(self, nu, u, y):
+        """The centrifugal pressure's dp/dy = -nu u^2/r (``options.pressure = "centrifugal"``)."""
+        return closures.centrifugal_pressure_gradient(nu, u, self.curvature(y), self.options)
+
+    @property
+    def pressure_reference(self) -> tuple[float, float]:
+        """p = 1 at the outer cylinder y = 0 (the confining pressure is the unit of stress)."""
+        return 0.0, 1.0
 
     def curvature(self, y):
         """1/r = 1/(2h - y)."""

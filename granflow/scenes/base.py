@@ -41,13 +41,35 @@ class Units:
     """Scales that make a scene dimensionless (section 2.1).
 
     Lengths are scaled by the grain diameter d, velocities by (P/rho_p)^1/2,
-    stresses by the pressure P at the moving wall, energy flux by
-    (P^3/rho_p)^1/2, time by d (rho_p/P)^1/2 and gravity by P/(rho_p d).
+    stresses by a pressure P, energy flux by (P^3/rho_p)^1/2, time by
+    d (rho_p/P)^1/2 and gravity by P/(rho_p d). In the paper's scenes P is the
+    pressure at the moving wall; on an incline, where no wall bears a known
+    pressure, it is rho_p g d (:meth:`from_gravity`): velocities in
+    (g d)^1/2, time in (d/g)^1/2 and the dimensionless gravity 1.
+
+    Attributes
+    ----------
+    d, rho_p, P : float
+        Grain diameter [m], grain density [kg/m^3], the stress scale [Pa].
+    stress_scale : str
+        What P is, in words.
     """
 
     d: float
     rho_p: float
     P: float
+    stress_scale: str = "the pressure P at the moving wall"
+
+    @classmethod
+    def from_gravity(cls, d: float, rho_p: float, g: float) -> Units:
+        """The scales of a scene under gravity g [m/s^2] alone: P = rho_p g d."""
+        return cls(d=float(d), rho_p=float(rho_p), P=float(rho_p * g * d),
+                   stress_scale="rho_p g d (the dimensionless gravity is 1)")
+
+    def describe(self) -> dict:
+        """The scales as a plain dict (SI values of d, rho_p, P and the derived ones)."""
+        return dict(d=self.d, rho_p=self.rho_p, P=self.P, stress_scale=self.stress_scale,
+                    velocity=self.velocity, time=self.time, acceleration=self.acceleration)
 
     @property
     def velocity(self) -> float:
@@ -95,8 +117,9 @@ class Scene(ABC):
     ----------
     h : float
         Gap in grain diameters, in :data:`H_RANGE`.
-    V : float
-        Velocity of the moving wall, in :data:`V_RANGE`.
+    V : float or None
+        Velocity of the moving wall, in :data:`V_RANGE` (None, and not used,
+        for a scene without one: :attr:`has_moving_wall` False).
     material : Material
         Grain and wall properties.
     options : ModelOptions or None
@@ -109,10 +132,13 @@ class Scene(ABC):
     summary = ""
     #: Whether the scene takes a gravity g (a constructor argument).
     has_gravity = False
+    #: Whether a wall moving at V drives the grains (False: no V, as on an incline).
+    has_moving_wall = True
 
-    def __init__(self, h: float, V: float, material: Material, options: ModelOptions | None):
+    def __init__(self, h: float, V: float | None, material: Material, options: ModelOptions | None):
         self.h = check_range("h", h, *H_RANGE, low_open=False, high_open=False)
-        self.V = check_range("V", V, *V_RANGE)
+        # a scene without a moving wall (the incline's free surface) has no V
+        self.V = check_range("V", V, *V_RANGE) if self.has_moving_wall else None
         if not isinstance(material, Material):
             raise ValueError(f"material must be a granflow Material, got {type(material).__name__}")
         self.material = material
@@ -151,6 +177,41 @@ class Scene(ABC):
         """Constructor arguments of the scene, by name."""
 
     # -- stated by default; a scene may override ----------------------------------
+    #: tan(theta) of a scene that lies on an incline: gravity's component along the
+    #: flow per unit of its normal component, so that s = p tan(theta) in a steady,
+    #: fully developed flow (0: gravity normal to the flow, or none).
+    slope = 0.0
+
+    def solved_pressure_gradient(self, nu, u, y):
+        """dp/dy from the local state, where the pressure is part of the solution.
+
+        Stated by scenes whose :attr:`pressure_is_known` is False (the
+        centrifugal pressure, the incline's normal balance); the solvers
+        integrate it from :attr:`pressure_reference`.
+        """
+        raise ValueError(f"the {self.kind} scene states its pressure p(y) in advance")
+
+    @property
+    def pressure_reference(self) -> tuple[float, float]:
+        """(y, p): where the solved pressure has a known value."""
+        raise ValueError(f"the {self.kind} scene states its pressure p(y) in advance")
+
+    @property
+    def velocity_scale(self) -> float:
+        """A velocity the solvers measure u in: the wall velocity V."""
+        return float(self.V)
+
+    def no_steady_flow(self) -> str | None:
+        """Why the scene can have no steady flow, known before any solve (None: it may have one)."""
+        return None
+
+    #: Names of the scene's own scalars of a result (:meth:`outcomes`).
+    outcome_keys: tuple[str, ...] = ()
+
+    def outcomes(self, result) -> dict:
+        """Scene-specific scalars of a converged result (the CLI's JSON adds them); none here."""
+        return {}
+
     def body_force(self, y):
         """Body force along the flow per unit volume, f(y) (zero: no body force).
 
@@ -260,6 +321,8 @@ class Scene(ABC):
 
     def with_V(self, V: float) -> Scene:
         """The same scene with another wall velocity."""
+        if self.V is None:
+            raise ValueError(f"the {self.kind} scene has no moving wall, so no wall velocity V")
         return self.replace(V=V)
 
     def replace(self, **changes) -> Scene:

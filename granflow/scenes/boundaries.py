@@ -31,8 +31,14 @@ Kinds
     The interface y_E = h - delta where nu = nu_E, with the bed's energy flux
     (13)/(25) and the bed velocity (19)/(29) on the fast-flow side.
 
-The next kind is a free surface (a chute's top, where p = s = 0 and Q = 0);
-its stress builds with depth through a body force (:meth:`Scene.body_force`).
+:class:`FreeSurface`
+    The top of a layer that flows down an incline: p = s = 0 and no energy
+    flux, Q = 0. The pressure and the stress build with depth by the weight
+    of the grains (the scene's normal balance, :meth:`Scene.solved_pressure_gradient`),
+    and with the dense-limit closures nu -> 0 there at a finite T.
+
+A scene without an erodible bed (its :attr:`Scene.interface` is None, a
+rigid base such as the incline's) has the fast-flow closures everywhere.
 """
 
 from __future__ import annotations
@@ -45,8 +51,9 @@ from ..physics import boundary, closures
 from ..physics.bed import bed_velocity
 from ..physics.material import Material, ModelOptions
 
-__all__ = ["DRIVES", "S_RANGE", "THERMAL_CONDITIONS", "METHOD_OPTIONS", "Boundary", "BumpyWall",
-           "MovingBumpyWall", "FixedBumpyWall", "ErodibleBed", "check_layout"]
+__all__ = ["DRIVES", "S_RANGE", "THERMAL_CONDITIONS", "METHOD_OPTIONS", "FREE_SURFACE_METHODS",
+           "Boundary", "BumpyWall", "MovingBumpyWall", "FixedBumpyWall", "ErodibleBed", "FreeSurface",
+           "check_layout", "has_free_surface"]
 
 #: Ways of driving the moving wall: at a prescribed velocity V (the paper's
 #: case) or by a prescribed shear stress S (a slider pulled by a given force).
@@ -241,6 +248,45 @@ class ErodibleBed(Boundary):
         return boundary.bed_conductivity_for_flux(Q_E, T_E, lam)
 
 
+class FreeSurface(Boundary):
+    """The free surface of a layer at y = ``position`` (outward normal +1): p = s = 0, Q = 0.
+
+    No stress and no energy cross it: the momentum flux and the energy flux
+    vanish there, and so does the pressure (where the solved pressure of the
+    normal balance starts). With the dense-limit closures nu -> 0 there at a
+    finite temperature, and so do the viscosity and the conductivity, which
+    both scale with p.
+    """
+
+    kind = "free surface"
+    #: p, s and Q at the surface.
+    pressure = 0.0
+    shear_stress = 0.0
+    flux = 0.0
+    #: nu there: p = 2 (1 + e) nu^2 g0 T = 0 at a finite T.
+    volume_fraction = 0.0
+
+    def __init__(self, position: float, material: Material, options: ModelOptions | None = None):
+        super().__init__(1, material, options)
+        self.position = float(position)
+
+    def energy_flux(self, *_args) -> float:
+        """The energy flux Q at the surface: 0."""
+        return self.flux
+
+    def velocity_for(self, u, u_B=0.0):
+        """The velocity of the surface: that of the grains there (nothing slips at it)."""
+        return u
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(position={self.position:g})"
+
+
+def has_free_surface(scene) -> bool:
+    """Whether the scene's top is a free surface (the incline's layout)."""
+    return isinstance(scene.top, FreeSurface)
+
+
 #: Model options each method solves besides the printed equations' values, by
 #: option name; a method not listed solves every value.
 METHOD_OPTIONS = {
@@ -250,13 +296,35 @@ METHOD_OPTIONS = {
 }
 
 
+#: Methods that solve a layer with a free surface above a rigid bumpy base (the incline).
+FREE_SURFACE_METHODS = ("bvp", "transient")
+
+
 def check_layout(scene, method: str) -> None:
     """Raise a ValueError unless the scene has the layout the solvers handle.
 
-    Both methods solve a gap with a bumpy wall at y = h (normal +1) that
+    Every method solves a gap with a bumpy wall at y = h (normal +1) that
     drives the grains, the erodible bed below the fast flow and a fixed bumpy
-    wall at y = 0, with the model options of :data:`METHOD_OPTIONS`.
+    wall at y = 0, with the model options of :data:`METHOD_OPTIONS`. The
+    steady methods (:data:`FREE_SURFACE_METHODS`) also solve a layer with a
+    free surface at y = h above a fixed bumpy base at y = 0 and no bed.
     """
+    if has_free_surface(scene):
+        if method not in FREE_SURFACE_METHODS:
+            raise ValueError(f"method {method!r} does not solve the {scene.kind} scene (a free "
+                             f"surface above a rigid base): the methods "
+                             f"{', '.join(map(repr, FREE_SURFACE_METHODS))} solve it")
+        top, bottom = scene.top, scene.bottom
+        problems = []
+        if top.position != scene.h:
+            problems.append(f"top = {top!r} (needs the free surface at y = h)")
+        if not (isinstance(bottom, FixedBumpyWall) and bottom.position == 0.0):
+            problems.append(f"bottom = {bottom!r} (needs a fixed bumpy wall at y = 0)")
+        if scene.interface is not None:
+            problems.append(f"interface = {scene.interface!r} (a free-surface layer has no bed)")
+        if problems:
+            raise ValueError(f"method {method!r} cannot solve this scene: " + "; ".join(problems))
+        return
     for name, allowed in METHOD_OPTIONS.get(method, {}).items():
         value = getattr(scene.options, name)
         if value not in allowed:

@@ -141,7 +141,9 @@ class SteadyState:
         When the solver did not converge the state values are None: the last
         iterate of a failed run is not an answer (it stays in the attributes).
         ``regime`` is the kind of state (``info["regime"]``: "bed", "no-bed",
-        "no-fast-flow"), None when the solver does not say.
+        "no-fast-flow"), None when the solver does not say. A scene may add
+        its own scalars (:meth:`Scene.outcomes`: the incline's u_surface,
+        u_mean, mass_flux, hold_up, froude), None as well when not converged.
         """
         d = self.scene.describe()
         ok = bool(self.success)
@@ -153,6 +155,8 @@ class SteadyState:
             T_wall=_num(self.T_wall) if ok else None, seconds=float(self.seconds),
             g=getattr(self.scene, "g", 0.0), regime=self.info.get("regime") if ok else None,
         )
+        extra = self.scene.outcomes(self) if ok else dict.fromkeys(self.scene.outcome_keys)
+        d.update({k: _num(v) if ok else None for k, v in extra.items()})
         return d
 
     def to_csv(self, path) -> None:

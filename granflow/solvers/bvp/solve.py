@@ -51,13 +51,14 @@ import numpy as np
 
 from ...physics.material import check_range
 from ...scenes.base import V_RANGE, Scene
-from ...scenes.boundaries import S_RANGE, check_layout
+from ...scenes.boundaries import S_RANGE, check_layout, has_free_surface
 from ..options import BVPOptions
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 from . import search
 from .bed import uniform_counterpart
 from .bed_profiles import onset_velocity
 from .guess import CRUDE_TRIALS, NO_BED_TRIALS, coupled_guess, crude_guess, no_bed_guess
+from .incline import solve_incline
 from .problem import REGIMES, FastLayerProblem
 from .result import assemble, failure, no_fast_flow_result, status_of
 
@@ -81,7 +82,10 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
     scene : Scene
         A scene with a bumpy wall at y = h, the erodible bed and a fixed wall
         at y = 0, and no body force (e.g. :class:`~granflow.Planar`,
-        :class:`~granflow.Annular`), with any :class:`~granflow.ModelOptions`.
+        :class:`~granflow.Annular`), with any :class:`~granflow.ModelOptions`;
+        or a layer with a free surface (:class:`~granflow.Inclined`), solved
+        over its whole depth by :func:`.incline.solve_incline` (no delta, S
+        or regime to prescribe there; ``bed_points`` is not used).
     delta : float, optional
         Prescribe the thickness of the fast flow, in (0, h); the wall velocity
         that produces it is then an outcome, returned as ``result.info["V"]``
@@ -110,6 +114,14 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
         raise TypeError(f"guess must be a SteadyState (a previous result) or None, got "
                         f"{type(guess).__name__}")
     check_layout(scene, "bvp")
+    if has_free_surface(scene):
+        if delta is not None or S is not None:
+            raise ValueError(f"the {scene.kind} scene has no moving wall: delta and S cannot be "
+                             "prescribed (the whole layer flows, its stresses follow from its weight)")
+        if opts.regime is not None:
+            raise ValueError(f"regime = {opts.regime!r} is not allowed for the {scene.kind} scene: "
+                             "it has no bed (leave regime unset)")
+        return solve_incline(scene, guess=guess, tol=opts.tol, max_nodes=opts.max_nodes, t0=t0)
     if scene.has_body_force:
         raise ValueError(f"method 'bvp' cannot solve the {scene.kind} scene: it has a body force, "
                          "and the BVP's stress distribution and analytic bed assume none "

@@ -120,12 +120,24 @@ class NumpyAssembly:
 
         The cell stress is the mean of the momentum fluxes on its two faces
         over r^2; evaluated once and shared by production and dissipation.
+        Under a free surface (``m.free_surface``) the stress vanishes like
+        p ~ (H - y)^2 and that mean misses it by O(1) in the cells just under
+        the surface: there the cell stress is the cell's p times the mean of
+        the stress ratio s/p of its two faces (the top face, where both
+        vanish, takes the ratio of the face below), which stays smooth up to
+        the surface.
         """
         if self._fast is None:
             m, mat = self.m, self.m.mat
             idx = np.nonzero(self.switch.fast_frac > 0)[0]
             Ti, pi = self.T[idx], m.p_c[idx]
-            s_i = 0.5 * (self.F[idx] + self.F[idx + 1]) / m.r_c2[idx]
+            if m.free_surface:
+                ratio = np.empty(m.n + 1)
+                ratio[:-1] = self.F[:-1] / (m.r_f2[:-1] * m.p_f[:-1])
+                ratio[-1] = ratio[-2]
+                s_i = pi * 0.5 * (ratio[idx] + ratio[idx + 1])
+            else:
+                s_i = 0.5 * (self.F[idx] + self.F[idx + 1]) / m.r_c2[idx]
             du_i = s_i / closures.viscosity(pi, Ti, mat)
             nu_i, _ = closures.nu_from_pressure(pi, Ti, mat)
             self._fast = (idx, s_i, du_i, nu_i, closures.nu2g0_from_pressure(pi, Ti, mat))

@@ -101,8 +101,13 @@ def locate_switch(geom, phi, phi_h: float, F, wall) -> Switch:
     ``geom`` is the model's geometry (or the FiPy assembly's, with the same
     attribute names); ``wall`` the wall state (for a bed reaching the wall).
     D = phi - ln T_switch > 0 marks a fast node; a sign change between two
-    nodes is a crossing (:func:`locate_crossing`).
+    nodes is a crossing (:func:`locate_crossing`). Without a bed
+    (``geom.bed`` None, a rigid base) every node and cell is fast.
     """
+    if geom.bed is None:
+        n = phi.size
+        return Switch(fastn=np.ones(n + 1, dtype=bool), crossings=[], kappa=np.zeros(n),
+                      kappa_wall=None, fast_frac=np.ones(n), bottom=1.0, wall0_fast=True)
     Dn = np.empty(phi.size + 1)
     Dn[:-1] = phi - geom.phisw_n[:-1]
     Dn[-1] = phi_h - geom.phisw_n[-1]
@@ -127,8 +132,10 @@ def bottom_fast_part(geom, phi) -> tuple[float, float]:
     T_switch taken there exactly), and the fraction is that of the half cell
     [0, y_0] where this linear D is positive: a continuous function of the
     state, 0 while the bed covers the wall and 1 once the fast flow reaches
-    it. Zero where the mesh stops in a deep bed above the wall.
+    it. Zero where the mesh stops in a deep bed above the wall; one without a bed.
     """
+    if geom.bed is None:
+        return 1.0, math.inf
     if geom.yf[0] > 0.0 or phi.size < 2:
         return 0.0, -math.inf
     D0 = float(phi[0] - geom.phisw_n[0])

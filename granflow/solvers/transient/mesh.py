@@ -131,7 +131,12 @@ def build_mesh(h: float, fine_depth: float, dx_fine: float = DEFAULT_DX_FINE,
 
 
 def default_fine_depth(scene) -> float:
-    """Depth of the fine zone when no estimate of delta is known (covers the paper's ranges)."""
+    """Depth of the fine zone when no estimate of delta is known (covers the paper's ranges).
+
+    The whole gap without a bed (a layer with a free surface: a uniform mesh).
+    """
+    if scene.interface is None:
+        return float(scene.h)
     return float(min(scene.h, max(8.0, 4.0 * scene.V + 6.0)))
 
 

@@ -85,7 +85,20 @@ Variants (``scene.options``)
 * ``pressure="centrifugal"``: p is a third unknown per cell (the state is
   ``[u, phi, p]``), with the algebraic rows dp/dy = -nu u^2/r from p(0) = 1
   (no mass in pseudo time); the switch temperature, the walls' and the
-  interface's pressure follow the state (:meth:`TransientModel.set_pressure`).
+  interface's pressure follow the state (:meth:`TransientModel.set_pressure`,
+  :mod:`.solved_pressure`).
+
+A layer with a free surface (the incline)
+-----------------------------------------
+With a free surface at y = h (:class:`~granflow.scenes.boundaries.FreeSurface`),
+a fixed bumpy base at y = 0 and no bed (``scene.interface`` None), the same
+model solves the layer with the terms of :mod:`.free_surface_terms`: no stress
+and no energy flux through the top face, the slope's weight in the momentum
+balance, and the pressure as the third unknown from the scene's exact normal
+balance p' = -nu cos(theta) with p(h) = 0 (the rows of :mod:`.solved_pressure`).
+Every cell is fast (no switch), and the base's Richman conditions (11)-(12)
+act with their full weight (:class:`.momentum_terms.FixedWallSlip`,
+:class:`.energy_terms.FixedWallSupply`).
 * Only fast or partly fast cells (and faces) evaluate the fast closures (L,
   Gamma, k). p(y), r(y), ln T_switch(y), the body force and all geometric
   weights at the nodes and faces are computed once per model; inside a step
@@ -104,10 +117,10 @@ import numpy as np
 
 from ...physics import closures
 from ...scenes.base import Scene
-from ...scenes.boundaries import check_layout
+from ...scenes.boundaries import check_layout, has_free_surface
 from ..options import BOTTOM_CONDITIONS, MODES, TransientOptions
-from . import centrifugal
 from . import profiles as model_profiles
+from . import solved_pressure
 from .assembly import NumpyAssembly
 from .discrete import one_sided_weights
 from .energy_terms import (
@@ -122,6 +135,7 @@ from .energy_terms import (
     WallEnergySupply,
 )
 from .evaluation import Evaluation
+from .free_surface_terms import FreeSurfaceFlux, FreeSurfaceStress, SlopeWeight
 from .interface import bottom_interface, locate_switch
 from .mesh import DEFAULT_DX_FINE, TransientMesh, default_mesh
 from .momentum_terms import BodyForce, FixedWallSlip, FixedWallVelocity, StressFlux, WallSlip
@@ -137,14 +151,21 @@ def default_terms(scene: Scene, slope: float, drive: str = "velocity",
     """The terms of the paper's balances for a scene, momentum first.
 
     ``slope`` is d(ln T)/dy at the fixed wall (:meth:`FixedBumpyWall.log_temperature_slope`).
+    A free surface at the top takes the place of the moving wall's slip and
+    supply; a scene on an incline adds the slope's weight; without a bed
+    there is no bed sink.
     """
-    momentum = [StressFlux(), WallSlip(drive, S), FixedWallVelocity(scene.bottom.velocity),
-                FixedWallSlip(scene.bottom)]
+    free = has_free_surface(scene)
+    momentum = [StressFlux(), FreeSurfaceStress() if free else WallSlip(drive, S),
+                FixedWallVelocity(scene.bottom.velocity), FixedWallSlip(scene.bottom)]
     if scene.has_body_force:
         momentum.append(BodyForce(scene))
-    energy = [EnergyFlux(), WallEnergySupply(), FixedWallTemperature(slope),
-              FixedWallSupply(scene.bottom), Production(), Dissipation(),
-              KineticBedSink() if scene.options.bed_energy == "kinetic" else BedSink()]
+    if scene.slope:
+        momentum.append(SlopeWeight(scene.slope))
+    energy = [EnergyFlux(), FreeSurfaceFlux() if free else WallEnergySupply(),
+              FixedWallTemperature(slope), FixedWallSupply(scene.bottom), Production(), Dissipation()]
+    if scene.interface is not None:
+        energy.append(KineticBedSink() if scene.options.bed_energy == "kinetic" else BedSink())
     if scene.options.shear_rate == "curvilinear" and scene.curvature(scene.h) != 0:
         energy.append(CurvilinearDivergence())
     return tuple(momentum + energy)
@@ -220,7 +241,7 @@ class TransientModel:
         self.top, self.bed, self.wall0 = sc.top, sc.interface, sc.bottom
         self.n = me.n_cells
         self.h = sc.h
-        self.V = self.top.velocity
+        self.V = sc.velocity_scale                      # the unit u is measured in
         self.lam = sc.decay_length
         self.bed_L = sc.bed_L
         yc, yf, dx = me.yc, me.yf, me.dx
@@ -234,12 +255,15 @@ class TransientModel:
         self.r_c2 = np.asarray(sc.radius(yc), dtype=float) ** 2
         self.r_f2 = np.asarray(sc.radius(yf), dtype=float) ** 2
         self.f_c = np.asarray(sc.body_force(yc), dtype=float) if sc.has_body_force else None
-        # the centrifugal pressure (pressure="centrifugal"): p is a third unknown per cell,
-        # with the algebraic rows dp/dy = -nu u^2/r from p(0) = 1 (:meth:`set_pressure`)
-        self.centrifugal = not sc.pressure_is_known
-        self.nv = 3 if self.centrifugal else 2
-        if self.centrifugal:
-            self.set_pressure(np.ones(self.n))
+        # the solved pressure (the centrifugal pressure, the incline's normal balance): a third
+        # unknown per cell, with the algebraic rows dp/dy = g from the reference (:meth:`set_pressure`)
+        self.free_surface = has_free_surface(sc)
+        self.solved_pressure = not sc.pressure_is_known
+        self.nv = 3 if self.solved_pressure else 2
+        if self.solved_pressure:
+            y_ref, self.p_ref = sc.pressure_reference
+            self.p_top_reference = bool(y_ref >= sc.h)
+            self.set_pressure(self._rest_pressure())
         else:
             # scene fields, computed once
             self.p_c = np.asarray(sc.pressure(yc), dtype=float)
@@ -247,12 +271,16 @@ class TransientModel:
             self.p_h = float(self.p_f[-1])
             # the wall formulas (11)-(12) take the scene's pressure at the wall itself
             self.p_wall = float(sc.pressure(self.top.position))
-            self.phisw_n = np.log(np.asarray(sc.switch_temperature(self.yn), dtype=float))
-            self.phisw_0 = float(np.log(sc.switch_temperature(float(yf[0]))))
             # the fixed wall's Richman conditions (a fast flow reaching it): its pressure
             self.p_wall0 = float(sc.pressure(self.wall0.position))
-            # slope of ln T_switch per segment (zero in the annular scene)
-            self.sigma_n = np.diff(self.phisw_n) / self.dyn
+            if self.bed is None:          # no bed: the switch is never reached
+                self.phisw_n, self.phisw_0 = np.full(self.n + 1, -np.inf), -np.inf
+                self.sigma_n = np.zeros(self.n)
+            else:
+                self.phisw_n = np.log(np.asarray(sc.switch_temperature(self.yn), dtype=float))
+                self.phisw_0 = float(np.log(sc.switch_temperature(float(yf[0]))))
+                # slope of ln T_switch per segment (zero in the annular scene)
+                self.sigma_n = np.diff(self.phisw_n) / self.dyn
         # the second-order one-sided derivative at y = 0 from (0, y_0, y_1)
         self.beta = one_sided_weights(float(yf[0]), yc[0], yc[1]) if self.n > 1 else (0.0, 0.0, 0.0)
         self.d_lo = np.concatenate(([yc[0] - yf[0]], self.dyc))  # node distance, faces 0 .. n-1
@@ -292,7 +320,7 @@ class TransientModel:
 
     @property
     def size(self) -> int:
-        """Length of the state vector (2 n; 3 n with the centrifugal pressure)."""
+        """Length of the state vector (2 n; 3 n with the solved pressure)."""
         return self.nv * self.n
 
     def split(self, state):
@@ -300,16 +328,23 @@ class TransientModel:
         x = np.asarray(state, dtype=float)
         return x[: self.n], x[self.n: 2 * self.n]
 
-    # ------------------------------------------------------------------ the centrifugal pressure
-    def set_pressure(self, p_cells) -> None:
-        """The pressure fields of the state being evaluated (:func:`.centrifugal.set_pressure`)."""
-        centrifugal.set_pressure(self, p_cells)
+    # ------------------------------------------------------------------ the solved pressure
+    def set_pressure(self, p_cells, u=None, T=None) -> None:
+        """The pressure fields of the state being evaluated (:func:`.solved_pressure.set_pressure`)."""
+        solved_pressure.set_pressure(self, p_cells, u, T)
 
     def pressure_at(self, y) -> float:
-        """p at a height y inside the gap: the scene's, or the state's centrifugal pressure."""
-        if not self.centrifugal:
+        """p at a height y inside the gap: the scene's, or the state's solved pressure."""
+        if not self.solved_pressure:
             return float(self.scene.pressure(y))
-        return centrifugal.pressure_at(self, y)
+        return solved_pressure.pressure_at(self, y)
+
+    def _rest_pressure(self) -> np.ndarray:
+        """The solved pressure of the starting state: uniform (the annular cell at rest), or
+        the deep-flow core's on an incline."""
+        if self.p_top_reference:
+            return np.asarray(self.scene.core_profiles(self.yc)["p"], dtype=float)
+        return np.ones(self.n)
 
     def switch_temperature_at(self, y) -> float:
         """T at which nu = nu_E under the pressure at y."""
@@ -324,27 +359,51 @@ class TransientModel:
 
     # ------------------------------------------------------------------ states
     def rest_state(self, T_scale: float = 0.5) -> np.ndarray:
-        """Grains at rest, T a bed profile just below the switch temperature at the wall."""
-        if self.centrifugal:
-            self.set_pressure(np.ones(self.n))
+        """Grains at rest, T a bed profile just below the switch temperature at the wall.
+
+        The start of a solve without a warm state in the paper's scenes
+        (:meth:`start_state`).
+        """
+        u0 = np.full(self.n, self.u_0)
+        if self.solved_pressure:
+            self.set_pressure(self._rest_pressure())
         phi = (math.log(T_scale) + self.phisw_n[-1] - (self.h - self.yc) / self.lam)
-        if self.centrifugal:              # at rest the pressure is uniform
-            return np.concatenate((np.full(self.n, self.u_0), phi, np.ones(self.n)))
-        return np.concatenate((np.full(self.n, self.u_0), phi))
+        if self.solved_pressure:          # at rest the pressure is uniform
+            return np.concatenate((u0, phi, np.ones(self.n)))
+        return np.concatenate((u0, phi))
+
+    def start_state(self) -> np.ndarray:
+        """The start of a solve without a warm state: :meth:`rest_state`, or on an incline
+        the deep-flow estimate.
+
+        On an incline a layer at rest cannot start: with u' = 0 the
+        correlation length (7), proportional to u', vanishes and the
+        dissipation (6) is infinite, so T collapses where the grains have not
+        yet sheared. The start there is the uniform core continued over the
+        layer (:meth:`Inclined.core_profiles`: Bagnold's u, the core's T and
+        p, T held at its value half a grain diameter under the surface), which
+        uses nothing of the BVP.
+        """
+        if not self.free_surface:
+            return self.rest_state()
+        sc = self.scene
+        core = sc.core_profiles(self.yc)
+        T = sc.core_profiles(np.minimum(self.yc, self.h - 0.5))["T"]
+        return np.concatenate((core["u"], np.log(T), core["p"]))
 
     def state_from_profiles(self, y, u, T, p=None) -> np.ndarray:
         """Interpolate profiles (u linearly, ln T linearly, p linearly) onto the cell centres.
 
-        ``p`` is used with the centrifugal pressure only (None: p = 1).
+        ``p`` is used with the solved pressure only (None: the starting state's).
         """
         y = np.asarray(y, dtype=float)
         order = np.argsort(y, kind="stable")
         y, u, T = y[order], np.asarray(u, float)[order], np.asarray(T, float)[order]
         uc = np.interp(self.yc, y, u)
         phic = np.interp(self.yc, y, np.log(T))
-        if not self.centrifugal:
+        if not self.solved_pressure:
             return np.concatenate((uc, phic))
-        pc = (np.ones(self.n) if p is None or np.size(p) != y.size
+        pc = (self._rest_pressure() if p is None or np.size(p) != y.size
               else np.interp(self.yc, y, np.asarray(p, float)[order]))
         return np.concatenate((uc, phic, pc))
 
@@ -356,8 +415,9 @@ class TransientModel:
         (:func:`.interface.locate_switch`), energy terms. With ``full`` the
         magnitudes of the terms of each balance (``scale_u``, ``scale_E``) are included.
         """
-        if self.centrifugal:
-            self.set_pressure(np.asarray(state, dtype=float)[2 * self.n:])
+        if self.solved_pressure:
+            x = np.asarray(state, dtype=float)
+            self.set_pressure(x[2 * self.n:], x[: self.n], np.exp(x[self.n: 2 * self.n]))
         a = NumpyAssembly(self, state, full)
         self.counters["residual_calls"] += 1
         for t in self.momentum:
@@ -379,10 +439,10 @@ class TransientModel:
                         fast_frac=sw.fast_frac, T=a.T, P=zeros if a.P is None else a.P,
                         G=zeros if a.G is None else a.G, sink=zeros if a.sink is None else a.sink,
                         T0=math.exp(a.phi_f[0]))
-        if self.centrifugal:
-            ev.R_p = centrifugal.pressure_residual(self, a.u, a.T)
+        if self.solved_pressure:
+            ev.R_p = solved_pressure.pressure_residual(self)
             if full:
-                ev.scale_p = (np.abs(self.p_c) + np.abs(np.append(self.p_wall0, self.p_c[:-1]))) / self.d_lo
+                ev.scale_p = solved_pressure.pressure_scale(self)
         b = a.bottom_wall
         if b is not None:          # Richman's conditions at the fixed wall, by their weight
             ev.u0 = (1.0 - b.weight) * self.u_0 + b.weight * b.u
@@ -409,10 +469,10 @@ class TransientModel:
         """Diagonal of the physical mass matrix: rho nu for u, (3/2) rho nu T for phi = ln T."""
         u, phi = self.split(state)
         T = np.exp(phi)
-        if self.centrifugal:
-            self.set_pressure(np.asarray(state, dtype=float)[2 * self.n:])
+        if self.solved_pressure:
+            self.set_pressure(np.asarray(state, dtype=float)[2 * self.n:], u, T)
         nu, _ = closures.nu_from_pressure(self.p_c, T, self.mat)
-        if self.centrifugal:              # the pressure rows are algebraic: no mass
+        if self.solved_pressure:          # the pressure rows are algebraic: no mass
             return np.concatenate((nu, 1.5 * nu * T, np.zeros(self.n)))
         return np.concatenate((nu, 1.5 * nu * T))
 
@@ -422,7 +482,7 @@ class TransientModel:
         su, sE = ev.scale_u, ev.scale_E
         su = su + 1e-14 * np.max(su) + _TINY
         sE = sE + 1e-200 * np.max(sE) + _TINY
-        if self.centrifugal:
+        if self.solved_pressure:
             return np.concatenate((su, sE, ev.scale_p))
         return np.concatenate((su, sE))
 
@@ -441,7 +501,7 @@ class TransientModel:
         """Local-time-step mass: each balance divided by its scale, u measured in V."""
         sc = self.residual_scale(state, ev)
         vs = np.concatenate((np.full(self.n, max(self.V, 1e-6)), np.ones(self.n)))
-        if self.centrifugal:              # the pressure rows are algebraic: no mass
+        if self.solved_pressure:          # the pressure rows are algebraic: no mass
             return np.concatenate((sc[: 2 * self.n] / vs, np.zeros(self.n)))
         return sc / vs
 

@@ -7,27 +7,34 @@ import math
 import numpy as np
 
 from ...physics import closures
+from ...scenes.boundaries import has_free_surface
 
 __all__ = ["profiles", "centre_fluxes", "interface_flux"]
 
 
 def profiles(model, state, ev=None) -> dict:
-    """Profiles on [0, h] (the two walls and the cell centres) and the scalars."""
+    """Profiles on [0, h] (the two walls and the cell centres) and the scalars.
+
+    Under a free surface S is the stress on the base and u_slip the slip there
+    (the top has neither).
+    """
     ev = model.evaluate(state) if ev is None else ev
-    if model.centrifugal:            # the pressure fields of this state (not of a later evaluation)
-        model.set_pressure(np.asarray(state, dtype=float)[2 * model.n:])
+    if model.solved_pressure:        # the pressure fields of this state (not of a later evaluation)
+        x = np.asarray(state, dtype=float)
+        model.set_pressure(x[2 * model.n:], x[: model.n], np.exp(x[model.n: 2 * model.n]))
     u, phi = model.split(state)
     y0 = float(model.yf[0])           # the mesh's bottom: the fixed wall, or a deep-bed cut
     decay = math.exp(-y0 * model.slope0)       # the decay continued to y = 0 below a cut
     y = np.concatenate(([0.0], model.yc, [model.h]))
     uu = np.concatenate(([ev.u0], u, [ev.u_h]))
     TT = np.concatenate(([ev.T0 * decay], ev.T, [ev.T_h]))
-    if model.centrifugal:
+    if model.solved_pressure:
         p = np.concatenate(([model.p_wall0], model.p_c, [model.p_h]))
     else:
         p = np.concatenate(([float(model.scene.pressure(0.0)) if y0 > 0 else model.p_f[0]],
                             model.p_c, [model.p_h]))
-    with np.errstate(divide="ignore"):       # T(0) underflows below a deep bed: nu = nu_c
+    # T(0) underflows below a deep bed: nu = nu_c; p = 0 at a free surface: nu = 0
+    with np.errstate(divide="ignore", invalid="ignore"):
         nu, _ = closures.nu_from_pressure(p, TT, model.mat)
     Qc = centre_fluxes(model, ev)
     Q = np.concatenate(([ev.Q[0] * decay], Qc, [ev.Q[-1]]))
@@ -36,7 +43,10 @@ def profiles(model, state, ev=None) -> dict:
     log_T = np.concatenate(([math.log(ev.T0) - y0 * model.slope0], phi, [ev.phi_h]))
     # with the fast flow reaching the fixed wall its slip (11) there, else 0
     u_slip0 = ev.u_B0 if ev.bottom > 0 else 0.0
-    return dict(y=y, u=uu, T=TT, log_T=log_T, nu=nu, Q=Q, p=p, delta=model.h - yE, S=ev.S, u_slip=ev.u_B,
+    free = has_free_surface(model.scene)
+    S = float(ev.F[0] / model.r_f2[0]) if free else ev.S
+    return dict(y=y, u=uu, T=TT, log_T=log_T, nu=nu, Q=Q, p=p, delta=model.h - yE, S=S,
+                u_slip=u_slip0 if free else ev.u_B,
                 u_slip0=u_slip0, bottom=ev.bottom,
                 y_E=yE, V=float(model.top.velocity_for(ev.u_h, ev.u_B)))
 

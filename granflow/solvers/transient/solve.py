@@ -10,6 +10,7 @@ import numpy as np
 
 from ...physics.material import check_range
 from ...scenes.base import Scene
+from ...scenes.boundaries import has_free_surface
 from ..options import DEFAULT_DX_FINE, TransientOptions
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 from . import resolution
@@ -94,6 +95,13 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
     opts = TransientOptions.from_kwargs(**options)
+    if has_free_surface(scene):
+        _check_free_surface(scene, opts)
+        why = scene.no_steady_flow()
+        if why is not None:
+            return SteadyState(success=False, status=STATUS_FAILED, message=why, method="transient",
+                               scene=scene, seconds=time.perf_counter() - t0,
+                               info=dict(engine=opts.engine, steps=0, converged=False))
     _check_array_like("initial", initial, "a SteadyState (a previous result), a state vector or None")
     if not callable(perturbation):
         _check_array_like("perturbation", perturbation, "a state vector, a function of y or None")
@@ -214,7 +222,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         message = (f"converged: relative residual {out['residual']:.2e} < tol {tol:g} after "
                    f"{total_steps} steps" + (f" ({total_sweeps} FiPy sweeps)" if engine == "fipy" else "")
                    + (f" ({remeshes} remesh)" if remeshes else ""))
-        if prof["bottom"] >= 1.0:
+        if prof["bottom"] >= 1.0 and scene.interface is not None:
             message += ("; no bed: the fast flow fills the gap, with Richman's conditions "
                         "(11)-(12) at the fixed wall")
         under = prof["T"] < np.finfo(float).tiny
@@ -252,6 +260,20 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
                        seconds=time.perf_counter() - t0, info=info)
 
 
+def _check_free_surface(scene: Scene, opts: TransientOptions) -> None:
+    """Refuse the options a layer with a free surface does not take (ValueError naming them)."""
+    if opts.engine == "fipy":
+        raise ValueError(f"engine = 'fipy' does not solve the {scene.kind} scene: its free surface, "
+                         "the slope's weight and the solved pressure have no FiPy terms; use "
+                         "engine = 'numpy'")
+    if opts.drive != "velocity" or opts.S is not None:
+        raise ValueError(f"drive and S are not allowed for the {scene.kind} scene: it has no moving "
+                         "wall (its weight drives it)")
+    if opts.bottom is not None:
+        raise ValueError(f"bottom = {opts.bottom!r} is not allowed for the {scene.kind} scene: its "
+                         "rigid base takes Richman's conditions (11)-(12), not a bed's")
+
+
 def _first_step(dt0, mode, warm):
     """First pseudo step: 10 from rest, 1e3 from a warm start or in the physical polish."""
     if dt0 is not None and mode == "pseudo":
@@ -271,7 +293,7 @@ def _check_array_like(name: str, value, allowed: str) -> None:
 
 def _initial_state(model: TransientModel, initial):
     if initial is None:
-        return model.rest_state()
+        return model.start_state()
     if isinstance(initial, SteadyState):
         st = initial.info.get("state") if initial.method == "transient" else None
         if st is not None and np.shape(st) == (model.size,) and initial.info.get("n_cells") == model.n:

@@ -4,12 +4,14 @@
 in :mod:`.continuation`, the refinement of folds and extrema in :mod:`.turns`,
 the result objects in :mod:`.results`, what happens to each point found in
 :mod:`.recorder` and the resumable file in :mod:`.journal`; quasi-static ramps
-of the transient solver (hysteresis) in :mod:`.hysteresis`.
+of the transient solver (hysteresis) in :mod:`.hysteresis`; the incline's
+branches over theta or H in :mod:`.incline`.
 """
 
 from .branch import PARAMETERS, branch, states_at
 from .hysteresis import ramp, reachable_states
+from .incline import INCLINE_PARAMETERS, InclineBranch, incline_branch
 from .results import Branch, Fold, Onset
 
 __all__ = ["branch", "states_at", "PARAMETERS", "Branch", "Fold", "Onset", "ramp",
-           "reachable_states"]
+           "reachable_states", "INCLINE_PARAMETERS", "InclineBranch", "incline_branch"]

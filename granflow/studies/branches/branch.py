@@ -59,7 +59,7 @@ import numpy as np
 
 from ...physics.material import check_range
 from ...scenes.base import Scene
-from ...scenes.boundaries import DRIVES
+from ...scenes.boundaries import DRIVES, has_free_surface
 from ...solvers.bvp.bed_profiles import onset_velocity
 from ...solvers.bvp.solve import solve_bvp
 from ...solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
@@ -78,6 +78,7 @@ from .continuation import (
     seeds_at,
     trace_curve,
 )
+from .incline import incline_from_branch
 from .recorder import Recorder, open_journal, signature
 from .results import Branch, Fold, Onset
 from .turns import Turn, refine_turn, turning_indices
@@ -287,9 +288,14 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
         The scene; all its parameters but ``parameter`` are held fixed.
     p_min, p_max : float
         Range of the parameter (``V_min``, ``V_max`` for ``parameter="V"``).
-    parameter : {"V", "g", "h"}
+    parameter : {"V", "g", "h"} or {"theta", "H"}
         The control parameter. ``"g"`` needs a scene with gravity (planar).
         For ``"g"`` and ``"h"`` the wall velocity ``scene.V`` is held fixed.
+        For a scene with a free surface (:class:`~granflow.Inclined`) the
+        parameter is ``"theta"`` (degrees, the default there) or ``"H"``,
+        and the branch is :func:`.incline.incline_branch`'s (an
+        :class:`~.incline.InclineBranch`; only ``max_points``,
+        ``keep_states``, ``callback``, ``bvp_options`` and ``out`` apply).
     delta_min : float
         Smallest fast-flow thickness traced, in (0, 1); the fast branch's end
         at delta -> 0 (the onset) is extrapolated from there. Default 1e-3.
@@ -360,6 +366,12 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
         (or to delta -> 0 / delta_max), 1 when a step or point budget ran out
         first, 2 when no fast-flow state could be found to start from.
     """
+    if has_free_surface(scene):      # the incline: its own trace over theta or H
+        return incline_from_branch(scene, p_min, p_max, parameter, stability=stability,
+                                   check_resolution=check_resolution, drive=drive,
+                                   stability_options=stability_options, max_points=max_points,
+                                   keep_states=keep_states, callback=callback,
+                                   bvp_options=bvp_options, out=out)
     t0 = time.perf_counter()
     cfg = _settings(scene, p_min, p_max, parameter, delta_min=delta_min, delta_max=delta_max,
                     step=step, max_step=max_step, max_angle=max_angle, max_points=max_points,
