@@ -198,6 +198,21 @@ def test_run_planar(monkeypatch, tmp_path):
     assert (tmp_path / "fig2_planar.png").stat().st_size > 1000
 
 
+def test_run_inclined(monkeypatch, tmp_path, capsys):
+    ns = _run("run_inclined.py", monkeypatch, tmp_path, main=True)
+    assert (tmp_path / "inclined.png").stat().st_size > 1000
+    (r,) = ns["results"]
+    sc, res, other = r["scene"], r["res"], r["other"]
+    assert res.success and other.success and {res.method, other.method} == {"bvp", "transient"}
+    a, b = res.summary(), other.summary()
+    assert all(abs(b[k] / a[k] - 1.0) < 5e-3 for k in sc.outcome_keys)
+    rule = r["flow_rule"]
+    assert rule.success and rule.value[0] == 5.0 and rule.value[-1] == 20.0
+    assert np.all(np.diff(rule.froude) > 0)
+    out = capsys.readouterr().out
+    assert f"{a['froude']:7.4f}" in out and "figure saved" in out
+
+
 def test_siavoshi(monkeypatch, tmp_path):
     ns = _run("siavoshi.py", monkeypatch, tmp_path, main=True, GRANFLOW_METHODS="bvp")
     assert (tmp_path / "fig7_siavoshi.png").stat().st_size > 1000
