@@ -65,7 +65,8 @@ def test_report_sections_present(quick_report):
     mod, out, text, built = quick_report
     for heading in ("## Claims of sections 2.3 and 3.3", "## Transcription choices",
                     "## Thin gaps", "## Grid convergence and work-precision",
-                    "## Branches and stability", "## Numerical stress test"):
+                    "## Branches and stability", "## Numerical stress test",
+                    "## Flow down an incline"):
         assert heading in text
 
 

@@ -226,3 +226,13 @@ def test_branch_over_theta_and_H_passes_through_direct_solves(tmp_path):
     bh = granflow.branch(sc, 5.0, 20.0, parameter="H")
     assert bh.success and np.all(np.diff(bh.froude) > 0)
     assert bh.froude[-1] == pytest.approx(granflow.solve(sc.replace(H=20.0)).summary()["froude"], rel=1e-5)
+
+
+def test_physical_start_up_reaches_the_same_steady_state(pair):
+    """Time-accurate steps from the uniform core (its pressure made consistent with the rows)."""
+    sc, _, res = pair
+    phys = granflow.solve(sc, method="transient", mode="physical")
+    assert phys.success, phys.message
+    assert phys.info["physical_status"] == "steady" and phys.info["physical_steps"] > 10
+    for k in KEYS:
+        assert phys.summary()[k] == pytest.approx(res.summary()[k], rel=1e-6), k

@@ -12,6 +12,12 @@ p(h) = 1), energy flux in (P^3/rho_p)^1/2. y points from the fixed wall
 (y = 0) to the moving wall (y = h); u is the velocity along the moving wall,
 s = eta u' the shear stress (positive when u grows with y) and Q the flux of
 fluctuation energy, positive toward +y.
+
+A scene may differ from the paper's layout where it says so: the incline
+(:mod:`.inclined`) has no moving wall (:attr:`Scene.has_moving_wall` False,
+V None), a free surface at y = h, no bed (:attr:`Scene.interface` None), a
+pressure solved from its normal balance (:meth:`Scene.solved_pressure_gradient`,
+:attr:`Scene.pressure_reference`) and its own units (stresses in rho_p g d).
 """
 
 from __future__ import annotations

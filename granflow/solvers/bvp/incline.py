@@ -30,6 +30,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_bvp as scipy_solve_bvp
 
+from ...physics import incline
 from ...scenes.base import Scene
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 from .incline_problem import SINGULAR, InclineProblem
@@ -56,7 +57,7 @@ _WARM_NODES = 201
 
 def solve_incline(scene: Scene, *, guess: SteadyState | None = None, tol: float = 1e-6,
                   max_nodes: int = 20000, t0: float | None = None,
-                  warm_only: bool = False) -> SteadyState:
+                  warm_only: bool = False, window: bool = True) -> SteadyState:
     """Steady flow of an inclined scene by the BVP over the whole layer.
 
     Parameters
@@ -70,6 +71,11 @@ def solve_incline(scene: Scene, *, guess: SteadyState | None = None, tol: float 
     warm_only : bool
         With ``guess``: only the warm start (a continuation step that must
         stay on its branch; the trace of :func:`granflow.branch`).
+    window : bool
+        Refuse an angle outside the window of steady flow (default). False
+        solves there too, for a study: a finite layer can flow a little below
+        theta_min, where the base supplies the energy that no uniform core
+        would (the validation measures how far).
 
     Returns
     -------
@@ -81,9 +87,12 @@ def solve_incline(scene: Scene, *, guess: SteadyState | None = None, tol: float 
         "continuation from H = ...") and ``solves``.
     """
     t0 = time.perf_counter() if t0 is None else t0
-    why = scene.no_steady_flow()
+    why = scene.no_steady_flow() if window else None
     if why is not None:
         return _failure(scene, t0, STATUS_FAILED, why)
+    if not window and guess is None:
+        raise ValueError("window = False needs a guess (a flowing state inside the window to "
+                         "continue from): the cold guesses are the window's uniform core")
     prob = InclineProblem(scene)
     solves = 0
     with np.errstate(all="ignore"):
@@ -136,8 +145,11 @@ def _flowing(prob: InclineProblem, sol) -> bool:
         return False
     P = math.exp(float(sol.p[0]))
     st = prob.local(P, sol.x, sol.y[2])
-    core = prob.scene.core_profiles(0.0)
-    T_ref = max(float(core["T"]), 1e-300) * P / max(float(core["p"]), 1e-300)
+    sc = prob.scene
+    # T/p of the uniform core (outside the window, a study's continuation: that of a dense state)
+    Tp = float(incline.core_temperature_per_pressure(math.radians(sc.theta), sc.material,
+                                                     sc.options)) if sc.in_window else 1e-2
+    T_ref = max(Tp * P, 1e-300)
     return bool(sol.y[2, -1] - math.log(T_ref) > STATIC_LOG_T and np.all(st["nu"] < prob.mat.nu_c)
                 and np.all(np.diff(sol.y[1]) <= 1e-12 * max(abs(sol.y[1, 0]), 1e-300))
                 and sol.y[1, -1] > 0 and np.all(np.diff(sol.y[0]) < 0))

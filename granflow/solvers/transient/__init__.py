@@ -30,8 +30,13 @@ too: :class:`~.energy_terms.KineticBedSink` (``bed_energy="kinetic"``),
 :class:`~.energy_terms.CurvilinearDivergence` with the curvilinear shear rate
 in the stress and wall terms (``shear_rate="curvilinear"``), and the
 centrifugal pressure as a third unknown per cell (``pressure="centrifugal"``,
-:meth:`TransientModel.set_pressure`); the NumPy engine carries every variant,
-the FiPy engine refuses them by name. Each term assembles itself
+:meth:`TransientModel.set_pressure`, :mod:`.solved_pressure`); the NumPy
+engine carries every variant, the FiPy engine refuses them by name. A layer
+with a free surface (the incline) has the terms of :mod:`.free_surface_terms`
+(:class:`~.free_surface_terms.FreeSurfaceStress`,
+:class:`~.free_surface_terms.FreeSurfaceFlux`,
+:class:`~.free_surface_terms.SlopeWeight`) and its pressure solved from the
+exact normal balance; the NumPy engine alone solves it. Each term assembles itself
 for NumPy and as real FiPy terms (``DiffusionTerm`` with face coefficients
 from the closures at the faces, ``ImplicitSourceTerm`` for the linearised
 sources, constraints and boundary-flux divergences), and the two assemblies
@@ -87,6 +92,7 @@ from .energy_terms import (
 from .evaluation import Evaluation
 from .fipy_engine import fipy_pseudo_transient
 from .fipy_terms import FipyAssembly
+from .free_surface_terms import FreeSurfaceFlux, FreeSurfaceStress, SlopeWeight
 from .mesh import TransientMesh, build_mesh, default_mesh
 from .model import TransientModel, default_terms
 from .momentum_terms import BodyForce, FixedWallSlip, FixedWallVelocity, StressFlux, WallSlip
@@ -99,5 +105,6 @@ __all__ = ["solve_transient", "TransientModel", "TransientMesh", "TransientOptio
            "fipy_pseudo_transient", "FipyAssembly", "Term", "default_terms", "StressFlux",
            "WallSlip", "FixedWallVelocity", "BodyForce", "EnergyFlux", "WallEnergySupply",
            "FixedWallTemperature", "Production", "Dissipation", "BedSink", "FixedWallSlip",
-           "FixedWallSupply", "KineticBedSink", "CurvilinearDivergence",
+           "FixedWallSupply", "KineticBedSink", "CurvilinearDivergence", "FreeSurfaceStress",
+           "FreeSurfaceFlux", "SlopeWeight",
            "MODES", "ENGINES", "BOTTOM_CONDITIONS"]

@@ -87,18 +87,10 @@ Variants (``scene.options``)
   (no mass in pseudo time); the switch temperature, the walls' and the
   interface's pressure follow the state (:meth:`TransientModel.set_pressure`,
   :mod:`.solved_pressure`).
-
-A layer with a free surface (the incline)
------------------------------------------
-With a free surface at y = h (:class:`~granflow.scenes.boundaries.FreeSurface`),
-a fixed bumpy base at y = 0 and no bed (``scene.interface`` None), the same
-model solves the layer with the terms of :mod:`.free_surface_terms`: no stress
-and no energy flux through the top face, the slope's weight in the momentum
-balance, and the pressure as the third unknown from the scene's exact normal
-balance p' = -nu cos(theta) with p(h) = 0 (the rows of :mod:`.solved_pressure`).
-Every cell is fast (no switch), and the base's Richman conditions (11)-(12)
-act with their full weight (:class:`.momentum_terms.FixedWallSlip`,
-:class:`.energy_terms.FixedWallSupply`).
+* A free surface at y = h above a fixed bumpy base and no bed (the incline):
+  the terms of :mod:`.free_surface_terms`, the pressure solved from the exact
+  normal balance p' = -nu cos(theta) with p(h) = 0, every cell fast, the
+  base's (11)-(12) with their full weight.
 * Only fast or partly fast cells (and faces) evaluate the fast closures (L,
   Gamma, k). p(y), r(y), ln T_switch(y), the body force and all geometric
   weights at the nodes and faces are computed once per model; inside a step
@@ -121,6 +113,7 @@ from ...scenes.boundaries import check_layout, has_free_surface
 from ..options import BOTTOM_CONDITIONS, MODES, TransientOptions
 from . import profiles as model_profiles
 from . import solved_pressure
+from . import states as model_states
 from .assembly import NumpyAssembly
 from .discrete import one_sided_weights
 from .energy_terms import (
@@ -151,9 +144,7 @@ def default_terms(scene: Scene, slope: float, drive: str = "velocity",
     """The terms of the paper's balances for a scene, momentum first.
 
     ``slope`` is d(ln T)/dy at the fixed wall (:meth:`FixedBumpyWall.log_temperature_slope`).
-    A free surface at the top takes the place of the moving wall's slip and
-    supply; a scene on an incline adds the slope's weight; without a bed
-    there is no bed sink.
+    A free surface replaces the moving wall's slip and supply; a slope adds its weight.
     """
     free = has_free_surface(scene)
     momentum = [StressFlux(), FreeSurfaceStress() if free else WallSlip(drive, S),
@@ -263,7 +254,7 @@ class TransientModel:
         if self.solved_pressure:
             y_ref, self.p_ref = sc.pressure_reference
             self.p_top_reference = bool(y_ref >= sc.h)
-            self.set_pressure(self._rest_pressure())
+            self.set_pressure(model_states.start_pressure(self))
         else:
             # scene fields, computed once
             self.p_c = np.asarray(sc.pressure(yc), dtype=float)
@@ -339,12 +330,6 @@ class TransientModel:
             return float(self.scene.pressure(y))
         return solved_pressure.pressure_at(self, y)
 
-    def _rest_pressure(self) -> np.ndarray:
-        """The solved pressure of the starting state: uniform (the annular cell at rest), or
-        the deep-flow core's on an incline."""
-        if self.p_top_reference:
-            return np.asarray(self.scene.core_profiles(self.yc)["p"], dtype=float)
-        return np.ones(self.n)
 
     def switch_temperature_at(self, y) -> float:
         """T at which nu = nu_E under the pressure at y."""
@@ -359,53 +344,17 @@ class TransientModel:
 
     # ------------------------------------------------------------------ states
     def rest_state(self, T_scale: float = 0.5) -> np.ndarray:
-        """Grains at rest, T a bed profile just below the switch temperature at the wall.
-
-        The start of a solve without a warm state in the paper's scenes
-        (:meth:`start_state`).
-        """
-        u0 = np.full(self.n, self.u_0)
-        if self.solved_pressure:
-            self.set_pressure(self._rest_pressure())
-        phi = (math.log(T_scale) + self.phisw_n[-1] - (self.h - self.yc) / self.lam)
-        if self.solved_pressure:          # at rest the pressure is uniform
-            return np.concatenate((u0, phi, np.ones(self.n)))
-        return np.concatenate((u0, phi))
+        """Grains at rest, T a bed profile just below the switch temperature (:func:`.states.rest_state`)."""
+        return model_states.rest_state(self, T_scale)
 
     def start_state(self) -> np.ndarray:
-        """The start of a solve without a warm state: :meth:`rest_state`, or on an incline
-        the deep-flow estimate.
-
-        On an incline a layer at rest cannot start: with u' = 0 the
-        correlation length (7), proportional to u', vanishes and the
-        dissipation (6) is infinite, so T collapses where the grains have not
-        yet sheared. The start there is the uniform core continued over the
-        layer (:meth:`Inclined.core_profiles`: Bagnold's u, the core's T and
-        p, T held at its value half a grain diameter under the surface), which
-        uses nothing of the BVP.
-        """
-        if not self.free_surface:
-            return self.rest_state()
-        sc = self.scene
-        core = sc.core_profiles(self.yc)
-        T = sc.core_profiles(np.minimum(self.yc, self.h - 0.5))["T"]
-        return np.concatenate((core["u"], np.log(T), core["p"]))
+        """The start without a warm state: at rest, or under a free surface the uniform core
+        (:func:`.states.start_state`)."""
+        return model_states.start_state(self)
 
     def state_from_profiles(self, y, u, T, p=None) -> np.ndarray:
-        """Interpolate profiles (u linearly, ln T linearly, p linearly) onto the cell centres.
-
-        ``p`` is used with the solved pressure only (None: the starting state's).
-        """
-        y = np.asarray(y, dtype=float)
-        order = np.argsort(y, kind="stable")
-        y, u, T = y[order], np.asarray(u, float)[order], np.asarray(T, float)[order]
-        uc = np.interp(self.yc, y, u)
-        phic = np.interp(self.yc, y, np.log(T))
-        if not self.solved_pressure:
-            return np.concatenate((uc, phic))
-        pc = (self._rest_pressure() if p is None or np.size(p) != y.size
-              else np.interp(self.yc, y, np.asarray(p, float)[order]))
-        return np.concatenate((uc, phic, pc))
+        """Profiles interpolated onto the cell centres (:func:`.states.state_from_profiles`)."""
+        return model_states.state_from_profiles(self, y, u, T, p)
 
     # ------------------------------------------------------------------ core
     def evaluate(self, state, full: bool = False) -> Evaluation:

@@ -21,7 +21,10 @@ import numpy as np
 
 from ...physics import closures
 
-__all__ = ["set_pressure", "pressure_at", "pressure_residual", "pressure_scale"]
+__all__ = ["set_pressure", "pressure_at", "pressure_residual", "pressure_scale", "consistent_pressure"]
+
+#: Bound on the sweeps of :func:`consistent_pressure`.
+_SWEEPS = 200
 
 
 def set_pressure(model, p_cells, u=None, T=None) -> None:
@@ -109,3 +112,34 @@ def pressure_scale(model) -> np.ndarray:
         d = np.append(model.dyc, model.h - model.yc[-1])
         return (np.abs(p) + np.abs(nb)) / d
     return (np.abs(p) + np.abs(np.append(model.p_wall0, p[:-1]))) / model.d_lo
+
+
+def consistent_pressure(model, u, T, p) -> np.ndarray:
+    """Cell pressures that satisfy the rows of :func:`pressure_residual` for the given u and T.
+
+    The rows are a march from the reference end; they are solved by sweeps
+    that take g from the current pressures and integrate it from the
+    reference (each sweep is one cumulative sum; they converge linearly,
+    halving the error under a free surface, where g ~ p^1/2). Used to make a
+    starting state consistent with its algebraic rows, as a time-accurate
+    start (physical mode) needs. Bounded by :data:`_SWEEPS` sweeps.
+    """
+    p = np.asarray(p, dtype=float).copy()
+    u, T = np.asarray(u, dtype=float), np.asarray(T, dtype=float)
+    top = model.p_top_reference
+    for _ in range(_SWEEPS):
+        nu, _ = closures.nu_from_pressure(np.maximum(p, 0.0), T, model.mat)
+        g = np.asarray(model.scene.solved_pressure_gradient(nu, u, model.yc), dtype=float)
+        seg = 0.5 * (g[1:] + g[:-1]) * model.dyc                    # p_{i+1} - p_i
+        if top:
+            g_ref = model.scene.solved_pressure_gradient(model.top.volume_fraction, 0.0, model.h)
+            last = model.p_ref - 0.5 * (g[-1] + g_ref) * (model.h - model.yc[-1])
+            new = last - np.concatenate((np.cumsum(seg[::-1])[::-1], [0.0]))
+        else:
+            first = model.p_ref + g[0] * (model.yc[0] - model.yf[0])
+            new = first + np.concatenate(([0.0], np.cumsum(seg)))
+        change = np.max(np.abs(new - p))
+        p = new
+        if change <= 1e-14 * max(np.max(np.abs(p)), 1e-300):
+            break
+    return p
