@@ -37,7 +37,7 @@ def local(scene, y, T, S):
     m, opt = scene.material, scene.options
     p, shape, _ = _p_s(scene, y)
     nu, dnu = closures.nu_from_pressure(p, T, m)
-    n2g = closures.nu2g0(nu, m.nu_c, dnu)
+    n2g = closures.nu2g0(nu, m, dnu)
     s = S * shape
     du = s / closures.shear_stress(nu, T, 1.0, m, dnu)           # (3) solved for u': (9)/(23)
     L = closures.correlation_length(nu, T, du, m, opt)           # (7)

@@ -46,20 +46,23 @@ def test_J_and_M_by_hand():
 
 def test_radial_distribution_and_combination_by_hand():
     # g0 = 2/(nu_c - nu): nu = 0.55, nu_c = 0.587 -> 2/0.037 = 54.054054
-    assert cl.radial_distribution(0.55, 0.587) == pytest.approx(54.054054054, rel=1e-10)
+    assert cl.radial_distribution(0.55, PL) == pytest.approx(54.054054054, rel=1e-10)
     # nu^2 g0 = 0.3025 * 54.054054 = 16.351351
-    assert cl.nu2g0(0.55, 0.587) == pytest.approx(16.351351351, rel=1e-10)
+    assert cl.nu2g0(0.55, PL) == pytest.approx(16.351351351, rel=1e-10)
     # (nu^2 g0)_nu = 2 nu (2 nu_c - nu)/(nu_c - nu)^2 = 1.1 * 0.624 / 0.001369 = 501.3879
-    assert cl.d_nu2g0_dnu(0.55, 0.587) == pytest.approx(1.1 * 0.624 / 0.001369, rel=1e-12)
+    assert cl.d_nu2g0_dnu(0.55, PL) == pytest.approx(1.1 * 0.624 / 0.001369, rel=1e-12)
     # the dnu argument overrides nu_c - nu
-    assert cl.radial_distribution(0.55, 0.587, dnu=1e-12) == pytest.approx(2e12, rel=1e-15)
+    assert cl.radial_distribution(0.55, PL, dnu=1e-12) == pytest.approx(2e12, rel=1e-15)
+    # the former signature (nu_c as a number) still takes the paper's g0, with a warning
+    with pytest.warns(DeprecationWarning, match="pass the Material"):
+        assert cl.nu2g0(0.55, 0.587) == cl.nu2g0(0.55, PL)
 
 
 def test_d_nu2g0_is_the_derivative():
     nu = np.linspace(0.3, 0.58, 7)
     h = 1e-6
-    fd = (cl.nu2g0(nu + h, 0.587) - cl.nu2g0(nu - h, 0.587)) / (2 * h)
-    assert cl.d_nu2g0_dnu(nu, 0.587) == pytest.approx(fd, rel=1e-7)
+    fd = (cl.nu2g0(nu + h, PL) - cl.nu2g0(nu - h, PL)) / (2 * h)
+    assert cl.d_nu2g0_dnu(nu, PL) == pytest.approx(fd, rel=1e-7)
 
 
 # A fast-flow state used below: nu = 0.55, T = 0.01, u' = 0.3, T' = -0.002 (planar set)
@@ -201,7 +204,7 @@ def test_nu_from_pressure_round_trip(mat):
     assert nu2 == pytest.approx(nu, rel=1e-14)
     assert dnu2 == pytest.approx(mat.nu_c - nu, rel=1e-12)
     assert cl.pressure(nu2, Tn, mat, dnu=dnu2) == pytest.approx(p, rel=1e-14)
-    assert cl.nu2g0_from_pressure(p, Tn, mat) == pytest.approx(cl.nu2g0(nu, mat.nu_c), rel=1e-13)
+    assert cl.nu2g0_from_pressure(p, Tn, mat) == pytest.approx(cl.nu2g0(nu, mat), rel=1e-13)
     assert cl.temperature_at(nu2, p, mat, dnu=dnu2) == pytest.approx(Tn, rel=1e-14)
 
 

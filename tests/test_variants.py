@@ -144,7 +144,7 @@ def test_2J_prefactor_reduces_eq7_to_its_bracket_in_simple_shearing(nu):
     two = ModelOptions(correlation_prefactor="2J")
     assert cl.correlation_length(nu, T_of(f), du, PL, two) == pytest.approx(f, rel=1e-13)
     # that T is the simple-shearing balance of (3) and (6) at L = f
-    n2g = cl.nu2g0(nu, PL.nu_c)
+    n2g = cl.nu2g0(nu, PL)
     assert cl.shear_stress(nu, T_of(f), du, PL) * du == pytest.approx(
         cl.dissipation(n2g, T_of(f), f, PL), rel=1e-13)
     # with the printed 4J the self-consistent L is 2^(1/3) f

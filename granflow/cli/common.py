@@ -19,7 +19,9 @@ import sys
 from collections.abc import Iterable
 from typing import Any
 
-from ..physics.material import MATERIAL_RANGES, ModelOptions
+from ..physics.coefficients import EPS_RULES
+from ..physics.material import EPS_RULE_NAMES, G0_NAMES, MATERIAL_RANGES, MU_RANGE, ModelOptions
+from ..physics.radial import G0_MODELS
 from ..scenes import SCENES, Scene
 from ..solvers.result import _num
 
@@ -181,6 +183,17 @@ def add_scene_arguments(parser: argparse.ArgumentParser, *, with_V: bool = True)
         "material (default: the paper's set of the scene, planar sec. 2.3, annular sec. 3.3)")
     for flag, dest, text in MATERIAL_FLAGS:
         mat.add_argument(flag, dest=dest, type=number, metavar=dest.upper(), help=text)
+    mat.add_argument("--g0", dest="g0", choices=G0_NAMES, default=None,
+                     help="radial distribution function at contact (default paper): "
+                          + "; ".join(f"{n}: {G0_MODELS[n].formula.removeprefix('g0 = ')}"
+                                      for n in G0_NAMES))
+    mat.add_argument("--mu", dest="mu", type=number, metavar="MU",
+                     help=f"friction coefficient of the grains, in {MU_RANGE}: eps follows from e "
+                          "and mu by --eps-rule instead of --eps")
+    mat.add_argument("--eps-rule", dest="eps_rule", choices=EPS_RULE_NAMES, default=None,
+                     help="how eps is set: given (--eps, default) or from --e and --mu, "
+                          + "; ".join(f"{n}: {f}" for n, (f, _) in EPS_RULES.items())
+                          + " (default with --mu: chialvo-sundaresan)")
     opt = parser.add_argument_group("model options (default: the printed equations)")
     for flag, dest, text in OPTION_FLAGS:
         allowed = ModelOptions._ALLOWED[dest]
@@ -222,9 +235,11 @@ def scene_from_args(args: argparse.Namespace, **overrides) -> Scene:
     defaults = cls()  # the paper's scene; its material is the paper's set
     material_changes = {dest: getattr(args, dest) for _, dest, _ in MATERIAL_FLAGS
                         if getattr(args, dest, None) is not None}
+    material_changes.update(_closure_changes(args))
     material = defaults.material
     if material_changes:
-        label = ", ".join(f"{k}={v:g}" for k, v in material_changes.items())
+        label = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                          for k, v in material_changes.items())
         material = material.replace(name=f"{material.name} with {label}", **material_changes)
     option_changes = {dest: getattr(args, dest) for _, dest, _ in OPTION_FLAGS
                       if getattr(args, dest, None) is not None}
@@ -235,6 +250,25 @@ def scene_from_args(args: argparse.Namespace, **overrides) -> Scene:
             kwargs[name] = value
     kwargs.update(overrides)
     return cls(**kwargs)
+
+
+def _closure_changes(args: argparse.Namespace) -> dict:
+    """The material's g0, mu and eps_rule from ``--g0``, ``--mu`` and ``--eps-rule``."""
+    changes: dict[str, Any] = {}
+    g0, mu, rule = (getattr(args, k, None) for k in ("g0", "mu", "eps_rule"))
+    if g0 is not None:
+        changes["g0"] = g0
+    if mu is None and rule not in (None, "given"):
+        raise UsageError(f"--eps-rule {rule} needs --mu (the friction coefficient)")
+    if mu is not None:
+        if getattr(args, "eps", None) is not None:
+            raise UsageError("--eps and --mu are exclusive: --mu sets eps from e by --eps-rule; "
+                             "give one of them")
+        if rule == "given":
+            raise UsageError("--mu needs a rule for eps: --eps-rule "
+                             + " or ".join(EPS_RULES) + " (the default with --mu)")
+        changes.update(mu=mu, eps_rule=rule or next(iter(EPS_RULES)))
+    return changes
 
 
 def add_output_arguments(parser: argparse.ArgumentParser) -> None:

@@ -197,8 +197,11 @@ def format_table(result: SteadyState, profile: str | None = None) -> str:
     geometry = f"h = {sc.h:g}, V = {sc.V:g}" + (f", g = {sc.g:g}" if sc.has_gravity else "")
     rows = [
         ("scene", f"{sc.kind}: {geometry}"),
-        ("material", f"e = {m.e:g}, eps = {m.eps:g}, nu_c = {m.nu_c:g}, nu_E = {m.nu_E:g}, "
-                     f"psi = {m.psi:.6g}, B = {m.B:.6g}"),
+        ("material", f"e = {m.e:g}, eps = {m.eps:.6g}, nu_c = {m.nu_c:g}, nu_E = {m.nu_E:g}, "
+                     f"psi = {m.psi:.6g}, B = {m.B:.6g}, g0 = {m.g0}"
+                     + (f", mu = {m.mu:g}" if m.mu is not None else "")),
+        ("g0", s["g0_source"]),
+        ("eps", s["eps_source"]),
         ("options", ", ".join(f"{f.name} = {s[f.name]}" for f in fields(sc.options))),
         ("method", result.method),
         ("outcome", outcome),

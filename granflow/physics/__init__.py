@@ -2,16 +2,21 @@
 
 Each formula of the paper lives in exactly one function here, named with its
 equation number in the docstring; every solver calls these functions. The
-modules import in one direction: ``coefficients`` (J, M, the wall factors on
-plain numbers) <- ``material`` <- ``closures`` <- ``boundary`` and ``bed``.
+modules import in one direction: ``coefficients`` (J, M, the wall factors and
+the effective restitution from friction, on plain numbers) and ``radial`` (the
+radial distribution functions g0 and the inversion of the normal balance) <-
+``material`` <- ``closures`` <- ``boundary`` and ``bed``.
 """
 
-from . import bed, boundary, closures, coefficients
+from . import bed, boundary, closures, coefficients, radial
+from .closures import radial_distribution
 from .material import (
                        ANNULAR_PAPER,
                        B_RICHMAN_LIKELY,
                        B_RICHMAN_PRINTED,
                        CITATION,
+                       EPS_RULE_NAMES,
+                       G0_NAMES,
                        PLANAR_PAPER,
                        Material,
                        ModelOptions,
@@ -20,4 +25,5 @@ from .material import (
 
 __all__ = ["Material", "ModelOptions", "PLANAR_PAPER", "ANNULAR_PAPER",
            "B_RICHMAN_LIKELY", "B_RICHMAN_PRINTED", "CITATION", "check_range",
-           "coefficients", "closures", "boundary", "bed"]
+           "G0_NAMES", "EPS_RULE_NAMES", "radial_distribution",
+           "coefficients", "closures", "boundary", "bed", "radial"]

@@ -12,12 +12,23 @@ never be formed by subtraction. :func:`nu_from_pressure` solves Eq. (2) for nu
 given p/T and returns the pair (nu, nu_c - nu), both to full relative accuracy.
 Wherever only nu^2 g0 is needed it is taken from p and T directly
 (:func:`nu2g0_from_pressure`), which involves no cancellation at all.
+
+The radial distribution function g0 is the material's choice (``Material.g0``,
+:mod:`granflow.physics.radial`): the paper's 2/(nu_c - nu) by default. Every
+function here that needs g0 itself, rather than nu^2 g0, takes it from
+:func:`radial_distribution` and its relatives, and the inversion of (2) from
+the same model; ``nu_c - nu`` keeps full relative accuracy for every g0 that
+diverges at nu_c. The Carnahan-Starling g0 does not: under it a cold bed is
+jammed at nu_c (:mod:`granflow.physics.radial`, "Jamming").
 """
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
+from . import radial
 from .coefficients import J_coefficient, M_coefficient
 from .material import Material, ModelOptions
 
@@ -27,6 +38,7 @@ __all__ = [
     "J_coefficient",
     "M_coefficient",
     "radial_distribution",
+    "radial_distribution_derivative",
     "nu2g0",
     "d_nu2g0_dnu",
     "pressure",
@@ -58,30 +70,64 @@ __all__ = [
 ]
 
 
-def radial_distribution(nu, nu_c, dnu=None):
-    """Radial distribution at contact g0 = 2/(nu_c - nu) (section 2.1).
+def _model_and_nu_c(material):
+    """The radial model and nu_c of ``material``; a bare number is nu_c with the paper's g0.
 
-    Pass ``dnu = nu_c - nu`` when it is known more accurately than ``nu``.
+    The number form is the former signature (``nu2g0(nu, nu_c)``): it ignores the
+    material's choice of g0, so pass the Material.
     """
-    d = (nu_c - nu) if dnu is None else dnu
-    return 2.0 / d
+    if isinstance(material, Material):
+        return radial.G0_MODELS[material.g0], material.nu_c
+    if isinstance(material, (bool, np.bool_)) or not isinstance(material, (int, float, np.floating)):
+        raise TypeError(f"material must be a granflow Material, got {type(material).__name__}")
+    warnings.warn("passing nu_c instead of the Material is deprecated: it always takes the "
+                  "paper's g0 = 2/(nu_c - nu); pass the Material so that its g0 applies",
+                  DeprecationWarning, stacklevel=3)
+    return radial.G0_MODELS["paper"], float(material)
 
 
-def nu2g0(nu, nu_c, dnu=None):
-    """The combination nu^2 g0 = 2 nu^2 / (nu_c - nu)."""
-    d = (nu_c - nu) if dnu is None else dnu
-    return 2.0 * nu ** 2 / d
+def radial_distribution(nu, material, dnu=None):
+    """Radial distribution function at contact g0(nu) of the material's choice (``material.g0``).
+
+    ``"paper"`` (default): g0 = 2/(nu_c - nu) (section 2.1); the others are in
+    :data:`granflow.physics.radial.G0_MODELS` with their sources. Pass
+    ``dnu = nu_c - nu`` when it is known more accurately than ``nu`` (deep in a
+    bed); the Carnahan-Starling g0 does not use it.
+
+    Parameters
+    ----------
+    nu : float or ndarray
+        Volume fraction.
+    material : Material
+        Its ``g0`` names the function and its ``nu_c`` enters it.
+    dnu : float or ndarray, optional
+        nu_c - nu.
+    """
+    model, nu_c = _model_and_nu_c(material)
+    return model.g0(nu, nu_c, dnu)
 
 
-def d_nu2g0_dnu(nu, nu_c, dnu=None):
-    """(nu^2 g0)_nu of Eq. (8): 2 nu (2 nu_c - nu) / (nu_c - nu)^2."""
-    d = (nu_c - nu) if dnu is None else dnu
-    return 2.0 * nu * (nu_c + d) / d ** 2
+def radial_distribution_derivative(nu, material, dnu=None):
+    """dg0/dnu of :func:`radial_distribution` (the paper's: 2/(nu_c - nu)^2)."""
+    model, nu_c = _model_and_nu_c(material)
+    return model.dg0(nu, nu_c, dnu)
+
+
+def nu2g0(nu, material, dnu=None):
+    """The combination nu^2 g0 of Eqs. (2)-(6) (the paper's: 2 nu^2 / (nu_c - nu))."""
+    model, nu_c = _model_and_nu_c(material)
+    return model.n2g(nu, nu_c, dnu)
+
+
+def d_nu2g0_dnu(nu, material, dnu=None):
+    """(nu^2 g0)_nu of Eq. (8) (the paper's: 2 nu (2 nu_c - nu) / (nu_c - nu)^2)."""
+    model, nu_c = _model_and_nu_c(material)
+    return model.dn2g(nu, nu_c, dnu)
 
 
 def pressure(nu, T, mat: Material, dnu=None):
     """Collisional pressure, Eq. (2): p = 2(1+e) nu^2 g0 T."""
-    return 2.0 * (1 + mat.e) * nu2g0(nu, mat.nu_c, dnu) * T
+    return 2.0 * (1 + mat.e) * nu2g0(nu, mat, dnu) * T
 
 
 def nu2g0_from_pressure(p, T, mat: Material):
@@ -89,19 +135,38 @@ def nu2g0_from_pressure(p, T, mat: Material):
     return p / (2.0 * (1 + mat.e) * T)
 
 
+def _log_nu2g0(p, log_T, mat: Material):
+    """ln(nu^2 g0) = ln p - ln(2(1+e)) - ln T, Eq. (2)."""
+    return (np.log(np.asarray(p, dtype=float)) - np.log(2.0 * (1 + mat.e))
+            - np.asarray(log_T, dtype=float))
+
+
+def _scalar(*arrays):
+    """0-d arrays as NumPy scalars (what the closed forms return for float input)."""
+    return tuple(a[()] if np.ndim(a) == 0 else a for a in arrays)
+
+
 def nu_from_pressure(p, T, mat: Material):
     """Volume fraction from Eq. (2) given pressure and temperature.
 
-    With a = p/(4(1+e)T), Eq. (2) reads nu^2 = a (nu_c - nu), whose positive
-    root is computed as nu = 2 nu_c / (1 + sqrt(1 + 4 nu_c / a)); then
+    Paper's g0: with a = p/(4(1+e)T), Eq. (2) reads nu^2 = a (nu_c - nu), whose
+    positive root is computed as nu = 2 nu_c / (1 + sqrt(1 + 4 nu_c / a)); then
     nu_c - nu = nu^2 / a. Both forms are free of cancellation, so nu_c - nu
-    keeps full relative accuracy when it is 1e-15 or smaller.
+    keeps full relative accuracy when it is 1e-15 or smaller. The other g0s
+    are inverted by :mod:`granflow.physics.radial` to the same accuracy.
 
     Returns
     -------
     nu, dnu : ndarray
-        The volume fraction and nu_c - nu.
+        The volume fraction and nu_c - nu. Under the Carnahan-Starling g0
+        (which does not diverge at nu_c) a cold bed is jammed: nu = nu_c and
+        dnu = 0 there (:mod:`granflow.physics.radial`, "Jamming").
     """
+    if mat.g0 != "paper":
+        with np.errstate(divide="ignore"):
+            log_X = _log_nu2g0(p, np.log(np.asarray(T, dtype=float)), mat)
+        nu, dnu, _ = radial.G0_MODELS[mat.g0].invert(log_X, mat.nu_c)
+        return _scalar(nu, dnu)
     a = np.asarray(p, dtype=float) / (4.0 * (1 + mat.e) * np.asarray(T, dtype=float))
     with np.errstate(divide="ignore"):
         # 2 nu_c / (1 + sqrt(1 + 4 nu_c / a)): no a*a, so no overflow for T -> 0.
@@ -114,15 +179,20 @@ def nu_from_pressure(p, T, mat: Material):
 def nu_from_log_temperature(p, log_T, mat: Material):
     """:func:`nu_from_pressure` for ln T given, where T itself may underflow.
 
-    ln a = ln p - ln(4(1+e)) - ln T; nu = 2 nu_c / (1 + sqrt(1 + 4 nu_c e^{-ln a}))
-    and ln(nu_c - nu) = 2 ln nu - ln a, finite however small T is (nu_c - nu
-    itself underflows to 0 with T, without a warning).
+    Paper's g0: ln a = ln p - ln(4(1+e)) - ln T;
+    nu = 2 nu_c / (1 + sqrt(1 + 4 nu_c e^{-ln a})) and ln(nu_c - nu) = 2 ln nu - ln a,
+    finite however small T is (nu_c - nu itself underflows to 0 with T, without
+    a warning). The other g0s: :mod:`granflow.physics.radial` in the same form.
 
     Returns
     -------
     nu, dnu, log_dnu : ndarray
-        The volume fraction, nu_c - nu and its logarithm.
+        The volume fraction, nu_c - nu and its logarithm (-inf where the
+        Carnahan-Starling g0 jams nu at nu_c).
     """
+    if mat.g0 != "paper":
+        with np.errstate(under="ignore"):
+            return _scalar(*radial.G0_MODELS[mat.g0].invert(_log_nu2g0(p, log_T, mat), mat.nu_c))
     log_a = (np.log(np.asarray(p, dtype=float)) - np.log(4.0 * (1 + mat.e))
              - np.asarray(log_T, dtype=float))
     with np.errstate(over="ignore", under="ignore", divide="ignore"):
@@ -135,7 +205,7 @@ def nu_from_log_temperature(p, log_T, mat: Material):
 
 def temperature_at(nu, p, mat: Material, dnu=None):
     """Temperature at which the pressure p holds volume fraction nu (Eq. 2 inverted)."""
-    return p / (2.0 * (1 + mat.e) * nu2g0(nu, mat.nu_c, dnu))
+    return p / (2.0 * (1 + mat.e) * nu2g0(nu, mat, dnu))
 
 
 def viscosity(p, T, mat: Material):
@@ -152,7 +222,7 @@ def viscosity(p, T, mat: Material):
 def shear_stress(nu, T, du, mat: Material, dnu=None):
     """Shear stress, Eq. (3): s = 8 J nu^2 g0 T^1/2 u' / (5 pi^1/2)."""
     J = J_coefficient(mat.e)
-    return 8.0 * J * nu2g0(nu, mat.nu_c, dnu) * np.sqrt(T) * du / (5.0 * SQRT_PI)
+    return 8.0 * J * nu2g0(nu, mat, dnu) * np.sqrt(T) * du / (5.0 * SQRT_PI)
 
 
 def conductivity(nu2g0_value, T, mat: Material):
@@ -163,7 +233,7 @@ def conductivity(nu2g0_value, T, mat: Material):
 
 def energy_flux(nu, T, dT, mat: Material, dnu=None):
     """Flux of fluctuation energy, Eq. (5): Q = -4 M nu^2 g0 T^1/2 T' / pi^1/2."""
-    return -conductivity(nu2g0(nu, mat.nu_c, dnu), T, mat) * dT
+    return -conductivity(nu2g0(nu, mat, dnu), T, mat) * dT
 
 
 def bed_conductivity(p, T, mat: Material, options: ModelOptions | None = None):
@@ -250,7 +320,7 @@ def nu_gradient(nu, T, Q, dp, mat: Material, dnu=None):
     integrate T instead of nu; this form is kept to check them against the print.
     """
     M = M_coefficient(mat.e)
-    dn = d_nu2g0_dnu(nu, mat.nu_c, dnu)
+    dn = d_nu2g0_dnu(nu, mat, dnu)
     return SQRT_PI * Q / (4.0 * M * dn * T ** 1.5) + dp / (2.0 * (1 + mat.e) * dn * T)
 
 

@@ -1,9 +1,10 @@
 """Coefficients of the theory on plain numbers: J and M of Eqs. (3)/(5), the slip factor of (11).
 
-These depend on the restitution e, the bumpiness psi and Richman's constant B
-only, so they take plain numbers and import nothing else of granflow: the
-material validates itself with them, and the closures and the boundary
-conditions build on them, without any import running back.
+Also the effective restitution eps from friction (:func:`effective_restitution`).
+These depend on the restitution e, the bumpiness psi, Richman's constant B and
+the friction coefficient mu only, so they take plain numbers and import nothing
+else of granflow: the material validates itself with them, and the closures and
+the boundary conditions build on them, without any import running back.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ __all__ = [
     "wall_slip_coefficient",
     "wall_dissipation_coefficient",
     "PSI_SINGULAR",
+    "EPS_RULES",
+    "effective_restitution",
 ]
 
 
@@ -71,3 +74,26 @@ def wall_dissipation_coefficient(eps: float, psi: float) -> float:
     c_w = 2^3/2 (1 - cos psi) csc^2 psi (1 - eps) / pi^1/2.
     """
     return float(2 ** 1.5 * (1 - np.cos(psi)) / np.sin(psi) ** 2 * (1 - eps) / np.sqrt(np.pi))
+
+
+#: Rules for the effective restitution eps from the normal restitution e and the
+#: friction coefficient mu (``Material.from_friction``): name -> (formula, citation).
+EPS_RULES = {
+    "chialvo-sundaresan": (
+        "eps = e - (3/2) mu exp(-3 mu)",
+        "S. Chialvo and S. Sundaresan (2013), A modified kinetic theory for frictional granular "
+        "flows in dense and dilute regimes, Phys. Fluids 25, 070603"),
+}
+
+
+def effective_restitution(e, mu, rule: str = "chialvo-sundaresan"):
+    """The effective restitution eps of a frictional sphere from e and mu, by ``rule``.
+
+    ``"chialvo-sundaresan"``: eps = e - (3/2) mu exp(-3 mu) (Chialvo & Sundaresan
+    2013, :data:`EPS_RULES`), the restitution that, put in the dissipation of
+    frictionless kinetic theory, accounts for the energy lost in sliding contacts.
+    """
+    if rule not in EPS_RULES:
+        raise ValueError(f"eps_rule = {rule!r} is not allowed: choose one of "
+                         + ", ".join(repr(r) for r in EPS_RULES))
+    return e - 1.5 * mu * np.exp(-3.0 * mu)

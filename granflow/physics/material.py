@@ -17,7 +17,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .coefficients import PSI_SINGULAR, wall_slip_coefficient
+from .coefficients import EPS_RULES, PSI_SINGULAR, effective_restitution, wall_slip_coefficient
+from .radial import G0_MODELS, G0_NAMES
 
 __all__ = [
     "Material",
@@ -33,6 +34,10 @@ __all__ = [
     "MATERIAL_RANGES",
     "PSI_SINGULAR",
     "PSI_SINGULAR_BAND",
+    "G0_NAMES",
+    "EPS_RULE_NAMES",
+    "EPS_DEFAULT",
+    "MU_RANGE",
 ]
 
 CITATION = (
@@ -103,6 +108,21 @@ class Range(NamedTuple):
         return format_range(self.low, self.high, self.low_open, self.high_open)
 
 
+#: eps when neither it nor a friction rule is given: the paper's planar set (section 2.3).
+EPS_DEFAULT = 0.7
+
+
+class _Unset:
+    """The default of Material.eps: 0.7, or the value of the material's eps_rule."""
+
+    def __repr__(self) -> str:
+        return f"<{EPS_DEFAULT:g}, or from eps_rule>"
+
+
+_EPS_UNSET = _Unset()
+#: Ways of setting eps: given outright (the paper), or from e and mu by a rule of EPS_RULES.
+EPS_RULE_NAMES = ("given",) + tuple(EPS_RULES)
+
 #: Allowed values of the material parameters. nu_E must also stay below nu_c
 #: (checked against the material's own nu_c), and psi away from PSI_SINGULAR.
 MATERIAL_RANGES = {
@@ -113,6 +133,8 @@ MATERIAL_RANGES = {
     "psi": Range(0.0, math.pi / 2.0, high_open=False),
     "B": Range(0.0, 1e6),
 }
+#: Allowed friction coefficient mu of a rule for eps (the eps it gives must lie in (0, 1)).
+MU_RANGE = Range(0.0, math.inf, low_open=False)
 
 
 @dataclass(frozen=True)
@@ -209,7 +231,10 @@ class Material:
         Coefficient of normal restitution, in (0, 1). The dense-limit g0 of the
         paper holds for e < 0.95; values up to 0.99 are accepted.
     eps : float
-        Effective coefficient of restitution (friction included), in (0, 1).
+        Effective coefficient of restitution (friction included), in (0, 1),
+        given outright as in the paper (default 0.7, the planar set), or left
+        out when ``eps_rule`` derives it from ``e`` and ``mu`` (see
+        :meth:`from_friction`).
     nu_c : float
         Critical volume fraction, in (0.49, 0.64).
     nu_E : float
@@ -221,17 +246,40 @@ class Material:
         Richman's constant of Eq. (11), > 0 (default pi/(12 sqrt 2)).
     name : str
         A label.
+    g0 : str
+        The radial distribution function at contact (:data:`G0_NAMES`,
+        :mod:`granflow.physics.radial`): ``"paper"`` (default), 2/(nu_c - nu),
+        section 2.1; ``"carnahan-starling"``, (2 - nu)/(2 (1 - nu)^3), Carnahan &
+        Starling, J. Chem. Phys. 51, 635 (1969); ``"torquato"``, Carnahan-Starling
+        below nu_f = 0.49 and CS(nu_f) (nu_c - nu_f)/(nu_c - nu) above, Torquato,
+        Phys. Rev. E 51, 3170 (1995); ``"chialvo-sundaresan"``, (2 - nu)/(2 (1 - nu)^3)
+        + 0.58 nu^2/(nu_c - nu)^(3/2), Chialvo & Sundaresan, Phys. Fluids 25,
+        070603 (2013).
+    mu : float or None
+        Coefficient of friction of the grains, in [0, inf), for ``eps_rule``.
+    eps_rule : str
+        ``"given"`` (default: eps as passed) or a rule of
+        :data:`granflow.physics.coefficients.EPS_RULES`:
+        ``"chialvo-sundaresan"``, eps = e - (3/2) mu exp(-3 mu) (Chialvo &
+        Sundaresan 2013). :meth:`citations` names the source of g0 and eps.
     """
 
     e: float = 0.9
-    eps: float = 0.7
+    eps: float = _EPS_UNSET  # type: ignore[assignment]
     nu_c: float = 0.587
     nu_E: float = 0.58
     psi: float = math.pi / 6.0
     B: float = B_RICHMAN_LIKELY
     name: str = field(default="custom", compare=False)
+    g0: str = "paper"
+    mu: float | None = None
+    eps_rule: str = "given"
 
     def __post_init__(self) -> None:
+        if not isinstance(self.g0, str) or self.g0 not in G0_MODELS:
+            raise ValueError(f"g0 = {self.g0!r} is not allowed: choose one of "
+                             + ", ".join(repr(n) for n in G0_NAMES))
+        object.__setattr__(self, "eps", self._eps())
         checked = {}
         for name, allowed in MATERIAL_RANGES.items():
             if name == "nu_E":             # below the critical fraction of this material
@@ -252,8 +300,72 @@ class Material:
                 f"({c:.3g}) for e = {self.e:g}, B = {self.B:g}: allowed psi in (0, pi/2] where "
                 "it is positive (for the paper's sets, outside about 1.11 to 1.27 rad)")
 
+    def _eps(self):
+        """eps as given, or from e and mu by the rule (checked against a given eps)."""
+        rule = self.eps_rule
+        if not isinstance(rule, str) or rule not in EPS_RULE_NAMES:
+            raise ValueError(f"eps_rule = {rule!r} is not allowed: choose one of "
+                             + ", ".join(repr(r) for r in EPS_RULE_NAMES))
+        if rule == "given":
+            if self.mu is not None:
+                raise ValueError(f"mu = {self.mu!r} is used only by a rule for eps: pass "
+                                 f"eps_rule = one of {', '.join(map(repr, EPS_RULES))} "
+                                 "(or Material.from_friction), or leave mu = None")
+            return EPS_DEFAULT if self.eps is _EPS_UNSET else self.eps
+        if self.mu is None:
+            raise ValueError(f"eps_rule = {rule!r} needs the friction coefficient mu, in {MU_RANGE}")
+        e = MATERIAL_RANGES["e"].check("e", self.e)
+        mu = MU_RANGE.check("mu", self.mu)
+        object.__setattr__(self, "mu", mu)
+        value = float(effective_restitution(e, mu, rule))
+        if self.eps is not _EPS_UNSET:
+            given = MATERIAL_RANGES["eps"].check("eps", self.eps)
+            if abs(given - value) > 1e-12 * abs(value):
+                raise ValueError(f"eps = {self.eps!r} contradicts eps_rule = {rule!r}, which gives "
+                                 f"eps = {value:.12g} for e = {e:g}, mu = {mu:g}: give eps or "
+                                 "(mu, eps_rule), not both")
+        if not 0.0 < value < 1.0:
+            raise ValueError(f"mu = {mu:g} gives {EPS_RULES[rule][0]} = {value:.6g} for "
+                             f"e = {e:g} (eps_rule = {rule!r}), out of range: eps must lie in "
+                             f"{MATERIAL_RANGES['eps']}")
+        return value
+
+    @classmethod
+    def from_friction(cls, *, e: float, mu: float, rule: str = "chialvo-sundaresan",
+                      **kwargs) -> Material:
+        """The material whose eps follows from e and the friction coefficient mu by ``rule``.
+
+        ``"chialvo-sundaresan"`` (the only rule so far): eps = e - (3/2) mu exp(-3 mu),
+        S. Chialvo and S. Sundaresan (2013), Phys. Fluids 25, 070603. For the
+        paper's e = 0.9 and mu = 0.5 it gives eps = 0.7327 (the paper takes 0.7).
+        ``kwargs`` are the other fields (nu_c, nu_E, psi, B, name, g0).
+        """
+        if "eps" in kwargs:
+            raise ValueError("from_friction derives eps from e and mu: do not pass eps")
+        return cls(e=e, mu=mu, eps_rule=rule, **kwargs)
+
+    def citations(self) -> dict:
+        """Where g0 and eps come from: the formula and the source of each."""
+        model = G0_MODELS[self.g0]
+        if self.eps_rule == "given":
+            eps = ("given outright, as in the paper (section 2.1: an effective coefficient of "
+                   "restitution that incorporates rolling and sliding, its ref. [18])")
+        else:
+            formula, source = EPS_RULES[self.eps_rule]
+            eps = f"{formula} with mu = {self.mu:g}: {source}"
+        return dict(g0=f"{model.formula}: {model.citation}", eps=eps)
+
     def replace(self, **changes) -> Material:
-        """Return a copy with some fields changed (validated again)."""
+        """Return a copy with some fields changed (validated again).
+
+        Under a rule for eps, eps follows the new e and mu; switching the rule
+        off (``eps_rule="given"``) keeps the last eps and drops mu.
+        """
+        rule = changes.get("eps_rule", self.eps_rule)
+        if rule != "given":
+            changes.setdefault("eps", _EPS_UNSET)
+        elif self.eps_rule != "given":
+            changes.setdefault("mu", None)
         return replace(self, **changes)
 
 

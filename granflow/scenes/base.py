@@ -271,11 +271,17 @@ class Scene(ABC):
         return new
 
     def describe(self) -> dict:
-        """Control parameters as a plain dict (used in JSON and CSV headers)."""
+        """Control parameters as a plain dict (used in JSON and CSV headers).
+
+        With the material's fields (g0, mu and eps_rule among them) come the
+        sources of g0 and eps, ``g0_source`` and ``eps_source``
+        (:meth:`Material.citations <granflow.physics.material.Material.citations>`).
+        """
         d = dict(scene=self.kind, **{k: v for k, v in self._args().items()
                                       if k not in ("material", "options")})
         m = self.material
         d.update({f.name: getattr(m, f.name) for f in fields(m) if f.compare})
+        d.update({f"{k}_source": v for k, v in m.citations().items()})
         d.update({f.name: getattr(self.options, f.name) for f in fields(self.options)})
         return d
 

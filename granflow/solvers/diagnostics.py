@@ -22,6 +22,7 @@ import numpy as np
 from scipy.integrate import trapezoid
 
 from ..physics import closures
+from ..physics.radial import G0_MODELS
 from .result import SteadyState
 
 __all__ = ["energy_budget", "interface_height", "integrate_positive", "check_invariants", "ENERGY_TOL"]
@@ -223,8 +224,9 @@ def check_invariants(res: SteadyState, energy_tol: float | None = None) -> list[
 
     u rises from 0 at the fixed wall (its slip (11) without bed) to the wall
     value; 0 < nu <= nu_c with nu_c - nu > 0 (its logarithm from p and ln T
-    is finite); T > 0 (ln T finite; T itself may underflow deep in a bed); S > 0; the energy budget closes
-    within ``energy_tol`` (default :data:`ENERGY_TOL` of the result's method)
+    is finite; it is -inf where the Carnahan-Starling g0 jams nu at nu_c);
+    T > 0 (ln T finite; T itself may underflow deep in a bed); S > 0; the
+    energy budget closes within ``energy_tol`` (default :data:`ENERGY_TOL` of the result's method)
     in the fast flow and in the bed; the reported delta matches where nu
     crosses nu_E (within max(1e-3 delta, 0.02)).
     """
@@ -247,8 +249,10 @@ def check_invariants(res: SteadyState, energy_tol: float | None = None) -> list[
         bad.append("u does not rise monotonically")
     if abs(res.u[-1] - (sc.V - res.u_slip)) > 1e-6 * sc.V:
         bad.append("u(h) differs from V - u_slip")
+    gap = res.log_nu_gap                 # -inf where a g0 finite at nu_c jams nu there
+    jammed = (gap == -np.inf) & (res.nu == m.nu_c) & (not G0_MODELS[m.g0].diverges)
     if not (np.all(res.nu > 0) and np.all(res.nu <= m.nu_c)
-            and np.all(np.isfinite(res.log_nu_gap))):
+            and np.all(np.isfinite(gap) | jammed)):
         bad.append("nu outside (0, nu_c)")
     if not np.all(np.isfinite(res.log_T)):
         bad.append("T <= 0 somewhere")

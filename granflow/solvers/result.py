@@ -118,13 +118,14 @@ class SteadyState:
 
         Deep in the bed ``nu`` equals ``nu_c`` in floating point; this stays
         accurate and positive there, down to where it underflows with T
-        (below about 1e-308: :attr:`log_nu_gap` is finite everywhere).
+        (below about 1e-308: :attr:`log_nu_gap` is finite everywhere). Under
+        the Carnahan-Starling g0 a cold bed is jammed at nu_c, and it is 0 there.
         """
         return np.exp(self.log_nu_gap)
 
     @property
     def log_nu_gap(self) -> np.ndarray:
-        """ln(nu_c - nu) at every point, finite however small T is."""
+        """ln(nu_c - nu) at every point, finite however small T is (-inf where nu is jammed at nu_c)."""
         from ..physics.closures import nu_from_log_temperature
         with np.errstate(under="ignore"):
             return nu_from_log_temperature(self.p, self.log_T, self.scene.material)[2]
