@@ -4,11 +4,11 @@ Each formula of the paper lives in exactly one function here, named with its
 equation number in the docstring; every solver calls these functions. The
 modules import in one direction: ``coefficients`` (J, M, the wall factors and
 the effective restitution from friction, on plain numbers) and ``radial`` (the
-radial distribution functions g0 and the inversion of the normal balance) <-
-``material`` <- ``closures`` <- ``boundary`` and ``bed``.
+radial distribution functions g0, with ``normal_balance`` that solves Eq. (2)
+for nu under each) <- ``material`` <- ``closures`` <- ``boundary`` and ``bed``.
 """
 
-from . import bed, boundary, closures, coefficients, radial
+from . import bed, boundary, closures, coefficients, normal_balance, radial
 from .closures import radial_distribution
 from .material import (
                        ANNULAR_PAPER,
@@ -26,4 +26,4 @@ from .material import (
 __all__ = ["Material", "ModelOptions", "PLANAR_PAPER", "ANNULAR_PAPER",
            "B_RICHMAN_LIKELY", "B_RICHMAN_PRINTED", "CITATION", "check_range",
            "G0_NAMES", "EPS_RULE_NAMES", "radial_distribution",
-           "coefficients", "closures", "boundary", "bed", "radial"]
+           "coefficients", "closures", "boundary", "bed", "radial", "normal_balance"]

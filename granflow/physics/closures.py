@@ -28,7 +28,7 @@ import warnings
 
 import numpy as np
 
-from . import radial
+from . import normal_balance, radial
 from .coefficients import J_coefficient, M_coefficient
 from .material import Material, ModelOptions
 
@@ -151,9 +151,10 @@ def nu_from_pressure(p, T, mat: Material):
 
     Paper's g0: with a = p/(4(1+e)T), Eq. (2) reads nu^2 = a (nu_c - nu), whose
     positive root is computed as nu = 2 nu_c / (1 + sqrt(1 + 4 nu_c / a)); then
-    nu_c - nu = nu^2 / a. Both forms are free of cancellation, so nu_c - nu
-    keeps full relative accuracy when it is 1e-15 or smaller. The other g0s
-    are inverted by :mod:`granflow.physics.radial` to the same accuracy.
+    nu_c - nu = nu^2 / a (:func:`granflow.physics.normal_balance.dense_root`).
+    Both forms are free of cancellation, so nu_c - nu keeps full relative
+    accuracy when it is 1e-15 or smaller. The other g0s are inverted by
+    :mod:`granflow.physics.radial` to the same accuracy.
 
     Returns
     -------
@@ -168,12 +169,7 @@ def nu_from_pressure(p, T, mat: Material):
         nu, dnu, _ = radial.G0_MODELS[mat.g0].invert(log_X, mat.nu_c)
         return _scalar(nu, dnu)
     a = np.asarray(p, dtype=float) / (4.0 * (1 + mat.e) * np.asarray(T, dtype=float))
-    with np.errstate(divide="ignore"):
-        # 2 nu_c / (1 + sqrt(1 + 4 nu_c / a)): no a*a, so no overflow for T -> 0.
-        nu = 2.0 * mat.nu_c / (1.0 + np.sqrt(1.0 + 4.0 * mat.nu_c / a))
-    dnu = nu * nu / a
-    # For a >> 1 the root can round one ulp above nu_c; dnu is unaffected.
-    return np.minimum(nu, mat.nu_c), dnu
+    return normal_balance.dense_root(a, mat.nu_c)
 
 
 def nu_from_log_temperature(p, log_T, mat: Material):
@@ -195,12 +191,7 @@ def nu_from_log_temperature(p, log_T, mat: Material):
             return _scalar(*radial.G0_MODELS[mat.g0].invert(_log_nu2g0(p, log_T, mat), mat.nu_c))
     log_a = (np.log(np.asarray(p, dtype=float)) - np.log(4.0 * (1 + mat.e))
              - np.asarray(log_T, dtype=float))
-    with np.errstate(over="ignore", under="ignore", divide="ignore"):
-        inv_a = np.exp(-log_a)
-        nu = 2.0 * mat.nu_c / (1.0 + np.sqrt(1.0 + 4.0 * mat.nu_c * inv_a))
-        log_dnu = 2.0 * np.log(nu) - log_a
-        dnu = np.exp(log_dnu)
-    return np.minimum(nu, mat.nu_c), dnu, log_dnu
+    return normal_balance.dense_root_log(log_a, mat.nu_c)
 
 
 def temperature_at(nu, p, mat: Material, dnu=None):

@@ -22,16 +22,14 @@ solves nu^2 g0(nu) = X (the normal balance (2), X = p/(2(1+e)T)) for nu.
 
 Accuracy near the divergence
 ----------------------------
-Deep in a bed X grows by many decades and nu approaches the value where g0
-diverges (nu_c, or 1 for Carnahan-Starling) to within round-off. Every function
-takes the distance to nu_c as ``dnu`` when the caller knows it better than nu,
-and the inversions return nu and nu_c - nu both to full relative accuracy:
-in closed form for the paper's g0 and Torquato's dense branch (the root of a
-quadratic, as in the paper's case), and otherwise by Newton's method on
-w = ln(nu/gap) (gap = top - nu), a variable in which ln(nu^2 g0) is
-asymptotically linear at both ends, finished by corrections of the smaller of
-nu and gap applied multiplicatively. nu^2 g0 is strictly increasing on
-[0, top) for every model here (the tests check it), so the root is unique.
+Deep in a bed X grows by many decades and nu approaches nu_c to within
+round-off. Every function takes the distance to nu_c as ``dnu`` when the
+caller knows it better than nu, and the inversions return nu and nu_c - nu
+both to full relative accuracy (:mod:`granflow.physics.normal_balance`): in
+closed form for the paper's g0 and Torquato's dense branch (the root of a
+quadratic), and otherwise by a bracketed Newton iteration. nu^2 g0 is strictly
+increasing on [0, nu_c) for every model here (the tests check it), so the
+root is unique.
 
 Jamming
 -------
@@ -54,12 +52,12 @@ below the jamming point, and the range of (7) is respected.
 
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
+
+from .normal_balance import dense_root_log, solve_logit, solve_scalar
 
 __all__ = ["G0_MODELS", "G0_NAMES", "NU_FREEZING", "CS_ALPHA", "RadialModel", "model_of",
            "carnahan_starling", "carnahan_starling_derivative"]
@@ -68,11 +66,6 @@ __all__ = ["G0_MODELS", "G0_NAMES", "NU_FREEZING", "CS_ALPHA", "RadialModel", "m
 NU_FREEZING = 0.49
 #: Coefficient of the divergent term of the Chialvo-Sundaresan g0.
 CS_ALPHA = 0.58
-#: Bounds of the Newton iteration of the inversion (each element converges in a handful).
-_MAX_ITER, _MAX_STEP, _W_TOL = 100, 30.0, 1e-12
-#: Corrections of the smaller of nu and gap after the iteration in w (one restores what
-#: ulp(w) loses; the iteration has converged quadratically to |step| <= _W_TOL |w| before).
-_POLISH = 1
 
 
 def carnahan_starling(nu):
@@ -178,52 +171,21 @@ def _chialvo_dn2g(nu, nu_c, dnu):
 
 # -- inversions: nu^2 g0(nu) = X, given ln X -----------------------------------------------------
 
-def _dense_root(a, nu_c):
-    """The root of nu^2 = a (nu_c - nu): nu = 2 nu_c / (1 + sqrt(1 + 4 nu_c / a)), nu_c - nu = nu^2/a.
-
-    Both forms are free of cancellation; no a*a, so no overflow for a -> infinity.
-    For a >> 1 the root can round one ulp above nu_c; nu_c - nu is unaffected.
-    """
-    with np.errstate(divide="ignore"):
-        nu = 2.0 * nu_c / (1.0 + np.sqrt(1.0 + 4.0 * nu_c / a))
-    dnu = nu * nu / a
-    return np.minimum(nu, nu_c), dnu
-
-
-def _dense_root_log(log_a, nu_c):
-    """:func:`_dense_root` for ln a given (a may overflow): (nu, dnu, ln dnu)."""
-    with np.errstate(over="ignore", under="ignore", divide="ignore"):
-        inv_a = np.exp(-log_a)
-        nu = 2.0 * nu_c / (1.0 + np.sqrt(1.0 + 4.0 * nu_c * inv_a))
-        log_dnu = 2.0 * np.log(nu) - log_a
-        dnu = np.exp(log_dnu)
-    return np.minimum(nu, nu_c), dnu, log_dnu
-
-
-class _Math:
-    """The functions the residuals need, on plain floats (the scalar path is ~30x faster)."""
-
-    log, log1p, exp, tanh = math.log, math.log1p, math.exp, math.tanh
-
-    @staticmethod
-    def logaddexp(a, b):
-        m = a if a > b else b
-        return m + math.log1p(math.exp(-abs(a - b)))
-
-
-def _split(w, log_top, xp=np):
-    """ln nu and ln gap for w = ln(nu/gap) with nu + gap = top, without overflow."""
-    return log_top - xp.logaddexp(0.0, -w), log_top - xp.logaddexp(0.0, w)
-
-
 def _cs_residual(nu, s, ln_nu, ln_s, nu_c, xp=np):
-    """ln(nu^2 g0) and its derivative in w for Carnahan-Starling (top = 1, s = 1 - nu)."""
+    """ln(nu^2 g0) and its derivative in w = ln(nu/s) for Carnahan-Starling (top = 1, s = 1 - nu).
+
+    The log form of :func:`carnahan_starling` times nu^2 that the inversion needs
+    (tests check the two against each other); ``xp`` is NumPy or ``normal_balance.Math``.
+    """
     F = 2.0 * ln_nu + xp.log1p(s) - math.log(2.0) - 3.0 * ln_s
     return F, 2.0 * s + nu * (5.0 - 2.0 * nu) / (1.0 + s)
 
 
 def _chialvo_residual(nu, d, ln_nu, ln_d, nu_c, xp=np):
-    """ln(nu^2 g0) and its derivative in w for Chialvo-Sundaresan (top = nu_c, d = nu_c - nu)."""
+    """ln(nu^2 g0) and its derivative in w = ln(nu/d), Chialvo-Sundaresan (top = nu_c, d = nu_c - nu).
+
+    The log form of the Chialvo-Sundaresan g0 times nu^2 (the tests check it against it).
+    """
     ln_cs = xp.log(2.0 - nu) - math.log(2.0) - 3.0 * xp.log1p(-nu)
     ln_div = math.log(CS_ALPHA) + 2.0 * ln_nu - 1.5 * ln_d
     F = 2.0 * ln_nu + xp.logaddexp(ln_cs, ln_div)
@@ -231,158 +193,6 @@ def _chialvo_residual(nu, d, ln_nu, ln_d, nu_c, xp=np):
     d_dlog = ((1.0 - rho) * d * (5.0 - 2.0 * nu) / ((2.0 - nu) * (1.0 - nu))
               + rho * (2.0 * d / nu + 1.5))                  # d g0'/g0
     return F, 2.0 * d / nu_c + (nu / nu_c) * d_dlog
-
-
-@lru_cache(maxsize=32)
-def _start_table(residual, top: float, nu_c: float):
-    """ln(nu^2 g0) on a grid of w in [-20, 70], for starting values by interpolation."""
-    w = np.linspace(-20.0, 70.0, 2048)
-    ln_nu, ln_gap = _split(w, math.log(top))
-    F, _ = residual(np.exp(ln_nu), np.exp(ln_gap), ln_nu, ln_gap, nu_c)
-    return F, w, F.tolist(), w.tolist()
-
-
-def _start(log_X, top, log_c, k, residual=None, nu_c=None):
-    """w from a table of ln(nu^2 g0) (``residual`` given) within its range; outside it, or
-    without a table, the dense asymptote ln(nu^2 g0) ~ ln c - k ln gap or the dilute one
-    nu^2 g0 ~ nu^2."""
-    if residual is not None:
-        F, w, Fl, wl = _start_table(residual, top, nu_c)
-        if np.ndim(log_X) == 0:
-            if Fl[0] < log_X < Fl[-1]:
-                i = bisect.bisect_right(Fl, log_X)
-                t = (log_X - Fl[i - 1]) / (Fl[i] - Fl[i - 1])
-                return wl[i - 1] + t * (wl[i] - wl[i - 1])
-            return _start(log_X, top, log_c, k)
-        inside = (log_X > F[0]) & (log_X < F[-1])
-        if np.all(inside):
-            return np.interp(log_X, F, w)
-        return np.where(inside, np.interp(log_X, F, w), _start(log_X, top, log_c, k))
-    ln_gap0, ln_nu0, half = (log_c - log_X) / k, 0.5 * log_X, math.log(0.5 * top)
-    if np.ndim(log_X):
-        with np.errstate(over="ignore", invalid="ignore"):
-            dense = np.log(top - np.exp(np.minimum(ln_gap0, half))) - ln_gap0
-            dilute = ln_nu0 - np.log(top - np.exp(np.minimum(ln_nu0, half)))
-        return np.where(ln_gap0 < half, dense, np.where(ln_nu0 < half, dilute, 0.0))
-    if ln_gap0 < half:
-        return math.log(top - math.exp(ln_gap0)) - ln_gap0
-    if ln_nu0 < half:
-        return ln_nu0 - math.log(top - math.exp(ln_nu0))
-    return 0.0
-
-
-def _newton_scalar(log_X, top, residual, log_c, k, nu_c):
-    """:func:`_newton_logit` for one float, in plain Python."""
-    log_X = float(log_X)
-    log_top = math.log(top)
-    if not math.isfinite(log_X):
-        if log_X > 0:
-            return top, 0.0, -math.inf
-        return (0.0, top, log_top) if log_X < 0 else (math.nan,) * 3
-    w = _start(log_X, top, log_c, k, residual, nu_c)
-    lo, hi = -math.inf, math.inf
-    for _ in range(_MAX_ITER):
-        ln_nu, ln_gap = _split(w, log_top, _Math)
-        F, dF = residual(math.exp(ln_nu), math.exp(ln_gap), ln_nu, ln_gap, nu_c, _Math)
-        F -= log_X
-        if F < 0:
-            lo = w
-        elif F > 0:
-            hi = w
-        newton = min(max(F / dF, -_MAX_STEP), _MAX_STEP)
-        if abs(newton) <= _W_TOL * max(1.0, abs(w)):
-            w -= newton
-            break
-        w -= newton
-        if (w < lo or w > hi) and math.isfinite(lo) and math.isfinite(hi):
-            w = 0.5 * (lo + hi)
-    else:                             # not seen: the bracket halves at the latest every step
-        return (math.nan,) * 3
-    ln_nu, ln_gap = _split(w, log_top, _Math)
-    nu, gap = math.exp(ln_nu), math.exp(ln_gap)
-    for _ in range(_POLISH):
-        F, dF = residual(nu, gap, ln_nu, ln_gap, nu_c, _Math)
-        dw = -(F - log_X) / dF
-        f_gap, f_nu = -dw * nu / top, dw * gap / top
-        if gap <= nu:
-            gap, nu = gap * (1.0 + f_gap), top - gap * (1.0 + f_gap)
-            ln_gap, ln_nu = ln_gap + math.log1p(f_gap), math.log(nu)
-        else:
-            nu, gap = nu * (1.0 + f_nu), top - nu * (1.0 + f_nu)
-            ln_nu, ln_gap = ln_nu + math.log1p(f_nu), math.log(gap)
-    return nu, gap, ln_gap
-
-
-#: Below this many values the inversion loops over them in plain Python.
-_SCALAR_LOOP = 16
-
-
-def _newton_logit(log_X, top, residual, log_c, k, nu_c):
-    """Solve ln(nu^2 g0(nu)) = ln X on (0, top); returns (nu, gap, ln gap) of the shape of ln X.
-
-    ``residual(nu, gap, ln nu, ln gap, nu_c)`` gives ln(nu^2 g0) and its slope in
-    w = ln(nu/gap) (positive). The start is the dense asymptote ln(nu^2 g0) ~ ln c - k ln gap
-    or the dilute one nu^2 g0 ~ nu^2 outside a table of ln(nu^2 g0) in w from which it is
-    interpolated; the iteration keeps a bracket of the root (bisection when a step leaves
-    it) and is bounded by _MAX_ITER steps. A final correction of the smaller of nu and
-    gap, applied multiplicatively, gives both full relative accuracy (the iterate w
-    itself is known only to ulp(w)).
-    """
-    log_X = np.asarray(log_X, dtype=float)
-    if log_X.size < _SCALAR_LOOP:
-        out = np.array([_newton_scalar(x, top, residual, log_c, k, nu_c) for x in log_X.ravel()],
-                       dtype=float).reshape(log_X.shape + (3,))
-        return out[..., 0], out[..., 1], out[..., 2]
-    log_top = math.log(top)
-    finite = np.isfinite(log_X)
-    w = np.where(finite, _start(np.where(finite, log_X, 0.0), top, log_c, k, residual, nu_c), 0.0)
-    converged = ~finite
-    # iterate on the elements not yet converged only: (index, w, bracket, ln X) of each
-    idx = np.flatnonzero(finite)
-    wa, lX = w.ravel()[idx], log_X.ravel()[idx]
-    lo, hi = np.full_like(wa, -np.inf), np.full_like(wa, np.inf)
-    for _ in range(_MAX_ITER):
-        ln_nu, ln_gap = _split(wa, log_top)
-        F, dF = residual(np.exp(ln_nu), np.exp(ln_gap), ln_nu, ln_gap, nu_c)
-        F = F - lX
-        lo = np.where(F < 0, wa, lo)
-        hi = np.where(F > 0, wa, hi)
-        newton = np.clip(F / dF, -_MAX_STEP, _MAX_STEP)
-        w_new = wa - newton
-        small = np.abs(newton) <= _W_TOL * np.maximum(1.0, np.abs(wa))
-        outside = (w_new < lo) | (w_new > hi)
-        with np.errstate(invalid="ignore"):
-            wa = np.where(outside & ~small & np.isfinite(lo) & np.isfinite(hi),
-                          0.5 * (lo + hi), w_new)
-        w.ravel()[idx] = wa
-        converged.ravel()[idx[small]] = True
-        if np.all(small):
-            break
-        keep = ~small
-        idx, wa, lX, lo, hi = idx[keep], wa[keep], lX[keep], lo[keep], hi[keep]
-    ln_nu, ln_gap = _split(w, log_top)
-    nu, gap = np.exp(ln_nu), np.exp(ln_gap)
-    for _ in range(_POLISH):
-        F, dF = residual(nu, gap, ln_nu, ln_gap, nu_c)
-        dw = np.where(finite, -(F - log_X) / dF, 0.0)
-        # dw = d nu / nu - d gap / gap with d nu = -d gap: the relative change of each
-        f_gap, f_nu = -dw * nu / top, dw * gap / top
-        small_gap = gap <= nu
-        with np.errstate(divide="ignore", invalid="ignore"):
-            gap_new = np.where(small_gap, gap * (1.0 + f_gap), top - nu * (1.0 + f_nu))
-            nu_new = np.where(small_gap, top - gap * (1.0 + f_gap), nu * (1.0 + f_nu))
-            ln_gap = np.where(small_gap, ln_gap + np.log1p(f_gap), np.log(gap_new))
-            ln_nu = np.where(small_gap, np.log(nu_new), ln_nu + np.log1p(f_nu))
-        nu, gap = nu_new, gap_new
-    # the limits X -> infinity (T -> 0) and X -> 0, and NaN passed through
-    nu = np.where(finite, nu, np.where(log_X > 0, top, np.where(log_X < 0, 0.0, np.nan)))
-    gap = np.where(finite, gap, np.where(log_X > 0, 0.0, np.where(log_X < 0, top, np.nan)))
-    ln_gap = np.where(finite, ln_gap, np.where(log_X > 0, -np.inf,
-                                               np.where(log_X < 0, log_top, np.nan)))
-    if not np.all(converged):         # not seen: the bracket halves at the latest every step
-        bad = ~converged
-        nu, gap, ln_gap = (np.where(bad, np.nan, a) for a in (nu, gap, ln_gap))
-    return nu, gap, ln_gap
 
 
 def _cs_invert(log_X, nu_c):
@@ -396,13 +206,13 @@ def _cs_invert(log_X, nu_c):
     if np.ndim(log_X) == 0:
         if log_X >= log_Xc:
             return np.float64(nu_c), np.float64(0.0), np.float64(-np.inf)
-        nu = min(_newton_scalar(log_X, 1.0, _cs_residual, -math.log(2.0), 3.0, nu_c)[0], nu_c)
+        nu = min(solve_scalar(log_X, 1.0, _cs_residual, -math.log(2.0), 3.0, nu_c)[0], nu_c)
         dnu = nu_c - nu
         return np.float64(nu), np.float64(dnu), np.float64(math.log(dnu) if dnu > 0 else -np.inf)
     log_X = np.asarray(log_X, dtype=float)
     jammed = log_X >= log_Xc
-    nu, s, _ = _newton_logit(np.where(jammed, log_Xc, log_X), 1.0, _cs_residual,
-                             -math.log(2.0), 3.0, nu_c)
+    nu, s, _ = solve_logit(np.where(jammed, log_Xc, log_X), 1.0, _cs_residual,
+                           -math.log(2.0), 3.0, nu_c)
     nu = np.where(jammed, nu_c, np.minimum(nu, nu_c))
     dnu = nu_c - nu
     with np.errstate(divide="ignore"):
@@ -412,12 +222,12 @@ def _cs_invert(log_X, nu_c):
 def _chialvo_invert(log_X, nu_c):
     args = (nu_c, _chialvo_residual, math.log(CS_ALPHA * nu_c ** 4), 1.5, nu_c)
     if np.ndim(log_X) == 0:
-        return tuple(np.float64(v) for v in _newton_scalar(log_X, *args))
-    return _newton_logit(log_X, *args)
+        return tuple(np.float64(v) for v in solve_scalar(log_X, *args))
+    return solve_logit(log_X, *args)
 
 
 def _paper_invert(log_X, nu_c):
-    return _dense_root_log(log_X - math.log(2.0), nu_c)
+    return dense_root_log(log_X - math.log(2.0), nu_c)
 
 
 def _torquato_invert(log_X, nu_c):
@@ -425,7 +235,7 @@ def _torquato_invert(log_X, nu_c):
     log_Xf = math.log(NU_FREEZING ** 2 * carnahan_starling(NU_FREEZING))
     if np.ndim(log_X) == 0 and log_X < log_Xf:
         return _cs_invert(log_X, nu_c)
-    nu_d, dnu_d, log_d = _dense_root_log(log_X - math.log(C), nu_c)
+    nu_d, dnu_d, log_d = dense_root_log(log_X - math.log(C), nu_c)
     dilute = log_X < log_Xf
     if not np.any(dilute):
         return nu_d, dnu_d, log_d
