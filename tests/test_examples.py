@@ -99,7 +99,9 @@ def test_variants_table_has_every_variant_and_its_methods(quick_report):
             accepted = False
         assert r[2] == ("bvp, transient" if accepted else "bvp"), r
         assert (r[8] == "refused") == (not accepted), r
-        assert float(r[3]) > 0 and float(r[4]) > 0, r
+        # delta >= 0: under the Carnahan-Starling g0 the planar case has no fast flow
+        assert float(r[3]) >= 0 and float(r[4]) > 0, r
+        assert float(r[3]) > 0 or v.material.get("g0") == "carnahan-starling", r
     # the second table: thresholds and maxima, one row per variant and scene, with the onset
     limits = _table(section, "variant", 1)
     assert [(r[0], r[1]) for r in limits] == [(r[0], r[1]) for r in rows]

@@ -2,7 +2,9 @@
 
 Measures, with the BVP reference, for each variant of :class:`granflow.ModelOptions`
 (the printed equations, the curvilinear shear rate, the centrifugal pressure,
-both together, the kinetic bed, the 2J prefactor of (7)):
+both together, the kinetic bed, the 2J prefactor of (7)) and each closure set of
+the literature (:data:`CLOSURES`: the radial distribution functions
+``Material(g0=...)`` and eps from the friction mu = 0.5, ``Material.from_friction``):
 
 * delta and S at the paper's cases (planar h = 70, V = 2, g = 0.05; the four
   annular cases of Fig. 9), with the invariants of each state;
@@ -35,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 import granflow
-from granflow import Annular, ModelOptions, Planar
+from granflow import ANNULAR_PAPER, PLANAR_PAPER, Annular, ModelOptions, Planar
 from granflow.solvers.bvp.solve import FILL_FRACTION, _fill_velocity
 from granflow.solvers.diagnostics import check_invariants
 
@@ -49,13 +51,34 @@ VARIANTS = {
     "kinetic": dict(bed_energy="kinetic"),
     "2J": dict(correlation_prefactor="2J"),
 }
-CASES = {
-    "planar h70 V2 g0.05": lambda o: Planar(options=o),
-    "annular h50 V2.5": lambda o: Annular(options=o),
-    "annular h100 V2.5": lambda o: Annular(h=100.0, options=o),
-    "annular h200 V2.5": lambda o: Annular(h=200.0, options=o),
-    "annular h50 V1": lambda o: Annular(V=1.0, options=o),
+#: The closure sets: changes of the paper's material sets (the printed options).
+CLOSURES = {
+    "g0 carnahan-starling": dict(g0="carnahan-starling"),
+    "g0 torquato": dict(g0="torquato"),
+    "g0 chialvo-sundaresan": dict(g0="chialvo-sundaresan"),
+    "eps from mu=0.5": dict(mu=0.5, eps_rule="chialvo-sundaresan"),
 }
+
+
+def _mat(base, changes):
+    return base.replace(**changes) if changes else base
+
+
+CASES = {
+    "planar h70 V2 g0.05": lambda o, m=None: Planar(options=o, material=_mat(PLANAR_PAPER, m)),
+    "annular h50 V2.5": lambda o, m=None: Annular(options=o, material=_mat(ANNULAR_PAPER, m)),
+    "annular h100 V2.5": lambda o, m=None: Annular(h=100.0, options=o,
+                                                  material=_mat(ANNULAR_PAPER, m)),
+    "annular h200 V2.5": lambda o, m=None: Annular(h=200.0, options=o,
+                                                  material=_mat(ANNULAR_PAPER, m)),
+    "annular h50 V1": lambda o, m=None: Annular(V=1.0, options=o, material=_mat(ANNULAR_PAPER, m)),
+}
+
+
+def all_variants():
+    """(name, ModelOptions, material changes) of every variant, then of every closure set."""
+    return ([(n, ModelOptions(**o), None) for n, o in VARIANTS.items()]
+            + [(n, ModelOptions(), m) for n, m in CLOSURES.items()])
 PAPER_THRESHOLD = {"planar": 0.25, "annular": 0.1}
 
 
@@ -66,9 +89,9 @@ def _num(x):
 
 def cases_table():
     rows = []
-    for name, opt in VARIANTS.items():
+    for name, opt, mat in all_variants():
         for case, make in CASES.items():
-            sc = make(ModelOptions(**opt))
+            sc = make(opt, mat)
             t0 = time.perf_counter()
             r = granflow.solve(sc)
             rows.append(dict(variant=name, case=case, success=bool(r.success), delta=_num(r.delta),
@@ -81,9 +104,9 @@ def cases_table():
 
 def thresholds():
     out = []
-    for name, opt in VARIANTS.items():
-        for kind, cls in (("planar", Planar), ("annular", Annular)):
-            V_on = granflow.onset_velocity(cls(options=ModelOptions(**opt)))
+    for name, opt, mat in all_variants():
+        for kind, cls, base in (("planar", Planar, PLANAR_PAPER), ("annular", Annular, ANNULAR_PAPER)):
+            V_on = granflow.onset_velocity(cls(options=opt, material=_mat(base, mat)))
             out.append(dict(variant=name, scene=kind, onset=_num(V_on),
                             paper=PAPER_THRESHOLD[kind]))
     return out
@@ -100,9 +123,9 @@ def _interior_max(V, x):
 
 def branches(V_max):
     out = []
-    for name, opt in VARIANTS.items():
-        for kind, cls in (("planar", Planar), ("annular", Annular)):
-            sc = cls(options=ModelOptions(**opt))
+    for name, opt, mat in all_variants():
+        for kind, cls, base in (("planar", Planar, PLANAR_PAPER), ("annular", Annular, ANNULAR_PAPER)):
+            sc = cls(options=opt, material=_mat(base, mat))
             t0 = time.perf_counter()
             br = granflow.branch(sc, 0.3, V_max)
             V, d, S = (np.asarray(a, dtype=float) for a in (br.V, br.delta, br.S))

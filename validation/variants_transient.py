@@ -2,7 +2,8 @@
 
 For each variant of :class:`granflow.ModelOptions` (the printed equations, the
 curvilinear shear rate, the centrifugal pressure, both together, the kinetic
-bed, the 2J prefactor of (7)) and each case of ``variants_bvp.py`` (the paper's
+bed, the 2J prefactor of (7)), each closure set of ``variants_bvp.py`` (the radial
+distribution functions and eps from friction) and each case of it (the paper's
 planar case and the four annular cases of Fig. 9) it solves the scene by the
 transient method (NumPy engine, from rest) and by the BVP, and records delta,
 S, their differences and whether they agree to the transient benchmark's
@@ -29,11 +30,11 @@ import time
 from pathlib import Path
 
 import granflow
-from granflow import Annular, ModelOptions, Planar
+from granflow import Annular, Planar
 from granflow.solvers.diagnostics import check_invariants
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from variants_bvp import CASES, VARIANTS
+from variants_bvp import CASES, all_variants
 
 RESULTS = Path(__file__).resolve().parent / "results" / "variants_transient.json"
 THIN_H = (2.0, 3.0, 5.0, 8.0, 10.0)
@@ -53,9 +54,9 @@ def _timed(scene, **kw):
 
 def variants_table():
     rows = []
-    for variant, opts in VARIANTS.items():
+    for variant, opts, mat in all_variants():
         for case, make in CASES.items():
-            sc = make(ModelOptions(**opts))
+            sc = make(opts, mat)
             tr, t_tr = _timed(sc, method="transient")
             ref, t_ref = _timed(sc, method="bvp")
             both = tr.success and ref.success

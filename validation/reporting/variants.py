@@ -64,7 +64,18 @@ VARIANTS = [
     Variant("kinetic bed", "bed with the conductivity (5) and dissipation (6) (kinetic)", {},
             dict(bed_energy="kinetic"), True),
     Variant("2J", "prefactor 2J in Eq. (7)", {}, dict(correlation_prefactor="2J"), True),
+    # the closure sets of the literature: the material's g0, and eps from the friction mu
+    Variant("g0 Carnahan-Starling", "g0 = (2 - nu)/(2 (1 - nu)^3), Carnahan & Starling 1969 "
+            "(jammed at nu_c)", dict(g0="carnahan-starling")),
+    Variant("g0 Torquato", "g0 of Torquato 1995 (Carnahan-Starling below 0.49, "
+            "C/(nu_c - nu) above)", dict(g0="torquato")),
+    Variant("g0 Chialvo-Sundaresan", "g0 = CS + 0.58 nu^2/(nu_c - nu)^(3/2), Chialvo & "
+            "Sundaresan 2013", dict(g0="chialvo-sundaresan")),
+    Variant("eps from mu", "eps = e - (3/2) mu exp(-3 mu) with mu = 0.5, Chialvo & Sundaresan "
+            "2013", dict(mu=0.5, eps_rule="chialvo-sundaresan")),
 ]
+#: The keys of the closure-set rows (the material's g0 and eps_rule), for the table of sources.
+CLOSURE_KEYS = ("g0 Carnahan-Starling", "g0 Torquato", "g0 Chialvo-Sundaresan", "eps from mu")
 #: The paper's thresholds of the fast flow.
 PAPER_ONSET = dict(planar=0.25, annular=0.1)
 #: The V range over which the largest delta and S are sought (the paper's Figs. 10-11
@@ -390,9 +401,12 @@ def section(page: Page, quick: bool, transient: TransientRuns) -> VariantRuns:
     paper; returns the outcomes (the delta(V), S(V) figures and the claims read them)."""
     runs = compute(quick, transient)
     page.add("## Transcription choices and model variants: what each changes\n")
-    page.add("Every variant is a named option (`granflow.ModelOptions`, or `Material(B=...)`); "
-             "the first five rows are the transcription choices of the reading notes, the last "
-             "five the model variants of the physics the paper simplified (issue 12). Computed "
+    page.add("Every variant is a named option (`granflow.ModelOptions`, or a `Material` field); "
+             "the first five rows are the transcription choices of the reading notes, the next "
+             "five the model variants of the physics the paper simplified (issue 12), the last "
+             "four the closure sets of the literature: the radial distribution function g0 "
+             "(`Material(g0=...)`) and eps from the friction coefficient "
+             "(`Material.from_friction`, here with the paper's mu = 0.5). Computed "
              "in this run for the paper's cases (planar h = 70, V = 2, g = 0.05; annular h = 50, "
              "V = 2.5). 'methods' names the methods that solve the variant (the finite-volume "
              "transient solver is asked through `check_layout`; where it accepts a variant its "
@@ -440,5 +454,24 @@ def section(page: Page, quick: bool, transient: TransientRuns) -> VariantRuns:
              f"maximum of delta(V) or S(V) (annular, V in [{V_RANGE[0]:g}, {V_RANGE[1]:g}]): "
              + (", ".join(maxima) if maxima else "none") + ".\n")
     _along_table(page, runs)
+    _closure_sources(page, runs)
     _kinetic_fig7(page)
     return runs
+
+
+def _closure_sources(page: Page, runs: VariantRuns) -> None:
+    """The closure-set rows: each one's source, and the eps it gives in each scene."""
+    rows = []
+    for o in runs.outcomes:
+        if o.variant.key not in CLOSURE_KEYS:
+            continue
+        m = o.bvp.scene.material
+        src = m.citations()
+        rows.append([o.variant.key, o.kind, fmt(m.eps, 4),
+                     src["g0"] if "g0" in o.variant.material else src["eps"]])
+    if rows:
+        page.add("The closure-set rows and their sources (the formula as the source writes it). "
+                 "Under the Carnahan-Starling g0, finite at nu_c, a cold bed is jammed at nu_c "
+                 "(see the guide's page on closures); the bed's T and u, Eqs. (14)-(20), do not "
+                 "involve g0.\n")
+        page.table(["variant", "scene", "eps", "source"], rows)
