@@ -29,6 +29,7 @@ from granflow import (
 from granflow.physics.bed import planar_scaled_bed_profile
 from granflow.scenes.boundaries import check_layout
 
+from . import closures
 from .common import Page, Progress, TransientRuns, fmt, ok
 from .curves import V_LOW, FastBranch, trace
 from .diagnostics import bed_exponential_fit
@@ -455,6 +456,7 @@ def section(page: Page, quick: bool, transient: TransientRuns) -> VariantRuns:
              + (", ".join(maxima) if maxima else "none") + ".\n")
     _along_table(page, runs)
     _closure_sources(page, runs)
+    closures.tables(page)
     _kinetic_fig7(page)
     return runs
 
