@@ -260,6 +260,11 @@ class RadialModel:
         Whether g0 diverges at nu_c (then nu stays below nu_c however cold the
         grains); Carnahan-Starling diverges only at nu = 1, and granflow jams
         it at nu_c (module docstring).
+    g0, dg0, n2g, dn2g : callable
+        ``f(nu, nu_c, dnu)``: g0, dg0/dnu, nu^2 g0 and (nu^2 g0)_nu, with
+        dnu = nu_c - nu when known better than nu (else None).
+    invert : callable
+        ``invert(ln X, nu_c)``: (nu, nu_c - nu, ln(nu_c - nu)) with nu^2 g0(nu) = X.
     """
 
     name: str
