@@ -32,7 +32,7 @@ def _balance_residual(nu, theta, mat, opt):
     s = p * math.tan(theta)
     du = s / closures.viscosity(p, T, mat)
     L = closures.correlation_length(nu, T, du, mat, opt)
-    return s * du - closures.dissipation(closures.nu2g0(nu, mat.nu_c), T, L, mat)
+    return s * du - closures.dissipation(closures.nu2g0(nu, mat), T, L, mat)
 
 
 @pytest.mark.parametrize("mat", [PLANAR_PAPER, ANNULAR_PAPER], ids=["planar set", "annular set"])

@@ -70,7 +70,7 @@ def _balance(nu, theta, mat, opt):
     s = p * math.tan(theta)
     du = s / closures.viscosity(p, 1.0, mat)
     L = closures.correlation_length(nu, 1.0, du, mat, opt)
-    return s * du - closures.dissipation(closures.nu2g0(nu, mat.nu_c), 1.0, L, mat)
+    return s * du - closures.dissipation(closures.nu2g0(nu, mat), 1.0, L, mat)
 
 
 def window_table() -> list[dict]:

@@ -30,7 +30,9 @@ and theta_max, where nu_core = 0 (tan^2 theta_max = K / f(0), when f(0) > 0);
 with the floor L >= 1 (``correlation_length="floor"``) the balance also needs
 L_core >= 1, tan^2 theta <= 24 J (1 - eps^2) / (5 pi (1 + e)^2)
 (:func:`angle_window`). The radial distribution g0 does not enter nu_core: it
-cancels between (2), (3) and (6).
+cancels between (2), (3) and (6), so nu_core and the window are the same for
+every g0 of :mod:`granflow.physics.radial` (the material's ``g0``); the
+temperature of the core and Bagnold's coefficient below do depend on it.
 
 In the core the pressure grows as p = nu_core cos(theta) (H - y), T = p /
 (2 (1 + e) nu_core^2 g0(nu_core)) grows linearly with depth and u' =
@@ -50,7 +52,7 @@ from .closures import (
     J_coefficient,
     correlation_length_bracket,
     correlation_prefactor,
-    radial_distribution,
+    pressure,
     stress_ratio,
 )
 from .material import Material, ModelOptions
@@ -120,9 +122,9 @@ def angle_window(mat: Material, options: ModelOptions | None = None) -> tuple[fl
 
 
 def core_temperature_per_pressure(theta, mat: Material, options: ModelOptions | None = None):
-    """T/p in the core: 1 / (2 (1 + e) nu_core^2 g0(nu_core)), Eq. (2)."""
+    """T/p in the core: 1 / (2 (1 + e) nu_core^2 g0(nu_core)), Eq. (2) with the material's g0."""
     nu = core_volume_fraction(theta, mat, options)
-    return 1.0 / (2.0 * (1 + mat.e) * nu ** 2 * radial_distribution(nu, mat.nu_c))
+    return 1.0 / pressure(nu, 1.0, mat)
 
 
 def bagnold_coefficient(theta, mat: Material, options: ModelOptions | None = None):

@@ -78,7 +78,7 @@ class InclineProblem:
         # at p = 0 the closure's nu_c - nu = nu^2/a is 0/0; nu = 0 exactly there
         dnu = np.where(p > 0, dnu, mat.nu_c - nu)
         n2g1 = closures.nu2g0_from_pressure(1.0, T, mat)            # nu^2 g0 / p, Eq. (2)
-        rho = np.sqrt(n2g1 / closures.radial_distribution(nu, mat.nu_c, dnu))
+        rho = np.sqrt(n2g1 / closures.radial_distribution(nu, mat, dnu))
         gamma = self.slope / closures.stress_ratio(1.0, T, mat)     # (2)-(3): s/p = tan(theta)
         L = np.maximum(closures.correlation_length(nu, T, gamma, mat, self.opt), 1e-300)
         return dict(p=p, T=T, nu=nu, rho=rho, gamma=gamma, L=L,
