@@ -236,3 +236,16 @@ def test_physical_start_up_reaches_the_same_steady_state(pair):
     assert phys.info["physical_status"] == "steady" and phys.info["physical_steps"] > 10
     for k in KEYS:
         assert phys.summary()[k] == pytest.approx(res.summary()[k], rel=1e-6), k
+
+
+def test_the_materials_g0_follows_into_the_incline():
+    """nu_core and the window do not depend on g0; the core's T, Bagnold's A and the flow do."""
+    paper = Inclined(theta=22.0, H=10.0)
+    cs = Inclined(theta=22.0, H=10.0, material=PLANAR_PAPER.replace(g0="carnahan-starling"))
+    assert cs.nu_core == pytest.approx(paper.nu_core, rel=1e-14) and cs.window == paper.window
+    assert cs.bagnold_coefficient > 1.5 * paper.bagnold_coefficient
+    a, b = (granflow.solve(cs, method=m).summary() for m in ("bvp", "transient"))
+    assert a["success"] and b["success"]
+    for k in KEYS:
+        assert abs(b[k] / a[k] - 1.0) < 5e-3, k
+    assert a["u_surface"] > 1.5 * granflow.solve(paper).summary()["u_surface"]

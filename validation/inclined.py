@@ -17,6 +17,7 @@ Writes ``validation/results/inclined.json`` (read by the report section
   takes) at angles across the window: is there a minimum depth h_stop?
   (``thin_options``: the same with the floor L >= 1 and the 2J prefactor);
 * ``edges``: continuation in theta at fixed H beyond the window's ends;
+* ``radial``: each g0 of the material at theta = 22, H = 20, by both methods;
 * ``flow_rule`` and ``profiles``: the data of the report's figures.
 
 Run::
@@ -228,6 +229,20 @@ def edges(quick: bool) -> dict:
     return dict(below=below, above=above)
 
 
+def radial(quick: bool) -> list[dict]:
+    """Each g0 of the material (granflow.physics.radial) at theta = 22, H = 20, by both methods."""
+    from granflow.physics.radial import G0_NAMES
+    out = []
+    for g0 in G0_NAMES[:1] if quick else G0_NAMES:
+        sc = Inclined(theta=22.0, H=20.0, material=PLANAR_PAPER.replace(g0=g0))
+        a, b = (granflow.solve(sc, method=m).summary() for m in ("bvp", "transient"))
+        ok = a["success"] and b["success"]
+        out.append(dict(g0=g0, nu_core=sc.nu_core, A=sc.bagnold_coefficient,
+                        bvp=a if a["success"] else None,
+                        max_diff=max(abs(b[k] / a[k] - 1) for k in KEYS) if ok else None))
+    return out
+
+
 def flow_rule(quick: bool) -> list[dict]:
     out = []
     for th in FLOW_RULE_ANGLES[1:2] if quick else FLOW_RULE_ANGLES:
@@ -268,7 +283,8 @@ def main(argv=None) -> int:
                     thin_options=[r for o in ("floor L >= 1", "2J prefactor")
                                   for r in thin(args.quick, o, (20.0, 22.0, 24.0, 26.0))],
                     edges=edges(args.quick),
-                    flow_rule=flow_rule(args.quick), profiles=profiles())
+                    radial=radial(args.quick), flow_rule=flow_rule(args.quick),
+                    profiles=profiles())
     data["seconds"] = time.perf_counter() - t0
     data["load_average_end"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

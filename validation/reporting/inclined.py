@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 
 import matplotlib.pyplot as plt
+import matplotlib.ticker
 import numpy as np
 
 from .common import NOT_REPRODUCED, PARTLY, REPRODUCED, Page, fmt, written
@@ -50,7 +51,7 @@ def section(page: Page, results: Path) -> None:
              "infinite). The FiPy engine and the stability methods do not take this scene (they "
              "refuse it by name).\n")
     for title, fn in (("window", _window), ("agreement", _agreement), ("mesh", _mesh),
-                      ("deep", _deep), ("figures", _figures), ("facts", _facts)):
+                      ("radial", _radial), ("deep", _deep), ("figures", _figures), ("facts", _facts)):
         try:
             fn(page, data)
         except (KeyError, TypeError, ValueError, IndexError) as exc:
@@ -136,6 +137,22 @@ def _mesh(page: Page, data: dict) -> None:
                  "converges slowest).\n")
 
 
+def _radial(page: Page, data: dict) -> None:
+    rows = data.get("radial")
+    if not rows:
+        return
+    page.add("### The radial distribution function (theta = 22, H = 20, planar set)\n")
+    page.add("nu_core and the window do not depend on g0 (it cancels from production = "
+             "dissipation); the core's temperature and Bagnold's coefficient A do.\n")
+    page.table(["g0", "nu_core", "A", "u_surface (BVP)", "hold_up (BVP)", "Froude (BVP)",
+                "max |transient/BVP - 1|"],
+               [[r["g0"], fmt(r["nu_core"], 5), fmt(r["A"], 4),
+                 fmt(r["bvp"]["u_surface"] if r["bvp"] else None, 5),
+                 fmt(r["bvp"]["hold_up"] if r["bvp"] else None, 5),
+                 fmt(r["bvp"]["froude"] if r["bvp"] else None, 4), fmt(r["max_diff"], 2)]
+                for r in rows])
+
+
 def _deep(page: Page, data: dict) -> None:
     page.add("### The deep-flow limit\n")
     page.add("Mid-depth nu against nu_core(theta); (u_s - u) / (A (H - y)^3/2) at mid-depth and its "
@@ -165,9 +182,12 @@ def _deep(page: Page, data: dict) -> None:
     axes[1].set_ylabel(r"$(u_s - u) / (A (H-y)^{3/2})$ at $y = H/2$")
     for ax in axes:
         ax.legend(fontsize=7)
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     fig.tight_layout()
     page.save(fig, "inclined_deep_limit.png", "Deep-flow limit (BVP): the mid-depth volume fraction "
-              "approaches nu_core like 1/H^2, the velocity Bagnold's profile like 1/H.")
+              "approaches nu_core like 1/H^2; the velocity approaches Bagnold's profile, within 1 % "
+              "at H = 320 at every angle (the layers under the surface and over the base shift it "
+              "by an amount that falls about like 1/H).")
 
 
 def _figures(page: Page, data: dict) -> None:
