@@ -298,14 +298,21 @@ def run_stability(args: argparse.Namespace) -> int:
     states = states_at(scene)
     rows = []
     for r in states:
-        v = point_stability(r, method=args.method, check_resolution=args.check_resolution,
-                            drive=args.drive, **opts)
+        try:
+            v = point_stability(r, method=args.method, check_resolution=args.check_resolution,
+                                drive=args.drive, **opts)
+        except ValueError as exc:       # a state this method does not take: its reason
+            v = dict(method=args.method, drive=args.drive, message=str(exc))
         row = dict(V=r.scene.V, delta=r.delta, S=r.S, segment=r.info.get("segment"),
+                   regime=r.info.get("regime", "bed"),
                    fast_flow=bool(r.delta > 0), u_slip=r.u_slip, T_wall=r.T_wall,
                    stable=v.get("stable"), growth_rate=v.get("growth_rate"),
                    verdict=v.get("verdict"), method=v.get("method"), drive=v.get("drive"),
-                   rate_error=v.get("rate_error"), eigenvalues=v.get("eigenvalues"),
+                   rate_error=v.get("rate_error"), rate_uncertainty=v.get("rate_uncertainty"),
+                   frequency=v.get("frequency"), eigenvalues=v.get("eigenvalues"),
                    seconds=v.get("seconds"), note=v.get("message"))
+        if "rates_seen" in v:
+            row["rates_seen"] = v["rates_seen"]
         if args.method == "fv":
             row.update({k: v.get(k) for k in ("delta_discrete", "S_discrete", "n", "dx_fine",
                                               "fine_depth", "eigen_method")})
@@ -313,20 +320,27 @@ def run_stability(args: argparse.Namespace) -> int:
             row.update({k: v.get(k) for k in ("growth_rate_2x", "verdict_2x", "rate_difference",
                                               "resolution_converged")})
         rows.append(row)
+    why = None
+    if not rows:                        # the reason: what the cold solve at V said
+        from ..solvers.bvp.solve import solve_bvp
+        why = f"no steady state converged at V = {scene.V:g}: {solve_bvp(scene).message}"
     if args.json:
         print_json(dict(scene=scene.describe(), version=__version__, method=args.method,
-                        drive=args.drive, states=rows, stability=_describe(args)))
+                        drive=args.drive, states=rows, stability=_describe(args),
+                        **({"message": why} if why else {})))
     else:
         sc = scene
         print(f"scene    {sc.kind}: h = {sc.h:g}, V = {sc.V:g}"
               + (f", g = {sc.g:g}" if sc.has_gravity else ""))
-        print(f"states   {len(rows)}; {_describe(args)}")
+        print(f"states   {len(rows)}; {_describe(args)}" + (f"; {why}" if why else ""))
         print(f"{'delta':>10} {'S':>10} {'segment':>8} {'u_slip':>10} {'T_wall':>11} "
-              f"{'verdict':>9} {'growth':>10}")
+              f"{'verdict':>13} {'growth':>10} {'+-':>8}")
         for r in rows:
-            g = r["growth_rate"]
-            note = "" if r["verdict"] is not None else f"  ({r['note']})"
+            g, u = r["growth_rate"], r["rate_uncertainty"]
+            note = ("" if r["verdict"] in ("stable", "unstable", "marginal")
+                    else f"  ({r['note']})")
             print(f"{r['delta']:10.5g} {r['S']:10.5g} {r['segment'] or '-':>8} {r['u_slip']:10.4g} "
-                  f"{r['T_wall']:11.4g} {r['verdict'] or 'none':>9} "
-                  + (f"{g:10.4g}" if g is not None else f"{'-':>10}") + note)
+                  f"{r['T_wall']:11.4g} {r['verdict'] or 'none':>13} "
+                  + (f"{g:10.4g}" if g is not None else f"{'-':>10}")
+                  + (f" {u:8.2g}" if u is not None else f" {'-':>8}") + note)
     return EXIT_OK if rows else EXIT_NOT_CONVERGED

@@ -6,8 +6,13 @@ conditions); they give infinite eigenvalues, which carry no dynamics.
 Dense (up to ``dense_limit`` unknowns): with a diagonal M the algebraic
 unknowns are eliminated (Schur complement) and LAPACK's ``geev`` solves the
 standard problem that is left, balancing it first (which matters for the
-graded, stiff matrices of diffusion operators); any other M goes to QZ
-(``scipy.linalg.eig(J, M)``). BLAS threads are limited meanwhile (with
+graded, stiff matrices of diffusion operators); any other M, or an algebraic
+block that is singular once its rows and columns are equilibrated, goes to
+QZ (``scipy.linalg.eig(J, M)``) on the equilibrated pencil. The
+equilibration matters: the rows of a stress condition in a deep, cold bed
+scale with its viscosity, many decades above those of a velocity condition,
+and unscaled such a block looked singular (condition 1e17), and unbalanced QZ
+returned eigenvalues of 1e5 to 1e9 for rates of order one. BLAS threads are limited meanwhile (with
 threadpoolctl when installed): on two cores the default threading made a
 276-unknown solve about a hundred times slower.
 
@@ -150,6 +155,17 @@ def _order(w, v, k):
     return w, v
 
 
+def _equilibration(A):
+    """Row and column scalings r, c (powers of 2) giving diag(r) A diag(c) unit max-norm rows and
+    columns (zero rows and columns are left as they are)."""
+    a = np.abs(A)
+    rmax = a.max(axis=1)
+    r = np.where(rmax > 0, np.exp2(-np.round(np.log2(np.where(rmax > 0, rmax, 1.0)))), 1.0)
+    cmax = (a * r[:, None]).max(axis=0)
+    c = np.where(cmax > 0, np.exp2(-np.round(np.log2(np.where(cmax > 0, cmax, 1.0)))), 1.0)
+    return r, c
+
+
 def _dense(J, m, Mfull, k, vectors):
     n = J.shape[0]
     J = J.toarray() if scipy.sparse.issparse(J) else np.asarray(J, dtype=float)
@@ -159,14 +175,20 @@ def _dense(J, m, Mfull, k, vectors):
         if not np.any(dyn):
             raise ValueError("M is zero: there are no dynamic unknowns")
         if np.any(alg):
+            # the algebraic block equilibrated (rows, then columns, to unit max-norm): its
+            # rows can differ by many decades (a stress condition in a deep, cold bed, where
+            # the viscosity is huge, beside a velocity condition), which says nothing about
+            # how well the block determines the algebraic unknowns
             Jaa = J[np.ix_(alg, alg)]
+            r, c = _equilibration(Jaa)
+            Jaa_s = Jaa * r[:, None] * c[None, :]
             try:
-                lu = scipy.linalg.lu_factor(Jaa, check_finite=True)
-                rc = 1.0 / max(np.linalg.cond(Jaa, 1), 1.0)
+                lu = scipy.linalg.lu_factor(Jaa_s, check_finite=True)
+                rc = 1.0 / max(np.linalg.cond(Jaa_s, 1), 1.0)
             except (ValueError, np.linalg.LinAlgError):
                 rc = 0.0
             if rc > 1e-14:
-                X = scipy.linalg.lu_solve(lu, J[np.ix_(alg, dyn)])
+                X = c[:, None] * scipy.linalg.lu_solve(lu, r[:, None] * J[np.ix_(alg, dyn)])
                 A = J[np.ix_(dyn, dyn)] - J[np.ix_(dyn, alg)] @ X
             else:
                 A = None
@@ -188,11 +210,15 @@ def _dense(J, m, Mfull, k, vectors):
             return w, v, "dense-schur", {}
         Mfull = np.diag(m)
     Md = Mfull.toarray() if scipy.sparse.issparse(Mfull) else np.asarray(Mfull, dtype=float)
+    # QZ does not balance: scale rows and columns of the pencil (the eigenvalues stay)
+    r, c = _equilibration(np.abs(J) + np.abs(Md))
+    Js, Ms = J * r[:, None] * c[None, :], Md * r[:, None] * c[None, :]
     if vectors:
-        w, v = scipy.linalg.eig(J, Md)
+        w, v = scipy.linalg.eig(Js, Ms)
+        v = c[:, None] * v
     else:
-        w, v = scipy.linalg.eig(J, Md, right=False), None
-    w = np.where(np.abs(w) > 1e12 * max(np.abs(J).max(), 1.0), np.inf, w)
+        w, v = scipy.linalg.eig(Js, Ms, right=False), None
+    w = np.where(np.abs(w) > 1e12 * max(np.abs(Js).max(), 1.0), np.inf, w)
     w, v = _order(w, v, k)
     return w, v, "dense-qz", {}
 

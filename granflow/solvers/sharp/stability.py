@@ -23,6 +23,7 @@ import numpy as np
 from ...physics import boundary
 from ...physics.material import check_range
 from ...scenes.boundaries import DRIVES, check_layout
+from ..linalg.modes import declared_neutral_modes, is_converged, leading_index, neutral_mask, rate_verdict
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 from .grid import build_layout
 from .model import BOTTOM_CONDITIONS, SharpModel
@@ -61,13 +62,19 @@ class SharpStabilityResult:
     converged : bool
         rate_error <= max(rtol |growth_rate|, atol).
     verdict : str or None
-        "unstable", "stable", or "marginal" when |growth_rate| <= max(tol, rate_error).
+        "unstable", "stable", or, when |growth_rate| <= max(tol, rate_error),
+        "marginal" (the rate converged: zero as far as it can be told) or
+        "not converged" (:func:`granflow.solvers.linalg.modes.rate_verdict`).
     stable : bool or None
         True for "stable", False for "unstable", None otherwise.
     eigenvalues : ndarray
         Leading eigenvalues (finer resolution), by decreasing real part.
     eigenvectors : ndarray or None
         Their eigenvectors on the finer grid (unknowns of :class:`SharpModel`).
+    neutral : ndarray of bool
+        Which of ``eigenvalues`` are neutral modes declared by the model
+        (``SharpModel.neutral_modes``; none in the default frame): the
+        growth rate and the verdict leave them out.
     residual_norm : float
         Largest relative row residual of the polished steady state (finer grid).
     delta, V, S : float
@@ -93,6 +100,7 @@ class SharpStabilityResult:
     stable: bool | None = None
     eigenvalues: np.ndarray = field(default_factory=lambda: np.empty(0, complex))
     eigenvectors: np.ndarray | None = None
+    neutral: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     residual_norm: float = math.nan
     delta: float = math.nan
     V: float = math.nan
@@ -103,8 +111,15 @@ class SharpStabilityResult:
     method: str = "sharp"
 
     @property
+    def leading_eigenvalue(self) -> complex | None:
+        """The eigenvalue of the growth rate: the rightmost one that is not neutral."""
+        i = leading_index(self.eigenvalues, self.neutral if self.neutral.size else None)
+        return None if i is None else complex(self.eigenvalues[i])
+
+    @property
     def leading_eigenvector(self) -> np.ndarray | None:
-        return None if self.eigenvectors is None else self.eigenvectors[:, 0]
+        i = leading_index(self.eigenvalues, self.neutral if self.neutral.size else None)
+        return None if self.eigenvectors is None or i is None else self.eigenvectors[:, i]
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no arrays but the eigenvalues as [re, im] pairs)."""
@@ -116,6 +131,9 @@ class SharpStabilityResult:
                     rate_error=num(self.rate_error), converged=bool(self.converged),
                     verdict=self.verdict, stable=self.stable,
                     eigenvalues=[[float(z.real), float(z.imag)] for z in self.eigenvalues],
+                    neutral_eigenvalues=[[float(z.real), float(z.imag)]
+                                         for z in self.eigenvalues[self.neutral]]
+                    if self.neutral.size == self.eigenvalues.size else [],
                     delta=num(self.delta), V=num(self.V), S=num(self.S), n=list(self.n),
                     seconds=float(self.seconds))
 
@@ -240,34 +258,47 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
                            f"steady state not polished at n = {N}: {lin['message']}")
         w = lin["wall"]
         run["steady_check"] = dict(dV=w["V"] - float(state.V), dS=w["S"] - float(state.S))
-        eig = rightmost_eigenvalues(lin["J"], lin["M"], k=min(k, lin["layout"].size - 2),
-                                    method="dense", vectors=vectors and N == n2)
+        directions = declared_neutral_modes(lin["model"], lin["x"])
+        extra = 0 if directions is None else directions.shape[1]
+        eig = rightmost_eigenvalues(lin["J"], lin["M"], k=min(k + extra, lin["layout"].size - 2),
+                                    method="dense",
+                                    vectors=(vectors and N == n2) or directions is not None)
         run["eigen"] = dict(method=eig.method, success=eig.success, message=eig.message)
         if not eig.success:
             return _failed(state, drive, (n, n2), runs, t0,
                            f"eigenvalues failed at n = {N}: {eig.message}")
-        run.update(eigenvalues=eig.eigenvalues, vectors=eig.eigenvectors, wall=w)
-    g1 = float(runs[0]["eigenvalues"][0].real)
-    g2 = float(runs[1]["eigenvalues"][0].real)
+        neutral = neutral_mask(eig.eigenvalues, eig.eigenvectors, directions)
+        lead = leading_index(eig.eigenvalues, neutral)
+        if lead is None:
+            return _failed(state, drive, (n, n2), runs, t0,
+                           f"no eigenvalue but the neutral ones at n = {N}")
+        run.update(eigenvalues=eig.eigenvalues, vectors=eig.eigenvectors, wall=w,
+                   neutral=neutral, lead=lead)
+    g1 = float(runs[0]["eigenvalues"][runs[0]["lead"]].real)
+    g2 = float(runs[1]["eigenvalues"][runs[1]["lead"]].real)
     err = abs(g2 - g1)
-    converged = err <= max(rtol * abs(g2), atol)
-    margin = max(tol, err)
-    verdict = "marginal" if abs(g2) <= margin else ("stable" if g2 < 0 else "unstable")
+    converged = bool(is_converged(g2, err, rtol=rtol, atol=atol))
+    verdict = rate_verdict(g2, err, tol=tol, converged=converged)
     w = runs[1]["wall"]
     status = STATUS_SUCCESS if converged else STATUS_NOT_CONVERGED
     msg = (f"leading rate {g2:.8g} converged: n = {n} and {n2} differ by {err:.2g}" if converged else
            f"leading rate not converged: {g1:.8g} at n = {n} against {g2:.8g} at n = {n2}")
+    neutral = runs[1]["neutral"]
+    if np.any(neutral):
+        msg += ("; left out as neutral (declared by the model): " +
+                ", ".join(f"{z:.3g}" for z in runs[1]["eigenvalues"][neutral]))
     vectors_out = runs[1].pop("vectors", None)
     for r in runs:
+        r["neutral"] = [bool(b) for b in r["neutral"]]
         r["eigenvalues"] = [[float(z.real), float(z.imag)] for z in r["eigenvalues"]]
         r.pop("vectors", None)
         r.pop("wall", None)
     res = SharpStabilityResult(
         success=bool(converged), status=status, message=msg, drive=drive, growth_rate=g2,
         growth_rate_coarse=g1, rate_error=err, converged=bool(converged), verdict=verdict,
-        stable=None if verdict == "marginal" else verdict == "stable",
+        stable=None if verdict not in ("stable", "unstable") else verdict == "stable",
         eigenvalues=np.array([complex(*z) for z in runs[1]["eigenvalues"]]),
-        eigenvectors=vectors_out if vectors else None,
+        eigenvectors=vectors_out if vectors else None, neutral=np.array(neutral, dtype=bool),
         residual_norm=float(runs[1]["newton"]["residual"]), delta=w["delta"], V=w["V"], S=w["S"],
         n=(n, n2), seconds=time.perf_counter() - t0, info=dict(runs=runs, bottom=bottom))
     log.info("sharp stability (%s): rate %.6g +- %.2g, %s", drive, g2, err, verdict)

@@ -66,6 +66,7 @@ from ...solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCES
 from ..stability.verdicts import METHODS as STABILITY_METHODS
 from ..stability.verdicts import point_stability
 from .continuation import (
+    _DELTA_FRACTION,
     P_SCALE,
     PARAMETERS,
     RANGES,
@@ -454,13 +455,19 @@ def states_at(scene: Scene, *, delta_min: float = 1e-3, max_step: float = 0.25,
     state, found as the crossings of V(delta) = V along the fast branch traced
     in delta from ``delta_min`` (so states on both sides of a fold are found).
 
+    The state that ``solve_bvp(scene)`` finds (cold, at V) is always among
+    them, also where the trace does not reach it (a state without bed, whose
+    fast flow fills the gap; a V far above the fold).
+
     Returns
     -------
     list of SteadyState
         Sorted by delta (the delta = 0 state first); empty if none converged.
         Each state's ``info["segment"]`` says where it lies: "bed" (delta = 0),
         "lower" (between the onset and the fold of V(delta), where delta
-        decreases as V grows) or "upper".
+        decreases as V grows) or "upper" (a state without bed included). A
+        state found by the cold solve only is labelled by the local slope of
+        V(delta) (one BVP with delta prescribed beside it).
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
@@ -479,4 +486,21 @@ def states_at(scene: Scene, *, delta_min: float = 1e-3, max_step: float = 0.25,
                        max_step=max_step, max_angle=0.35, max_points=2000,
                        inner=(0.0, math.inf))
     out += [q.state for q in seeds_at(tr, scene.h, opt)]
+    direct = solve_bvp(scene, **bvp)
+    if direct.success and direct.delta > 0 and not any(
+            abs(r.delta - direct.delta) < 1e-3 * max(1.0, direct.delta) for r in out):
+        direct.info["segment"] = _segment_by_slope(scene, direct, bvp)
+        out.append(direct)
     return sorted(out, key=lambda r: r.delta)
+
+
+def _segment_by_slope(scene: Scene, state, bvp: dict) -> str:
+    """"lower" where V falls as delta grows beside the state, "upper" otherwise (no bed: upper)."""
+    if state.info.get("regime") == "no-bed" or state.delta >= _DELTA_FRACTION * scene.h:
+        return "upper"
+    d = state.delta * (1 + 1e-3)
+    try:
+        near = solve_bvp(scene, delta=d, guess=state, **bvp)
+    except ValueError:
+        return "upper"
+    return "lower" if near.success and near.V < state.V else "upper"

@@ -47,6 +47,7 @@ P_SCALE = {"V": 1.0, "g": 0.1, "h": 10.0}
 _SECANT_ITER = 12          # bound on the secant iterations of the delta-fixed corrector (p = g, h)
 _MIN_STEP_FACTOR = 1e-4    # smallest step, relative to max_step
 _DELTA_FRACTION = 0.95     # the trace stops where the fast flow fills this fraction of the gap
+_SEED_V_STEPS = 20.0       # seeds at a large V0: V scaled by V0 / this in the arclength
 
 
 @dataclass
@@ -117,9 +118,11 @@ class Tracer:
     """Corrector solves in the (delta, p) plane for one scene and one parameter."""
 
     def __init__(self, scene: Scene, parameter: str, bvp_options: dict,
-                 journal=None):
+                 journal=None, p_scale: float | None = None):
         self.scene = scene
         self.parameter = parameter
+        #: scale of the parameter in the arclength (default P_SCALE[parameter])
+        self.p_scale = P_SCALE[parameter] if p_scale is None else float(p_scale)
         self.V0 = scene.V
         self.bvp = dict(bvp_options)
         self.solves = 0
@@ -278,7 +281,7 @@ def trace_direction(tr: Tracer, first: Point, second: Point, lo_stop, hi_stop,
 
     ``on_point(point)`` is called for each new point as it is accepted.
     """
-    ps = P_SCALE[tr.parameter]
+    ps = tr.p_scale
     pts = [first, second]
     ds = opt.step
     min_step = _MIN_STEP_FACTOR * opt.max_step
@@ -428,14 +431,25 @@ def seeds_at(tr: Tracer, p: float, opt: TraceOptions) -> list[Point]:
     """
     sc = tr.scene_at(p)
     V0 = tr.V0
-    vt = Tracer(sc, "V", tr.bvp, tr.journal)
+    # V in the arclength on the scale of V0 when that is large, so that a bounded number of
+    # steps reaches it (each step changes V by at most max_step * V0 / 20)
+    vt = Tracer(sc, "V", tr.bvp, tr.journal, p_scale=max(1.0, V0 / _SEED_V_STEPS))
     a = vt.fix_delta(opt.delta_min, V0, None)
     b = vt.fix_delta(opt.delta_min + opt.step, V0, a.state) if a is not None else None
     seeds: list[Point] = []
     if b is not None:
-        ov = replace(opt, inner=(0.0, math.inf), max_step=max(opt.max_step, 0.5),
+        big = 0.5 if V0 <= _SEED_V_STEPS else 1.0
+        ov = replace(opt, inner=(0.0, math.inf), max_step=max(opt.max_step, big),
                      keep_states=False)
-        pts, _ = trace_direction(vt, a, b, 0.0, 1.2 * V0 + 0.1, ov)
+        warm: dict[int, Any] = {}           # the state beside each crossing of V0, kept
+        last = b
+
+        def keep(new):
+            nonlocal last
+            if (last.V - V0) * (new.V - V0) <= 0:
+                warm[id(new)] = new.state if new.state is not None else last.state
+            last = new
+        pts, _ = trace_direction(vt, a, b, 0.0, 1.2 * V0 + 0.1, ov, keep)
         # the lower segment: from delta_min to the first turn of V(delta), V falling
         falls = [q1.V < q0.V for q0, q1 in zip(pts[:-1], pts[1:])]
         first_turn = falls.index(False) if False in falls else len(falls)
@@ -443,7 +457,8 @@ def seeds_at(tr: Tracer, p: float, opt: TraceOptions) -> list[Point]:
             if (q0.V - V0) * (q1.V - V0) > 0 or q1.V == q0.V:
                 continue
             w = (V0 - q0.V) / (q1.V - q0.V)
-            r = vt.bvp_solve(sc, delta=q0.delta + w * (q1.delta - q0.delta))
+            near = warm.get(id(q1), q1.state if q1.state is not None else q0.state)
+            r = vt.bvp_solve(sc, delta=q0.delta + w * (q1.delta - q0.delta), guess=near)
             r2 = vt.bvp_solve(sc, guess=r) if vt.ok(r) else None
             if vt.ok(r2) and not any(abs(r2.delta - q.delta) < 1e-3 * max(1.0, q.delta)
                                      for q in seeds):

@@ -165,7 +165,16 @@ def fv_state(state: SteadyState, *, dx_fine: float | None = None,
         if drive == "stress":
             kw.update(drive="stress", S=float(state.S))
         scene = state.scene
-        tr = solve_transient(scene, initial=state, **kw)
+        try:
+            tr = solve_transient(scene, initial=state, **kw)
+        except ValueError as exc:
+            # the solve left a validated range on its way (under a held stress the wall
+            # velocity is free: V beyond its range, say): this attempt has no state
+            attempts.append(dict(drive=drive, success=False, delta=math.nan, S=math.nan,
+                                 matched=False, steps=0, seconds=0.0,
+                                 message=f"the solve stopped: {exc}"))
+            log.debug("%s-driven finite-volume solve stopped: %s", drive, exc)
+            continue
         ok, why = matches(tr, state, mesh.dx_fine) if tr.success else (False, tr.message)
         attempts.append(dict(drive=drive, success=bool(tr.success), delta=float(tr.delta),
                              S=float(tr.S), matched=ok, steps=int(tr.info.get("steps", 0)),

@@ -7,7 +7,11 @@ A model is anything with
 - optionally ``jacobian(x)`` returning dF/dx (dense or sparse); otherwise the
   Jacobian is formed by finite differences of ``residual``;
 - optionally ``run(t_end, x0, ...)`` returning ``(times, states)`` for the
-  physical-time evolution (used by :func:`nonlinear_growth_rate`).
+  physical-time evolution (used by :func:`nonlinear_growth_rate`);
+- optionally ``neutral_modes(x)`` returning the directions (columns) of
+  modes that are neutral by construction (a rigid translation, say): their
+  eigenvalues are reported and left out of the rate and the verdict
+  (:mod:`granflow.solvers.linalg.modes`).
 
 Linearising about x* gives J v = sigma M v; the growth rate is the largest
 real part of sigma. The eigenvalues come from
@@ -25,6 +29,12 @@ import numpy as np
 
 from ...solvers.linalg.eigen import DENSE_LIMIT, rightmost_eigenvalues
 from ...solvers.linalg.eigen import METHODS as EIGEN_METHODS
+from ...solvers.linalg.modes import (
+    declared_neutral_modes,
+    leading_index,
+    neutral_mask,
+    rate_verdict,
+)
 from ...solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
 
 __all__ = ["StabilityResult", "finite_difference_jacobian", "linear_stability",
@@ -53,9 +63,14 @@ class StabilityResult:
     stable : bool or None
         growth_rate < -tol (None without a verdict).
     verdict : str or None
-        "stable", "unstable" or "marginal" (|growth_rate| <= tol); None on failure.
+        "stable", "unstable" or "marginal" (|growth_rate| <= tol); None on failure
+        (:func:`granflow.solvers.linalg.modes.rate_verdict`).
     residual_norm : float
         max |F(x*)|: how steady the state analysed actually is.
+    neutral : ndarray of bool
+        Which of ``eigenvalues`` are neutral modes the model declares
+        (``model.neutral_modes(x)``, see :mod:`granflow.solvers.linalg.modes`):
+        ``growth_rate`` and ``verdict`` leave them out.
     method : str
         "fv" (or "model" for a model given to :func:`linear_stability`).
     drive : str or None
@@ -78,10 +93,18 @@ class StabilityResult:
     method: str = "model"
     drive: str | None = None
     info: dict = field(default_factory=dict)
+    neutral: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+
+    @property
+    def leading_eigenvalue(self) -> complex | None:
+        """The eigenvalue of the growth rate: the rightmost one that is not neutral."""
+        i = leading_index(self.eigenvalues, self.neutral if self.neutral.size else None)
+        return None if i is None else complex(self.eigenvalues[i])
 
     @property
     def leading_eigenvector(self) -> np.ndarray | None:
-        return None if self.eigenvectors is None else self.eigenvectors[:, 0]
+        i = leading_index(self.eigenvalues, self.neutral if self.neutral.size else None)
+        return None if self.eigenvectors is None or i is None else self.eigenvectors[:, i]
 
 
 def failed_result(message, residual_norm=math.nan, method="fv", drive=None, **info):
@@ -149,21 +172,30 @@ def linear_stability(model, x_star, *, n_eigs: int = 6, tol: float = 1e-8,
     else:
         J = finite_difference_jacobian(model.residual, x_star, rel_step=rel_step, f0=f0)
     n = x_star.size
-    k = min(int(n_eigs), n if (eigen_method == "dense" or
-                               (eigen_method == "auto" and n <= dense_limit)) else n - 2)
+    directions = declared_neutral_modes(model, x_star)
+    extra = 0 if directions is None else directions.shape[1]
+    k = min(int(n_eigs) + extra, n if (eigen_method == "dense" or
+                                       (eigen_method == "auto" and n <= dense_limit)) else n - 2)
     eig = rightmost_eigenvalues(J, m, k=k, method=eigen_method, dense_limit=dense_limit)
     info = dict(eigen_method=eig.method, n=n, eigen=dict(eig.info, message=eig.message))
     if eig.eigenvalues.size == 0:
         return failed_result(f"no eigenvalue: {eig.message}", res_norm, "model", **info)
     w, v = eig.eigenvalues, eig.eigenvectors
-    g = float(w[0].real)
-    verdict = "marginal" if abs(g) <= tol else ("stable" if g < 0 else "unstable")
+    neutral = neutral_mask(w, v, directions)
+    lead = leading_index(w, neutral)
+    if lead is None:
+        return failed_result("no eigenvalue but the neutral ones", res_norm, "model", **info)
+    g = float(w[lead].real)
+    verdict = rate_verdict(g, None, tol=tol)
     status = STATUS_SUCCESS if eig.success else STATUS_NOT_CONVERGED
-    return StabilityResult(success=bool(eig.success), status=status,
-                           message=f"leading rate {g:.6g} ({eig.method} eigenvalues: {eig.message})",
+    msg = f"leading rate {g:.6g} ({eig.method} eigenvalues: {eig.message})"
+    if np.any(neutral):
+        msg += ("; left out as neutral (declared by the model): " +
+                ", ".join(f"{z:.3g}" for z in w[neutral]))
+    return StabilityResult(success=bool(eig.success), status=status, message=msg,
                            eigenvalues=w, eigenvectors=v, growth_rate=g,
                            stable=None if verdict == "marginal" else g < -tol, verdict=verdict,
-                           residual_norm=res_norm, info=info)
+                           residual_norm=res_norm, info=info, neutral=neutral)
 
 
 def nonlinear_growth_rate(model, x_star, direction, *, amplitude: float = 1e-4,

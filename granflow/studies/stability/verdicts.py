@@ -34,6 +34,7 @@ import numpy as np
 
 from ...scenes.boundaries import DRIVES, check_layout
 from ...solvers.linalg.fd_jacobian import central_jacobian
+from ...solvers.linalg.modes import declared_neutral_modes, is_converged, rate_verdict
 from ...solvers.result import STATUS_FAILED, SteadyState
 from .fv_states import bvp_state_of, fitted_mesh, fv_state
 from .linear import (
@@ -56,6 +57,10 @@ METHODS = ("sharp", "fv")
 SHARP_N = 16
 #: Two rates agree "at twice the resolution" when they differ by at most this fraction.
 RESOLUTION_RTOL = 0.1
+#: Largest Chebyshev degree a verdict that is not converged is raised to.
+SHARP_N_MAX = 80
+#: Absolute resolution of a rate (the sharp method's convergence floor, ``atol``).
+RATE_ATOL = 1e-6
 
 
 def model_of(result, drive: str = "velocity"):
@@ -104,6 +109,10 @@ class _Linearised:
 
     def run(self, *a, **kw):
         return self._model.run(*a, **kw)
+
+    def neutral_modes(self, x):
+        """The model's declared neutral directions (:mod:`granflow.solvers.linalg.modes`)."""
+        return declared_neutral_modes(self._model, x)
 
 
 def check_state(state, name: str = "result") -> SteadyState:
@@ -183,13 +192,17 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
             raise ValueError("nonlinear = True needs method = 'fv' (the run is one of the "
                              "finite-volume model)")
         from ...solvers.sharp import SharpStabilityResult, sharp_stability
-        state = result
+        state, why = result, None
         if result.method != "bvp":
             state, why = bvp_state_of(result)
-            if state is None:
-                return SharpStabilityResult(success=False, status=STATUS_FAILED, message=why,
-                                            drive=drive, delta=float(result.delta),
-                                            V=float(result.V), S=float(result.S))
+        if state is not None and state.info.get("regime") == "no-bed":
+            state, why = None, ("the state has no bed (the fast flow fills the gap): the "
+                                "sharp model joins a fast flow to a bed and does not describe "
+                                "it; method 'fv' does")
+        if state is None:
+            return SharpStabilityResult(success=False, status=STATUS_FAILED, message=why,
+                                        drive=drive, delta=float(result.delta),
+                                        V=float(result.V), S=float(result.S))
         return sharp_stability(state, drive=drive, n=n, k=n_eigs, tol=tol)
     check_layout(result.scene, "fv")
     tr, info = result, {}
@@ -208,12 +221,12 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
     res.info.update(info, drive=drive, n_cells=model.n, state=tr,
                     dx_fine=float(tr.info["dx_fine"]), fine_depth=float(tr.info["fine_depth"]))
     if nonlinear and res.growth_rate is not None:
-        sigma = res.eigenvalues[0]
+        sigma = res.leading_eigenvalue
         rate = abs(sigma.real) if sigma.real != 0 else 1.0
         t_end = 3.0 / rate
         fastest = max(rate, abs(sigma.imag))
         # implicit Euler measures -ln(1 - sigma dt)/dt: steps of 0.02/|sigma| bias it by ~1 %
-        nl = nonlinear_growth_rate(lin, x, res.eigenvectors[:, 0], amplitude=amplitude,
+        nl = nonlinear_growth_rate(lin, x, res.leading_eigenvector, amplitude=amplitude,
                                    t_end=t_end, dt0=0.002 / fastest, dt_max=0.02 / fastest,
                                    t_eval=np.linspace(0.0, t_end, 120), max_steps=20000)
         res.info["nonlinear_rate"] = nl["rate"]
@@ -225,20 +238,26 @@ def _num(x):
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def _summary(res, state: SteadyState) -> dict[str, Any]:
+def _summary(res, state: SteadyState, tol: float) -> dict[str, Any]:
     """The JSON-ready verdict of one analysis."""
     g = res.growth_rate
+    lead = res.leading_eigenvalue if g is not None else None
+    neutral = res.neutral if res.neutral.size == res.eigenvalues.size else np.zeros(0, bool)
     d = dict(method=res.method, drive=res.drive, success=bool(res.success),
              stable=res.stable if g is not None else None, growth_rate=_num(g),
              verdict=res.verdict if g is not None else None, message=res.message,
              eigenvalues=[[float(z.real), float(z.imag)] for z in res.eigenvalues],
-             delta=float(state.delta), S=float(state.S), V=float(state.V))
+             leading_eigenvalue=None if lead is None else [float(lead.real), float(lead.imag)],
+             frequency=None if lead is None else abs(float(lead.imag)),
+             neutral_eigenvalues=[[float(z.real), float(z.imag)] for z in res.eigenvalues[neutral]],
+             delta=float(state.delta), S=float(state.S), V=float(state.V), tol=float(tol))
     if res.method == "sharp":
-        d.update(rate_error=_num(res.rate_error), converged=bool(res.converged), n=list(res.n))
+        d.update(rate_error=_num(res.rate_error), rate_uncertainty=_num(res.rate_error),
+                 converged=bool(res.converged), n=list(res.n))
     else:
         tr = res.info.get("state")
-        d.update(rate_error=None, n=int(res.info.get("n", 0)),
-                 eigen_method=res.info.get("eigen_method"),
+        d.update(rate_error=None, rate_uncertainty=None, converged=None,
+                 n=int(res.info.get("n", 0)), eigen_method=res.info.get("eigen_method"),
                  residual_norm=_num(res.residual_norm),
                  dx_fine=_num(res.info.get("dx_fine")), fine_depth=_num(res.info.get("fine_depth")),
                  solve_drive=res.info.get("solve_drive"))
@@ -248,11 +267,53 @@ def _summary(res, state: SteadyState) -> dict[str, Any]:
     return d
 
 
+def _seen(out: dict) -> dict[str, Any]:
+    """One entry of ``rates_seen``: the resolution, the rate and its error."""
+    res = dict(n=out["n"]) if out["method"] == "sharp" else dict(dx_fine=out.get("dx_fine"))
+    return dict(res, growth_rate=out["growth_rate"], rate_error=out.get("rate_error"),
+                verdict=out["verdict"])
+
+
+def _sharp_ladder(state, kw: dict, out: dict, seen: list) -> dict:
+    """Raise the degree (n -> 1.5 n, up to SHARP_N_MAX) while the verdict is "not converged"."""
+    n = kw["n"]
+    while out["verdict"] == "not converged" and round(1.5 * n) <= SHARP_N_MAX:
+        n = int(round(1.5 * n))
+        log.info("sharp verdict not converged (rate %s +- %s): degree raised to %d",
+                 out["growth_rate"], out["rate_error"], n)
+        out = _summary(state_stability(state, **dict(kw, n=n)), state, kw["tol"])
+        seen.append(_seen(out))
+    return out
+
+
+def _compare(out: dict, fine: dict, method: str, tol: float) -> dict:
+    """``out`` with the check at a finer resolution: the difference is the rate's uncertainty (fv)."""
+    g1, g2 = out["growth_rate"], fine["growth_rate"]
+    diff = None if g1 is None or g2 is None else abs(g2 - g1)
+    same = (diff is not None and diff <= RESOLUTION_RTOL * max(abs(g1), abs(g2))
+            and fine["verdict"] == out["verdict"])
+    out = dict(out, growth_rate_2x=g2, verdict_2x=fine["verdict"], rate_difference=diff,
+               resolution_converged=bool(same),
+               resolution_2x=fine.get("dx_fine") if method == "fv" else fine["n"][0])
+    if g2 is None:
+        out["message"] += f"; at twice the resolution: {fine['message']}"
+    elif method == "fv":
+        conv = is_converged(g1, diff, rtol=RESOLUTION_RTOL, atol=RATE_ATOL)
+        out.update(rate_error=diff, rate_uncertainty=diff, converged=conv,
+                   verdict=rate_verdict(g1, diff, tol=tol, converged=conv))
+        out["stable"] = None if out["verdict"] not in ("stable", "unstable") else \
+            out["verdict"] == "stable"
+    return out
+
+
 def point_stability(state, *, method: str = "sharp", drive: str = "velocity",
                     check_resolution: bool = False, n_eigs: int = 3, tol: float = 1e-8,
                     n: int = SHARP_N, dx_fine: float | None = None,
                     fine_depth: float | None = None) -> dict[str, Any]:
     """The stability verdict of one steady state, as a JSON-ready dict (used by ``branch``).
+
+    Every converged state gets a verdict or the reason why not (``verdict``
+    None and ``message``; a state without bed by the sharp method, say).
 
     Parameters
     ----------
@@ -270,11 +331,12 @@ def point_stability(state, *, method: str = "sharp", drive: str = "velocity",
     check_resolution : bool
         Repeat at twice the resolution ("fv": half the spacing, "sharp": twice
         the degree); ``resolution_converged`` says whether the two rates agree
-        within 10 % and give the same verdict.
+        within 10 % and give the same verdict. For "fv" the difference is the
+        rate's uncertainty (without the check it is not estimated).
     n_eigs : int
         Leading eigenvalues kept.
     tol : float
-        Rates within +-tol are "marginal".
+        Rates within +-tol never get a sign.
     n : int
         "sharp": Chebyshev degree.
     dx_fine, fine_depth : float, optional
@@ -286,13 +348,22 @@ def point_stability(state, *, method: str = "sharp", drive: str = "velocity",
     dict
         ``method``, ``drive``, ``success``, ``stable`` (bool, or None when no
         verdict), ``growth_rate``, ``verdict`` ("stable", "unstable",
-        "marginal" or None), ``message``, ``eigenvalues`` (list of [re, im]),
-        ``delta``, ``S``, ``V`` (of the given state), ``rate_error`` (sharp:
-        the difference between its two degrees), ``seconds``; "fv" also
-        ``delta_discrete``, ``S_discrete``, ``V_discrete``, ``n`` (unknowns),
-        ``dx_fine``, ``fine_depth``, ``solve_drive``, ``eigen_method``,
+        "marginal", "not converged" or None; see
+        :func:`granflow.solvers.linalg.modes.rate_verdict`), ``message``,
+        ``eigenvalues`` (list of [re, im]), ``leading_eigenvalue`` (that of
+        the rate), ``frequency`` (its |Im|), ``neutral_eigenvalues`` (modes
+        the model declares neutral, left out), ``delta``, ``S``, ``V`` (of
+        the given state), ``rate_error`` (sharp: the difference between its
+        two degrees; fv: between the two spacings of the check, else None),
+        ``rate_uncertainty`` (what the verdict weighs |rate| against),
+        ``converged``, ``tol``, ``seconds``; "fv" also ``delta_discrete``,
+        ``S_discrete``, ``V_discrete``, ``n`` (unknowns), ``dx_fine``,
+        ``fine_depth``, ``solve_drive``, ``eigen_method``,
         ``residual_norm``; with ``check_resolution`` also ``growth_rate_2x``,
         ``verdict_2x``, ``rate_difference`` and ``resolution_converged``.
+        Where the sharp verdict was "not converged" at degree n, the degree
+        is raised (1.5 n each time, up to 80); ``rates_seen`` then lists
+        each degree's rate, and a verdict still "not converged" says so.
     """
     t0 = time.perf_counter()
     check_state(state, "state")
@@ -302,22 +373,34 @@ def point_stability(state, *, method: str = "sharp", drive: str = "velocity",
               fine_depth=fine_depth)
     with np.errstate(all="ignore"):
         res = state_stability(state, **kw)
-        out = _summary(res, state)
+        out = _summary(res, state, tol)
+        seen = [_seen(out)]
+        if method == "sharp":
+            out = _sharp_ladder(state, kw, out, seen)
+        raised = len(seen) > 1
         if check_resolution:
             if method == "sharp":
-                kw["n"] = 2 * n
+                fine_kw = dict(kw, n=2 * out["n"][0])
             else:
                 dx = res.info.get("dx_fine") or fitted_mesh(state.delta, dx_fine).dx_fine
-                kw["dx_fine"] = 0.5 * dx
-            fine = _summary(state_stability(state, **kw), state)
-            g1, g2 = out["growth_rate"], fine["growth_rate"]
-            diff = None if g1 is None or g2 is None else abs(g2 - g1)
-            same = (diff is not None and diff <= RESOLUTION_RTOL * max(abs(g1), abs(g2))
-                    and fine["verdict"] == out["verdict"])
-            out.update(growth_rate_2x=g2, verdict_2x=fine["verdict"], rate_difference=diff,
-                       resolution_converged=bool(same), resolution_2x=fine.get("dx_fine")
-                       if method == "fv" else 2 * n)
-            if g2 is None:
-                out["message"] += f"; at twice the resolution: {fine['message']}"
+                fine_kw = dict(kw, dx_fine=0.5 * dx)
+            fine = _summary(state_stability(state, **fine_kw), state, tol)
+            out = _compare(out, fine, method, tol)
+            seen.append(_seen(fine))
+    if raised or out["verdict"] == "not converged":
+        out["rates_seen"] = seen
+    if out["verdict"] == "not converged":
+        out["message"] = ("not converged: the rate's uncertainty is as large as the rate at "
+                          "every resolution tried (" + ", ".join(
+                              f"{_res_text(q)}: {q['growth_rate']:.6g}"
+                              + (f" +- {q['rate_error']:.2g}" if q.get("rate_error") is not None
+                                 else "")
+                              for q in seen if q["growth_rate"] is not None) + ")")
     out["seconds"] = time.perf_counter() - t0
     return out
+
+
+def _res_text(q: dict) -> str:
+    if "n" in q:
+        return f"n = {q['n'][0]}/{q['n'][1]}"
+    return f"dx = {q['dx_fine']:.3g}"
