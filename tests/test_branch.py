@@ -21,7 +21,7 @@ def traced(request):
 
 def _fast(b: Branch):
     sel = b.branch >= 1
-    return b.V[sel], b.delta[sel], b.S[sel], b.segment[sel]
+    return b.V[sel], b.delta[sel], b.S[sel], b.piece[sel]
 
 
 def test_traced_over_the_range(traced):
@@ -131,7 +131,7 @@ def test_segment_labels(traced):
         sel = (lab == part)
         assert np.interp(V, *zip(*sorted(zip(b.V[sel], b.delta[sel])))) == pytest.approx(
             pick(s.delta for s in gf.studies.states_at(sc.with_V(V)) if s.delta > 0), rel=0.05)
-    assert [p["segment_label"] for p in b.points()] == list(lab)
+    assert [p["segment"] for p in b.points()] == list(lab) == list(b.segment)
 
 
 def test_json_and_csv(traced, tmp_path):
@@ -224,7 +224,7 @@ def test_cli_json(tmp_path):
     assert set(d) >= {"points", "folds", "onset"}
     pts = d["points"]
     assert all(set(p) >= {"V", "delta", "S", "branch", "stable", "growth_rate", "method",
-                          "segment_label"} for p in pts)
+                          "segment", "piece"} for p in pts)
     # the sharp reference gives every point a verdict, the fold itself included
     assert all(p["stable"] is not None and p["method"] == "sharp" for p in pts)
     assert all((p["growth_rate"] < 0) == p["stable"] for p in pts)
@@ -232,8 +232,8 @@ def test_cli_json(tmp_path):
     fold = next(p for p in pts if p["delta"] == d["folds"][0]["delta"])
     # at the fold one real eigenvalue is zero; the other unstable one is not
     assert fold["verdict"] == "unstable" and 0 < fold["growth_rate"] < 1
-    assert {p["segment_label"] for p in pts} == {"bed", "lower", "upper"}
-    assert all(p["verdict"] == "unstable" for p in pts if p["segment_label"] == "lower")
+    assert {p["segment"] for p in pts} == {"bed", "lower", "upper"}
+    assert all(p["verdict"] == "unstable" for p in pts if p["segment"] == "lower")
     assert out.exists()
 
 
@@ -378,9 +378,9 @@ def test_branch_with_finite_volume_verdicts():
     assert b.success and b.info["stability_method"] == "fv"
     pts = b.points()
     assert all(p["method"] == "fv" and p["verdict"] is not None for p in pts)
-    lower = [p for p in pts if p["segment_label"] == "lower"]
+    lower = [p for p in pts if p["segment"] == "lower"]
     assert lower and all(p["verdict"] == "unstable" for p in lower)
     # the upper branch is stable a little above the fold (past its Hopf point)
-    above = [p for p in pts if p["segment_label"] == "upper"
+    above = [p for p in pts if p["segment"] == "upper"
              and p["delta"] > 1.2 * b.fold_points[0].delta]
     assert above and all(p["verdict"] == "stable" for p in above)

@@ -10,11 +10,13 @@ Examples
 
 With ``--json`` the object holds ``points`` (each with ``V``, ``delta``, ``S``,
 ``branch``: 0 the state without fast flow, 1, 2, ... the fast-flow branches,
-``segment`` (the index of the monotone piece), ``segment_label`` ("bed",
-"lower": between the onset and the fold, delta below the fold's, or "upper"),
+``segment`` ("bed", "lower": between the onset and the fold, delta below the
+fold's, or "upper"), ``piece`` (the index of the monotone piece), ``kind``,
 ``stable``, ``growth_rate``, ``verdict`` and ``method``), ``folds`` (each with
-``V``, ``delta``, ``S``), ``onset``, ``decreasing_segments`` and
-``stability_ranges``. The verdicts are the linear stability under the
+``V``, ``delta``, ``S``), ``hopf_points`` (where the leading rate crosses
+zero: a complex pair, or a real eigenvalue, with its accuracy), ``onset``,
+``decreasing_segments`` and ``stability_ranges`` (the sliver between a fold
+and its Hopf point is a range of its own). The verdicts are the linear stability under the
 velocity-driven wall (``--drive stress``: a wall held at the state's S), by
 the sharp-interface reference (``--method sharp``, the default: converged to
 about 1e-6 and regular at folds) or the finite-volume model of the transient
@@ -29,7 +31,9 @@ each with its segment, verdict and growth rate.
 With ``--out`` each point goes to the file as it is found, and a rerun of the
 same command after an interruption (Ctrl-C, kill -9) resumes from it: the
 solves and verdicts logged in the file are read back, not computed again.
-A file written by the command with other arguments is refused (exit 2).
+A file written by the command with other arguments is refused (exit 2). A
+file written by granflow before file format 2 (no format in its log) with the
+same arguments is read: its solves are read back, its verdicts computed again.
 
 Exit codes: 0 the branch was traced over the range, 1 the trace stopped early
 (the output says why), 2 bad input (also an ``--out`` that cannot be written,
@@ -86,9 +90,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                           "(default) or at its wall stress S")
     add_output_arguments(p)
     p.add_argument("--out", metavar="FILE.csv",
-                   help="write each point (V, delta, S, branch, segment, stable, growth_rate) to "
-                        "this CSV file as it is found, flushed to disk; at the end it holds the "
-                        "table with folds and onset as comment lines, followed by '# log' lines. "
+                   help="write each point (V, delta, S, branch, segment, piece, kind, stable, "
+                        "growth_rate, verdict) to this CSV file as it is found, flushed to disk; "
+                        "at the end it holds the table with folds, Hopf points and onset as "
+                        "comment lines, followed by '# log' lines. "
                         "Rerunning the same command resumes from the file: what its log holds "
                         "is read back, not computed again")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
@@ -243,24 +248,30 @@ def format_table(res, out: str | None = None) -> str:
              f"outcome  {'traced' if res.success else 'STOPPED EARLY'}: {res.message}",
              f"points   {len(res)} ({res.info.get('solves', 0)} BVP solves, {res.seconds:.3g} s)",
              "", f"{'V':>10} {'delta':>10} {'S':>10} {'branch':>6} {'segment':>7} "
-                 f"{'part':>5} {'verdict':>9} {'growth':>10}"]
+                 f"{'piece':>5} {'kind':>6} {'verdict':>13} {'growth':>10}"]
     verdicts = res.info.get("stability") or [{}] * len(res)
     labels = res.segment_labels()
     for i in range(len(res)):
         v = verdicts[i].get("verdict") or ("-" if not verdicts[i] else "none")
         g = res.growth_rate[i]
         lines.append(f"{res.V[i]:10.5g} {res.delta[i]:10.5g} {res.S[i]:10.5g} "
-                     f"{res.branch[i]:6d} {res.segment[i]:7d} {labels[i]:>5} {v:>9} "
-                     + (f"{g:10.4g}" if g == g else f"{'-':>10}"))
+                     f"{res.branch[i]:6d} {labels[i]:>7} {res.piece[i]:5d} {res.kinds[i]:>6} "
+                     f"{v:>13} " + (f"{g:10.4g}" if g == g else f"{'-':>10}"))
     lines.append("")
     for f in res.fold_points:
-        lines.append(f"fold     V = {f.V:.6f} (V {f.extremum}), delta = {f.delta:.5g}, S = {f.S:.5g}, "
+        lines.append(f"fold     V = {f.V:.7f} (V {f.extremum}), delta = {f.delta:.5g}, S = {f.S:.5g}, "
                      f"branch {f.branch}")
     for f in res.folds:
         if f.kind != "fold":
-            lines.append(f"{f.kind:<8} V = {f.V:.6f}, delta = {f.delta:.5g}, S = {f.S:.5g}")
+            lines.append(f"{f.kind:<8} V = {f.V:.7f}, delta = {f.delta:.5g}, S = {f.S:.5g}")
     if not res.fold_points:
         lines.append("fold     none in the range")
+    for c in res.hopf_points:
+        what = (f"hopf     V = {c.V:.7f}, delta = {c.delta:.5g}, frequency = {c.frequency:.4g}"
+                if c.kind == "hopf" else f"crossing V = {c.V:.7f}, delta = {c.delta:.5g} (a real "
+                "eigenvalue)")
+        lines.append(f"{what}, branch {c.branch} ({c.segment}): the leading rate crosses zero, "
+                     f"located to {c.accuracy:.1g} in V" + ("" if c.converged else " (NOT converged)"))
     o = res.onset
     if o is not None:
         lines.append(f"onset    fast branch reaches delta -> 0 at V = {o.fast_end:.6g} (S = "
@@ -274,9 +285,12 @@ def format_table(res, out: str | None = None) -> str:
         lines.append("stability: not computed (--no-stability)")
     else:
         lines.append(f"stability: method {res.info.get('stability_method')}")
+        if not res.hopf_points:
+            lines.append("hopf     no crossing of zero by the leading rate in the range")
         for r in res.stability_ranges():
-            lines.append(f"branch {r['branch']}: {r['verdict'] or 'no verdict'} for V in "
-                         f"[{r['from']:.5g}, {r['to']:.5g}] ({r['points']} points)")
+            lines.append(f"branch {r['branch']} {r['segment']}: {r['verdict'] or 'no verdict'} for "
+                         f"V in [{r['from']:.7g}, {r['to']:.7g}] ({r['points']} points; from "
+                         f"{r['ends'][0]} to {r['ends'][1]})")
     if out:
         lines.append(f"written  {out}")
     return "\n".join(lines)

@@ -245,11 +245,14 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
     rtol = check_range("rtol", rtol, 0.0, 1.0)
     atol = check_range("atol", atol, 0.0, math.inf, low_open=False)
     tol = check_range("tol", tol, 0.0, math.inf, low_open=False)
-    from ..linalg.eigen import rightmost_eigenvalues
+    from ..linalg.eigen import blas_threads, rightmost_eigenvalues
 
     runs = []
     for N in (n, n2):
-        lin = linearise(state, N, drive, bottom)
+        # one BLAS thread: the dense solves of a few hundred unknowns gain nothing from more,
+        # and on a loaded machine the default threads made each verdict 2.5 times slower
+        with blas_threads(1):
+            lin = linearise(state, N, drive, bottom)
         run = dict(n=N, unknowns=lin["layout"].size, layout=lin["layout"].describe(),
                    newton=lin["newton"])
         runs.append(run)

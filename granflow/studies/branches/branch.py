@@ -79,13 +79,17 @@ from .continuation import (
     seeds_at,
     trace_curve,
 )
+from .crossings import CROSSING_TOL, locate_crossings
+from .journal import FORMAT
 from .recorder import Recorder, open_journal, signature
-from .results import Branch, Fold, Onset
+from .results import Branch, Crossing, Fold, Onset
+from .tables import csv_columns
 from .turns import Turn, refine_turn, turning_indices
 
 log = logging.getLogger(__name__)
 
-__all__ = ["branch", "states_at", "point_stability", "Branch", "Fold", "Onset", "PARAMETERS"]
+__all__ = ["branch", "states_at", "point_stability", "Branch", "Fold", "Crossing", "Onset",
+           "PARAMETERS"]
 
 
 _CONNECTED_TOL = 1e-3      # the two ends of the onset meet within this, in p and in S
@@ -113,6 +117,7 @@ class _Row(NamedTuple):
     branch: int
     segment: int
     state: Any
+    kind: str = "point"     # or the kind of a refined turn ("fold", "S_min", ...)
 
 
 def _settings(scene, p_min, p_max, parameter, *, delta_min, delta_max, step, max_step,
@@ -248,19 +253,69 @@ def _turns(tr: Tracer, curves, cfg: _Settings) -> list[Turn]:
     return turns
 
 
-def _rows(zero, curves, turns: list[Turn], cfg: _Settings) -> list[_Row]:
-    """Every point of the result, clipped to the range, with the refined turns among them."""
+def _range_ends(tr: Tracer, curves, cfg: _Settings) -> list[tuple[int, int, Point]]:
+    """The state at p_min and at p_max wherever a curve crosses them: (curve id, index, point).
+
+    The index k says the state lies between pts[k] and pts[k + 1]. It is the
+    prescribed-p solve warm-started from the prescribed-delta solve at the
+    interpolated delta (or from the traced state beside it), kept only when
+    its delta lies between the two traced ones.
+    """
+    out = []
+    for cid, pts in enumerate(curves, start=1):
+        for k, (q0, q1) in enumerate(zip(pts[:-1], pts[1:])):
+            for e in (cfg.p_min, cfg.p_max):
+                if (q0.p - e) * (q1.p - e) >= 0:
+                    continue
+                lo, hi = sorted((q0.delta, q1.delta))
+                slack = 0.05 * (hi - lo) + 1e-9 * max(1.0, hi)
+                w = (e - q0.p) / (q1.p - q0.p)
+                # warm-started from a cold solve at the interpolated delta, so that the state
+                # does not depend on which traced states were kept (nor on a resumed run);
+                # then from the traced state beside it
+                for attempt in range(2):
+                    if attempt == 0:
+                        g = tr.fix_delta(q0.delta + w * (q1.delta - q0.delta), e, None)
+                        near = None if g is None else g.state
+                    else:
+                        near = q0.state if abs(w) <= 0.5 and q0.state is not None \
+                            else q1.state or q0.state
+                    pt = tr.fix_p(float(e), near)
+                    if pt is not None and lo - slack <= pt.delta <= hi + slack:
+                        out.append((cid, k, pt))
+                        break
+                else:
+                    log.info("no state at the end %s = %g of the range between the traced "
+                             "points at delta = %g and %g", tr.parameter, e, q0.delta, q1.delta)
+    return out
+
+
+def _rows(zero, curves, turns: list[Turn], cfg: _Settings, ends=()) -> list[_Row]:
+    """Every point of the result, clipped to the range, with the refined turns and the states
+    at the ends of the range among them."""
     rows = [_Row(q.p, q.V, 0.0, q.S, 0, 0, q.state) for q in zero]
     for cid, pts in enumerate(curves, start=1):
-        rows_c = [_Row(q.p, q.V, q.delta, q.S, cid, 0, q.state) for q in pts]
         # the refined turning points become points too, between their neighbours: on the
-        # side of pts[i] (the traced extreme) where the refined coordinate lies
-        mine = [t for t in turns if t.fold.branch == cid]
-        for t in sorted(mine, key=lambda t: t.where[0], reverse=True):
+        # side of pts[i] (the traced extreme) where the refined coordinate lies; the states
+        # at the ends of the range after the traced point before them
+        extra = []
+        for t in (t for t in turns if t.fold.branch == cid):
             i, xa, xb, x = t.where
-            at = i if (x - xb) * (xa - xb) > 0 else i + 1
             f = t.fold
-            rows_c.insert(at, _Row(f.value, f.V, f.delta, f.S, cid, 0, t.point.state))
+            extra.append((i if (x - xb) * (xa - xb) > 0 else i + 1,
+                          _Row(f.value, f.V, f.delta, f.S, cid, 0, t.point.state, f.kind)))
+        for c, k, q in ends:
+            if c == cid:
+                extra.append((k + 1, _Row(q.p, q.V, q.delta, q.S, cid, 0, q.state, "end")))
+        rows_c = [_Row(q.p, q.V, q.delta, q.S, cid, 0, q.state) for q in pts]
+
+        def order(e, pts=pts):        # by index, then by the distance from the point before
+            at, r = e
+            q = pts[max(at - 1, 0)]
+            return at, math.hypot(r.delta - q.delta, r.p - q.p)
+        # inserted from the back, the farthest of one gap first: each lands before the last
+        for at, row in sorted(extra, key=order, reverse=True):
+            rows_c.insert(at, row)
         # segments: monotone pieces in p, counted along the curve (a fold point ends its piece)
         pv = np.array([r.p for r in rows_c])
         seg = np.zeros(len(rows_c), dtype=int)
@@ -274,7 +329,8 @@ def _rows(zero, curves, turns: list[Turn], cfg: _Settings) -> list[_Row]:
 def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
            delta_min: float = 1e-3, delta_max: float | None = None, step: float = 0.02,
            max_step: float = 0.25, max_angle: float = 0.35, max_points: int = 2000,
-           zero_points: int = 11, fold_tol: float = 1e-4, margin: float | None = None,
+           zero_points: int = 11, fold_tol: float = 1e-4, crossing_tol: float = CROSSING_TOL,
+           margin: float | None = None,
            probe: int = 3, keep_states: bool = False, stability: bool | str = False,
            check_resolution: bool = False, drive: str = "velocity",
            stability_options: dict | None = None, bvp_options: dict | None = None,
@@ -308,6 +364,10 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
         Points of the delta = 0 branch over the range.
     fold_tol : float
         Tolerance on the parameter value of each fold (default 1e-4).
+    crossing_tol : float
+        With ``stability``: tolerance on the parameter value of each point
+        where the leading rate crosses zero (``Branch.hopf_points``), in units
+        of the parameter's scale (1 for V, 0.1 for g, 10 for h); default 1e-7.
     margin : float, optional
         How far beyond the range the trace continues before it stops
         (default 10 % of the range, and never below p_min / 2), so that folds
@@ -323,9 +383,10 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
     stability : bool or {"sharp", "fv"}
         Give each point a linear-stability verdict (:func:`point_stability`);
         fills ``stable`` and ``growth_rate``, and ``info["stability"]`` with
-        each verdict. ``True`` or ``"sharp"``: the sharp-interface reference
-        (converged to about 1e-6, a verdict at folds too); ``"fv"``: the
-        finite-volume model of the transient solver. Default False.
+        each verdict, and locates where the leading rate crosses zero
+        (``hopf_points``). ``True`` or ``"sharp"``: the sharp-interface
+        reference (converged to about 1e-6, a verdict at folds too); ``"fv"``:
+        the finite-volume model of the transient solver. Default False.
     check_resolution : bool
         With ``stability``: repeat each verdict at twice the resolution and
         record whether the rates agree within 10 % (``resolution_converged``).
@@ -356,7 +417,9 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
     -------
     Branch
         Points within [p_min, p_max]: branch 0 (delta = 0) and branch 1 (fast
-        flow), folds and extrema of delta refined with the BVP, and the onset.
+        flow), folds and extrema of delta refined with the BVP, and the onset;
+        with ``stability`` the verdicts and the crossings of zero by the
+        leading rate (Hopf points and real crossings, ``hopf_points``).
         ``status`` is 0 when the branch was followed to the ends of the range
         (or to delta -> 0 / delta_max), 1 when a step or point budget ran out
         first, 2 when no fast-flow state could be found to start from.
@@ -369,18 +432,19 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
     if callback is not None and not callable(callback):
         raise ValueError(f"callback must be callable, got {type(callback).__name__}")
     stability, sopts = _stability_settings(stability, stability_options)
+    crossing_tol = check_range("crossing_tol", crossing_tol, 0.0, 1.0)
     bvp = dict(bvp_options or {})
     journal = None
     if out is not None:
-        sig = signature(scene, cfg, parameter=parameter, stability=stability or False,
-                         check_resolution=bool(check_resolution), drive=drive, bvp_options=bvp,
-                         **({"stability_options": sopts} if sopts else {}))
-        columns = ([parameter] if parameter != "V" else []) + \
-            ["V", "delta", "S", "branch", "segment", "stable", "growth_rate"]
-        journal = open_journal(out, sig, columns, hold=bool(stability))
+        sig = signature(scene, cfg, format=FORMAT, parameter=parameter,
+                        stability=stability or False, check_resolution=bool(check_resolution),
+                        drive=drive, bvp_options=bvp, crossing_tol=crossing_tol,
+                        **({"stability_options": sopts} if sopts else {}))
+        journal = open_journal(out, sig, csv_columns(parameter), hold=bool(stability))
     try:
         res = _trace(scene, parameter, cfg, bvp, journal, stability=stability,
                      check_resolution=check_resolution, drive=drive, stability_options=sopts,
+                     crossing_tol=crossing_tol,
                      callback=callback, keep_states=keep_states, t0=t0)
     except BaseException:
         if journal is not None:
@@ -414,7 +478,7 @@ def _stability_settings(stability, options) -> tuple[str | None, dict]:
 
 
 def _trace(scene, parameter, cfg, bvp, journal, *, stability, check_resolution, drive,
-           stability_options, callback, keep_states, t0) -> Branch:
+           stability_options, crossing_tol, callback, keep_states, t0) -> Branch:
     """The steps of :func:`branch`: delta = 0 branch, fast curves, turns, rows, verdicts."""
     tr = Tracer(scene, parameter, bvp, journal)
     rec = Recorder(tr, cfg, stability=stability, check_resolution=check_resolution,
@@ -428,23 +492,35 @@ def _trace(scene, parameter, cfg, bvp, journal, *, stability, check_resolution, 
     onset.connected = _connected(onset)
     turns = _turns(tr, curves, cfg)
     for t in turns:
-        rec.found(t.point, t.fold.branch, t.fold.kind)
-    rows = _rows(zero, curves, turns, cfg)
+        rec.found(t.point, t.fold.branch, t.fold.kind, turn=t)
+    ends = _range_ends(tr, curves, cfg)
+    for cid, _, pt in ends:
+        rec.found(pt, cid, "end")
+    rows = _rows(zero, curves, turns, cfg, ends)
     info: dict[str, Any] = {"stop": reasons}
     arr = np.array([r[:6] for r in rows], dtype=float).reshape(-1, 6)
     if keep_states:
         info["states"] = [r.state for r in rows]
-    info["solves"] = tr.solves
     stable = growth = None
+    crossings = []
+    res = Branch(scene=scene, parameter=parameter, value=arr[:, 0], V=arr[:, 1], delta=arr[:, 2],
+                 S=arr[:, 3], branch=arr[:, 4].astype(int), piece=arr[:, 5].astype(int),
+                 folds=[t.fold for t in turns], onset=onset, kinds=[r.kind for r in rows],
+                 status=status, message=message, info=info)
     if stability:
         stable, growth = rec.arrays(rows, info)
         info["stability_method"] = stability
+        crossings = locate_crossings(tr, rec, rows, res.segment_labels(), info["stability"],
+                                     tol=crossing_tol)
+        info["stability_seconds"] = rec.seconds
+    info["solves"] = tr.solves
     if journal is not None:
         journal.commit()
-    return Branch(scene=scene, parameter=parameter, value=arr[:, 0], V=arr[:, 1], delta=arr[:, 2],
-                  S=arr[:, 3], branch=arr[:, 4].astype(int), segment=arr[:, 5].astype(int),
-                  folds=[t.fold for t in turns], onset=onset, stable=stable, growth_rate=growth,
-                  status=status, message=message, seconds=time.perf_counter() - t0, info=info)
+    res.stable, res.growth_rate, res.hopf_points = (
+        stable if stable is not None else res.stable,
+        growth if growth is not None else res.growth_rate, crossings)
+    res.seconds = time.perf_counter() - t0
+    return res
 
 
 def states_at(scene: Scene, *, delta_min: float = 1e-3, max_step: float = 0.25,

@@ -26,7 +26,7 @@ from ...scenes.planar import G_RANGE
 from ...solvers.bvp.bed_profiles import onset_velocity
 from ...solvers.bvp.solve import solve_bvp
 from ...solvers.result import SteadyState
-from .journal import MISSING
+from .journal import MISSING, log_number
 
 log = logging.getLogger(__name__)
 
@@ -148,8 +148,9 @@ class Tracer:
         journal = self.journal if logged else None
         key = None
         if journal is not None:
-            g = scene.g if scene.has_gravity else None
-            key = f"bvp h={scene.h!r} V={scene.V!r} g={g!r} delta={kw.get('delta')!r}"
+            key = (f"bvp h={log_number(scene.h)} V={log_number(scene.V)}"
+                   + (f" g={log_number(scene.g)}" if scene.has_gravity else "")
+                   + (f" delta={log_number(kw['delta'])}" if kw.get("delta") is not None else ""))
             hit = journal.take(key)
             if hit is not MISSING:
                 return None if hit is None else Replayed.of(hit)

@@ -2,8 +2,10 @@
 
 While a branch is traced its ``out`` file receives, flushed and fsynced at
 once, one CSV row per point found (the columns of :meth:`Branch.to_csv`, with
-``segment`` still empty) and ``# log`` comment lines: the outcome of every BVP
-solve and of every stability verdict, each with a CRC-32. When the trace ends
+``segment`` and ``piece`` still empty: they are known when the trace ends) and
+``# log`` comment lines: the outcome of every BVP solve and of every stability
+verdict (those of the root-finder that locates the crossings of the leading
+rate included), each with a CRC-32. When the trace ends
 the file is rewritten (atomically) as :meth:`Branch.to_csv` writes it, with
 the log lines kept after the table. CSV readers that skip ``#`` lines
 (``pandas.read_csv(path, comment="#")``) read the points at any time.
@@ -17,6 +19,16 @@ the state's profiles, so when a verdict is missing for a point read back, that
 state is solved once more. Work under way when the run stopped (the solves
 since the last point written, under ``stability=True``) is done again. A file
 written with other arguments is refused.
+
+The file format has a version (:data:`FORMAT`, in the signature). A file of
+format 1 (granflow before the crossings of the leading rate: no version in
+its signature, the monotone-piece index in the ``segment`` column, keys such
+as ``g=None`` and ``np.float64(...)``) written with the same arguments is
+read: its BVP solves are read back (the keys normalised), its stability
+verdicts are not (the verdict rule and the eigen-solver changed since: they
+are computed again), and the file is rewritten at once in format 2 with its
+log (its old point rows go; the trace writes them again as it replays them).
+Any other format is refused.
 """
 
 from __future__ import annotations
@@ -25,18 +37,39 @@ import collections
 import json
 import logging
 import os
+import re
 
 from ..sweeps.io import crc, replace_file
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Journal", "MISSING"]
+__all__ = ["Journal", "MISSING", "FORMAT", "log_number"]
 
 _LOG = "# log "
 _SIGNATURE = "signature"
 
+#: The version of the branch file (the signature's ``format``); see the module docstring.
+FORMAT = 2
+#: Arguments that format 2 added to the signature.
+_ADDED_IN_2 = ("format", "crossing_tol")
+
 #: What :meth:`Journal.take` returns for an evaluation that is not in the log.
 MISSING = object()
+
+
+_HEADER = ("# granflow branch: the '# log' lines let a rerun with the same arguments resume; "
+           "do not edit them\n")
+
+
+def _format_1_key(key: str) -> str:
+    """A log key of format 1 in the words of format 2 (no ``np.float64(...)``, no ``=None``)."""
+    key = re.sub(r"np\.float64\(([^()]*)\)", r"\1", key)
+    return re.sub(r" (g|delta)=None", "", key)
+
+
+def log_number(x) -> str:
+    """A number as it appears in a log key: the shortest repr of the float."""
+    return repr(float(x))
 
 
 def _log_line(key: str, value) -> str:
@@ -79,6 +112,8 @@ class Journal:
         self.path = os.fspath(path)
         self.hold = hold
         self.replayed = 0
+        self.upgraded = False          # a format-1 file was rewritten in this format
+        self._header = list(header)
         self._signature = json.loads(json.dumps(signature, allow_nan=True))
         self._old: dict[str, collections.deque] = collections.defaultdict(collections.deque)
         self._lines: list[str] = []         # every valid log line, old and new
@@ -86,8 +121,7 @@ class Journal:
         fresh = self._read()
         self._fh = open(self.path, "a", encoding="utf-8", newline="")
         if fresh:
-            self._pending.append("# granflow branch: the '# log' lines let a rerun with the "
-                                 "same arguments resume; do not edit them\n")
+            self._pending.append(_HEADER)
             self._add_log(_SIGNATURE, self._signature)
             self._pending.append(",".join(header) + "\n")
             self.commit()
@@ -101,6 +135,13 @@ class Journal:
         if not entries or entries[0][0] != _SIGNATURE:
             raise ValueError(f"out = {self.path!r} exists and is not the file of a granflow "
                              "branch: remove it or give another file")
+        old_format = entries[0][1].get("format", 1)
+        if old_format == 1 and self._signature.get("format") == FORMAT:
+            entries = self._from_format_1(entries)
+        elif old_format != self._signature.get("format"):
+            raise ValueError(f"out = {self.path!r} holds a branch file of format {old_format}, "
+                             f"which this granflow (format {FORMAT}) cannot read: remove it or "
+                             "give another file")
         if entries[0][1] != self._signature:
             old = entries[0][1]
             diff = sorted(k for k in set(old) | set(self._signature)
@@ -114,6 +155,29 @@ class Journal:
         n = sum(len(q) for q in self._old.values())
         log.info("branch file %s: %d evaluations read back", self.path, n)
         return False
+
+    def _from_format_1(self, entries: list) -> list:
+        """The log of a format-1 file with the same arguments, rewritten at once in format 2."""
+        old = entries[0][1]
+        mine = {k: v for k, v in self._signature.items() if k not in _ADDED_IN_2}
+        if old != mine:
+            diff = sorted(k for k in set(old) | set(mine) if old.get(k) != mine.get(k))
+            raise ValueError(f"out = {self.path!r} holds a branch (file format 1) traced with "
+                             f"other arguments ({', '.join(diff)} differ): remove it or give "
+                             "another file")
+        kept = [(_SIGNATURE, self._signature)]
+        dropped = 0
+        for key, value in entries[1:]:
+            if key.startswith("verdict "):
+                dropped += 1
+                continue
+            kept.append((_format_1_key(key), value))
+        lines = [_HEADER, *(_log_line(k, v) for k, v in kept), ",".join(self._header) + "\n"]
+        replace_file(self.path, lines)
+        log.info("branch file %s: format 1 rewritten as format %d; %d solves kept, %d verdicts "
+                 "to compute again", self.path, FORMAT, len(kept) - 1, dropped)
+        self.upgraded = True
+        return kept
 
     @property
     def resumed(self) -> bool:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import os
 import time
 from collections.abc import Callable
@@ -16,6 +17,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ...scenes.base import Scene
+from ...solvers.linalg.modes import rate_verdict
 from ..stability.verdicts import point_stability
 from .continuation import Point, Tracer
 from .journal import MISSING, Journal
@@ -38,13 +40,20 @@ class Recorder:
     def on_curve(self, cid: int) -> Callable[[Point], None]:
         return lambda pt: self.found(pt, cid)
 
-    def found(self, pt: Point, cid: int, kind: str = "point") -> None:
-        """A point was accepted: give it its verdict, report it and write it (in the range)."""
+    def found(self, pt: Point, cid: int, kind: str = "point", turn=None) -> None:
+        """A point was accepted: give it its verdict, report it and write it (in the range).
+
+        ``turn``: the :class:`~granflow.studies.branches.turns.Turn` the point
+        stands for; its verdict then weighs the change of the rate over the
+        turn's location accuracy (:meth:`at_turn`).
+        """
         if not self.cfg.p_min <= pt.p <= self.cfg.p_max:
             if self.journal is not None:
                 self.journal.commit()
             return
         v = self.verdict(pt) if self.stability else {}
+        if turn is not None and v.get("growth_rate") is not None:
+            v = self.at_turn(pt, v, turn)
         d = dict(kind=kind, parameter=self.tr.parameter, value=pt.p, V=pt.V, delta=pt.delta,
                  S=pt.S, branch=cid, stable=v.get("stable"), growth_rate=v.get("growth_rate"),
                  verdict=v.get("verdict"), method=v.get("method"), resumed=pt.replayed)
@@ -55,17 +64,19 @@ class Recorder:
             self.callback(d)
 
     def _row(self, d: dict) -> str:
+        """The row of a point as found (segment and piece are known at the end only)."""
         st, g = d["stable"], d["growth_rate"]
         cells = ([repr(d["value"])] if self.tr.parameter != "V" else []) + \
-            [repr(d["V"]), repr(d["delta"]), repr(d["S"]), d["branch"], "",
-             "" if st is None else int(bool(st)), "" if g is None else repr(float(g))]
+            [repr(d["V"]), repr(d["delta"]), repr(d["S"]), d["branch"], "", "", d["kind"],
+             "" if st is None else int(bool(st)), "" if g is None else repr(float(g)),
+             d["verdict"] or ""]
         buf = io.StringIO()
         csv.writer(buf, lineterminator="\n").writerow(cells)
         return buf.getvalue()
 
     def verdict(self, pt: Point) -> dict:
         """The stability verdict of a point: computed once, or read from the log."""
-        key = f"verdict p={pt.p!r} delta={pt.delta!r} V={pt.V!r}"
+        key = self._key(pt)
         if key in self.verdicts:
             return self.verdicts[key]
         v = self.journal.take(key) if self.journal is not None else MISSING
@@ -81,6 +92,39 @@ class Recorder:
                 self.journal.put(key, v)
         self.verdicts[key] = v
         return v
+
+    def at_turn(self, pt: Point, v: dict, turn) -> dict:
+        """The verdict of a refined turn, its uncertainty widened by where the turn may lie.
+
+        The turn is located only within ``turn.fold.location_accuracy`` along
+        the curve; over that distance the rate changes by up to the largest
+        slope to the traced points on either side times it. At the minimum of
+        S under a stress-driven wall, say, the rate is zero and the state
+        found a little beside it has a rate of 2e-7: within that change, so
+        "marginal".
+        """
+        along = "p" if turn.fold.kind.startswith("delta") else "delta"
+        dx = turn.fold.location_accuracy
+        slopes = []
+        for q in turn.around or ():
+            w = self.verdict(q)
+            if w.get("growth_rate") is not None and getattr(q, along) != getattr(pt, along):
+                slopes.append(abs((w["growth_rate"] - v["growth_rate"]) /
+                                  (getattr(q, along) - getattr(pt, along))))
+        if not slopes or not math.isfinite(dx):
+            return v
+        u_loc = max(slopes) * dx
+        total = (v.get("rate_uncertainty") or 0.0) + u_loc
+        verdict = rate_verdict(v["growth_rate"], total, tol=v.get("tol") or 0.0,
+                               converged=v.get("converged"))
+        out = dict(v, location_uncertainty=u_loc, rate_uncertainty=total, verdict=verdict,
+                   stable=None if verdict not in ("stable", "unstable") else verdict == "stable")
+        self.verdicts[self._key(pt)] = out
+        return out
+
+    @staticmethod
+    def _key(pt: Point) -> str:
+        return f"verdict p={pt.p!r} delta={pt.delta!r} V={pt.V!r}"
 
     def _solve_again(self, pt: Point):
         """The state of a point read back from the log, for its verdict (not logged)."""

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 from dataclasses import asdict, dataclass, field
@@ -13,8 +11,10 @@ import numpy as np
 
 from ...scenes.base import Scene
 from ...solvers.result import STATUS_SUCCESS, _num
+from .ranges import stability_ranges
+from .tables import csv_columns, csv_text
 
-__all__ = ["Fold", "Onset", "Branch"]
+__all__ = ["Fold", "Crossing", "Onset", "Branch"]
 
 
 @dataclass
@@ -44,6 +44,13 @@ class Fold:
         the change of the minimised quantity over the final bracket.
     converged : bool
         Whether the refinement met its tolerance.
+    location_accuracy : float
+        How far along the curve the turn may lie, in the coordinate it was
+        located in (delta for folds and extrema of S, the parameter for
+        extrema of delta): the half-width over which the minimised quantity
+        changes by ``accuracy`` (from the curvature through the traced points
+        around it), at least the minimiser's tolerance. A verdict at the turn
+        counts the change of the rate over it as part of its uncertainty.
     """
 
     kind: str
@@ -56,6 +63,72 @@ class Fold:
     branch: int = 1
     accuracy: float = math.nan
     converged: bool = False
+    location_accuracy: float = math.nan
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a JSON-ready dict (non-finite floats as None)."""
+        return {k: _num(v) if isinstance(v, float) else v for k, v in asdict(self).items()}
+
+
+@dataclass
+class Crossing:
+    """Where the leading eigenvalue crosses zero along a branch: a Hopf point or a real crossing.
+
+    Located between two neighbouring points whose leading rates have
+    opposite signs, by a bracketing root-finder on the leading rate (modes the
+    model declares neutral left out) with the branch's corrector, until the
+    bracket spans at most the tolerance in the parameter.
+
+    Attributes
+    ----------
+    kind : str
+        ``"hopf"``: a complex pair crosses (frequency > 0), ``"real"``: a real
+        eigenvalue does.
+    parameter : str
+        ``"V"``, ``"g"`` or ``"h"``.
+    value : float
+        The parameter at the crossing (interpolated in the final bracket).
+    V, delta, S : float
+        Wall velocity, fast-flow thickness and wall stress there.
+    frequency : float
+        |Im sigma| of the crossing eigenvalue (0 for a real crossing).
+    branch : int
+        Branch id.
+    segment : str
+        The segment label of the piece it lies on ("bed", "lower", "upper").
+    slope : float
+        d(rate)/d(delta) along the branch there (d(rate)/d(parameter) on the
+        delta = 0 branch): its sign says on which side the states are unstable.
+    accuracy : float
+        Uncertainty of ``value``: the final bracket in the parameter plus the
+        shift of the zero that the rates' own uncertainty allows.
+    delta_accuracy, frequency_accuracy : float
+        The same for ``delta`` and ``frequency`` (their change over the bracket).
+    converged : bool
+        ``accuracy`` is within the tolerance.
+    evaluations : int
+        States solved and analysed by the root-finder.
+    method, drive : str
+        The stability method and wall driving of the rates.
+    """
+
+    kind: str
+    parameter: str
+    value: float
+    V: float
+    delta: float
+    S: float
+    frequency: float
+    branch: int
+    segment: str
+    slope: float = math.nan
+    accuracy: float = math.nan
+    delta_accuracy: float = math.nan
+    frequency_accuracy: float = math.nan
+    converged: bool = False
+    evaluations: int = 0
+    method: str = ""
+    drive: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as a JSON-ready dict (non-finite floats as None)."""
@@ -127,9 +200,10 @@ class Branch:
         Parameter, wall velocity, fast-flow thickness, wall stress of each point.
     branch : ndarray of int
         0 for the state without fast flow (delta = 0), 1 for the fast branch.
-    segment : ndarray of int
-        Index of the monotone piece of the branch between folds (0, 1, ...);
-        :meth:`segment_labels` names them "bed", "lower" or "upper".
+    piece : ndarray of int
+        Index of the monotone piece of the branch between folds (0, 1, ...).
+        Where each point lies by name is :attr:`segment` ("bed", "lower",
+        "upper").
     folds : list of Fold
         Turning points of the parameter (``kind == "fold"``), extrema of
         delta (``"delta_max"``/``"delta_min"``) and of S (``"S_min"``/``"S_max"``),
@@ -137,7 +211,16 @@ class Branch:
     onset : Onset
         Ends of the fast branch (delta -> 0) and of the delta = 0 branch.
     stable, growth_rate : ndarray
-        Placeholders for the linear stability verdict, NaN until computed.
+        The linear stability verdict (1 stable, 0 unstable, NaN: no verdict,
+        "marginal" or "not converged"; see ``info["stability"]``) and the
+        leading rate, NaN until computed.
+    hopf_points : list of Crossing
+        With stability: where the leading eigenvalue crosses zero along a
+        branch, a complex pair (``kind == "hopf"``) or a real one (``"real"``).
+    kinds : list of str
+        What each point is: ``"point"`` (traced), ``"end"`` (the state at an
+        end of the range), or the kind of the turn it is (``"fold"``,
+        ``"S_min"``...).
     status : int
         0 traced to the ends of the range, 1 step or point budget exhausted,
         2 the branch could not be started.
@@ -148,7 +231,8 @@ class Branch:
     info : dict
         Diagnostics: ``solves`` (BVP solves of this call), ``stop`` (the stop
         reason of each direction); with ``out=`` also ``out`` and ``replayed``
-        (solves and verdicts read back from the file).
+        (solves and verdicts read back from the file); with stability
+        ``stability`` (the verdict of each point, a dict).
     """
 
     scene: Scene
@@ -158,11 +242,13 @@ class Branch:
     delta: np.ndarray
     S: np.ndarray
     branch: np.ndarray
-    segment: np.ndarray
+    piece: np.ndarray
     folds: list[Fold] = field(default_factory=list)
     onset: Onset | None = None
     stable: np.ndarray | None = None
     growth_rate: np.ndarray | None = None
+    hopf_points: list[Crossing] = field(default_factory=list)
+    kinds: list[str] | None = None
     status: int = STATUS_SUCCESS
     message: str = ""
     seconds: float = 0.0
@@ -174,6 +260,8 @@ class Branch:
             self.stable = np.full(n, np.nan)
         if self.growth_rate is None:
             self.growth_rate = np.full(n, np.nan)
+        if self.kinds is None:
+            self.kinds = ["point"] * n
 
     @property
     def success(self) -> bool:
@@ -183,6 +271,11 @@ class Branch:
     def states(self) -> list | None:
         """The SteadyState of each point (``branch(..., keep_states=True)``), else None."""
         return self.info.get("states")
+
+    @property
+    def segment(self) -> np.ndarray:
+        """Where each point lies, by name: :meth:`segment_labels` as an array of str."""
+        return np.array(self.segment_labels(), dtype=str)
 
     def __len__(self) -> int:
         return len(self.V)
@@ -231,7 +324,7 @@ class Branch:
                 for i in idx:
                     out[i] = "bed"
                 continue
-            piece = idx[self.segment[idx] == self.segment[idx[np.argmin(self.delta[idx])]]]
+            piece = idx[self.piece[idx] == self.piece[idx[np.argmin(self.delta[idx])]]]
             if piece.size < 2:
                 continue
             a, z = piece[0], piece[-1]
@@ -245,6 +338,14 @@ class Branch:
                     out[i] = "lower"
         return out
 
+    def verdicts(self) -> list[str | None]:
+        """The verdict of each point ("stable", "unstable", "marginal", "not converged", None)."""
+        given = self.info.get("stability")
+        if given:
+            return [v.get("verdict") for v in given]
+        return [None if not np.isfinite(st) else ("stable" if st else "unstable")
+                for st in self.stable]
+
     def points(self) -> list[dict[str, Any]]:
         """One JSON-ready dict per point (``stable``/``growth_rate`` None until computed)."""
         out = []
@@ -252,8 +353,8 @@ class Branch:
         for i in range(len(self)):
             st = self.stable[i]
             out.append(dict(V=_num(self.V[i]), delta=_num(self.delta[i]), S=_num(self.S[i]),
-                            branch=int(self.branch[i]), segment=int(self.segment[i]),
-                            segment_label=labels[i],
+                            branch=int(self.branch[i]), segment=labels[i],
+                            piece=int(self.piece[i]), kind=self.kinds[i],
                             **({self.parameter: _num(self.value[i])} if self.parameter != "V" else {}),
                             stable=None if not np.isfinite(st) else bool(st),
                             growth_rate=_num(self.growth_rate[i])))
@@ -262,38 +363,34 @@ class Branch:
             for d, v in zip(out, verdicts):
                 d["verdict"] = v.get("verdict")
                 d["method"] = v.get("method")
+                d["rate_uncertainty"] = v.get("rate_uncertainty")
+                d["frequency"] = v.get("frequency")
                 if "resolution_converged" in v:
                     d["resolution_converged"] = v["resolution_converged"]
         return out
 
     def stability_ranges(self) -> list[dict[str, Any]]:
-        """Runs of consecutive points of one branch with the same verdict, as parameter ranges."""
-        out: list[dict[str, Any]] = []
-        for i in range(len(self)):
-            st = self.stable[i]
-            verdict = None if not np.isfinite(st) else ("stable" if st else "unstable")
-            b = int(self.branch[i])
-            v = float(self.value[i])
-            if out and out[-1]["branch"] == b and out[-1]["verdict"] == verdict:
-                last = out[-1]
-                last["from"], last["to"] = min(last["from"], v), max(last["to"], v)
-                last["points"] += 1
-            else:
-                out.append({"branch": b, "verdict": verdict, "from": v, "to": v, "points": 1})
-        return out
+        """Runs of points with one segment and one verdict, bounded by folds and crossings.
+
+        See :func:`granflow.studies.branches.ranges.stability_ranges`: the
+        sliver of the upper segment between a fold and its Hopf point is a
+        range of its own.
+        """
+        return stability_ranges(self)
 
     def to_dict(self) -> dict[str, Any]:
         """The whole result as one JSON-ready object (the CLI's ``--json``)."""
+        has = bool(np.any(np.isfinite(self.stable))) or bool(self.info.get("stability"))
         return dict(scene=self.scene.describe(), parameter=self.parameter,
                     success=self.success, status=int(self.status), message=self.message,
                     points=self.points(),
                     folds=[f.to_dict() for f in self.folds if f.kind == "fold"],
                     delta_extrema=[f.to_dict() for f in self.folds if f.kind.startswith("delta")],
                     S_extrema=[f.to_dict() for f in self.folds if f.kind.startswith("S_")],
+                    hopf_points=[c.to_dict() for c in self.hopf_points] if has else None,
                     onset=self.onset.to_dict() if self.onset else None,
                     decreasing_segments=[list(s) for s in self.decreasing_segments()],
-                    stability_ranges=self.stability_ranges()
-                    if np.any(np.isfinite(self.stable)) else None,
+                    stability_ranges=self.stability_ranges() if has else None,
                     seconds=float(self.seconds),
                     bvp_solves=int(self.info.get("solves", 0)))
 
@@ -303,40 +400,21 @@ class Branch:
 
     def csv_columns(self) -> list[str]:
         """The columns of :meth:`to_csv`."""
-        return ([self.parameter] if self.parameter != "V" else []) + \
-            ["V", "delta", "S", "branch", "segment", "stable", "growth_rate"]
+        return csv_columns(self.parameter)
 
     def to_csv(self, path) -> None:
-        """One row per point: parameter, V, delta, S, branch, segment, stable, growth_rate.
+        """One row per point (:func:`~granflow.studies.branches.tables.csv_columns`).
 
-        Folds and onset go into ``#`` comment lines at the top.
+        Folds, extrema, crossings and the onset go into ``#`` comment lines at the top.
         """
         with open(path, "w", newline="") as fh:
             fh.write(self.csv_text())
 
     def csv_text(self) -> str:
-        """What :meth:`to_csv` writes."""
-        with io.StringIO(newline="") as fh:
-            described = ", ".join(f"{k}={v}" for k, v in self.scene.describe().items())
-            fh.write(f"# granflow branch: {described}\n")
-            fh.write(f"# parameter={self.parameter}, status={self.status}, message={self.message}\n")
-            for f in self.folds:
-                fh.write(f"# {f.kind}: {self.parameter}={f.value!r}, V={f.V!r}, "
-                         f"delta={f.delta!r}, S={f.S!r}\n")
-            if self.onset:
-                fh.write("# onset: " + ", ".join(f"{k}={v}" for k, v in self.onset.to_dict().items())
-                         + "\n")
-            w = csv.writer(fh, lineterminator="\n")
-            w.writerow(self.csv_columns())
-            for i in range(len(self)):
-                row = ([repr(float(self.value[i]))] if self.parameter != "V" else []) + \
-                    [repr(float(self.V[i])), repr(float(self.delta[i])), repr(float(self.S[i])),
-                     int(self.branch[i]), int(self.segment[i]),
-                     "" if not np.isfinite(self.stable[i]) else int(bool(self.stable[i])),
-                     "" if not np.isfinite(self.growth_rate[i]) else repr(float(self.growth_rate[i]))]
-                w.writerow(row)
-            return fh.getvalue()
+        """What :meth:`to_csv` writes (:func:`~granflow.studies.branches.tables.csv_text`)."""
+        return csv_text(self)
 
     def __repr__(self) -> str:
         return (f"Branch({self.scene.kind}, parameter={self.parameter!r}, points={len(self)}, "
-                f"folds={len(self.fold_points)}, status={self.status}, message={self.message!r})")
+                f"folds={len(self.fold_points)}, hopf_points={len(self.hopf_points)}, "
+                f"status={self.status}, message={self.message!r})")

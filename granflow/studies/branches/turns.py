@@ -35,6 +35,7 @@ class Turn:
     fold: Fold
     point: Point
     where: tuple[int, float, float, float]
+    around: tuple[Point, Point] | None = None      # the traced points on either side
 
 
 
@@ -91,9 +92,28 @@ def refine_turn(tr: Tracer, pts: list[Point], i: int, kind: str, tol: float) -> 
     fk = "fold" if kind == "fold" else f"{'S' if kind == 'S' else 'delta'}_{extremum}"
     fold = Fold(kind=fk, parameter=tr.parameter, value=best.p, V=best.V, delta=best.delta, S=best.S,
                 extremum=extremum, accuracy=acc,
-                converged=bool(r.success) and (not math.isfinite(acc) or acc <= tol))
+                converged=bool(r.success) and (not math.isfinite(acc) or acc <= tol),
+                location_accuracy=_location_accuracy(a, b, c, along, key, acc, xatol))
     coord = (lambda q: q.p) if kind == "delta" else (lambda q: q.delta)
-    return Turn(fold, best, (i, coord(a), coord(b), float(r.x)))
+    return Turn(fold, best, (i, coord(a), coord(b), float(r.x)), (a, c))
+
+
+def _location_accuracy(a: Point, b: Point, c: Point, along: str, key: str, acc: float,
+                       xatol: float) -> float:
+    """How far along the curve the turn may lie: where the minimised quantity changes by acc.
+
+    The curvature comes from the parabola through the three traced points
+    around the turn; the result is at least the minimiser's ``xatol``.
+    """
+    x = [getattr(q, along) for q in (a, b, c)]
+    f = [getattr(q, key) for q in (a, b, c)]
+    try:
+        f2 = 2.0 * ((f[2] - f[1]) / (x[2] - x[1]) - (f[1] - f[0]) / (x[1] - x[0])) / (x[2] - x[0])
+    except ZeroDivisionError:
+        return float(xatol)
+    if not (math.isfinite(acc) and math.isfinite(f2) and f2 != 0):
+        return float(xatol)
+    return float(max(xatol, math.sqrt(2.0 * acc / abs(f2))))
 
 
 def turning_indices(x: np.ndarray) -> list[int]:
