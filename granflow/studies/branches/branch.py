@@ -39,10 +39,18 @@ Each point can be reported as it is found (``callback=``) and written to a
 file (``out=``) from which a rerun with the same arguments resumes
 (:mod:`granflow.studies.branches.journal`).
 
+With a verdict at every point, the points where the leading rate crosses
+zero (Hopf points and real crossings) are located between neighbouring
+points of opposite sign (:mod:`granflow.studies.branches.crossings`), and
+:meth:`Branch.stability_ranges` cuts each branch at folds and crossings.
+
 The result objects are in :mod:`granflow.studies.branches.results`, the continuation
 engine (correctors, tracer) in :mod:`granflow.studies.branches.continuation`, the
-refinement of turns in :mod:`granflow.studies.branches.turns`, what happens to each
-point found in :mod:`granflow.studies.branches.recorder`; this module assembles them.
+refinement of turns in :mod:`granflow.studies.branches.turns`, the rows (turns and
+the states at the ends of the range among the traced points) in
+:mod:`granflow.studies.branches.rows`, what happens to each point found in
+:mod:`granflow.studies.branches.recorder`, :func:`states_at` in
+:mod:`granflow.studies.branches.states`; this module assembles them.
 """
 
 from __future__ import annotations
@@ -53,20 +61,17 @@ import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
 from ...physics.material import check_range
 from ...scenes.base import Scene
 from ...scenes.boundaries import DRIVES
-from ...solvers.bvp.bed_profiles import onset_velocity
-from ...solvers.bvp.solve import solve_bvp
 from ...solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
 from ..stability.verdicts import METHODS as STABILITY_METHODS
 from ..stability.verdicts import point_stability
 from .continuation import (
-    _DELTA_FRACTION,
     P_SCALE,
     PARAMETERS,
     RANGES,
@@ -83,8 +88,9 @@ from .crossings import CROSSING_TOL, locate_crossings
 from .journal import FORMAT
 from .recorder import Recorder, open_journal, signature
 from .results import Branch, Crossing, Fold, Onset
+from .rows import assemble_rows, range_ends, turns_of
+from .states import states_at
 from .tables import csv_columns
-from .turns import Turn, refine_turn, turning_indices
 
 log = logging.getLogger(__name__)
 
@@ -107,17 +113,6 @@ class _Settings:
     probe: int
     fold_tol: float
     trace: TraceOptions
-
-
-class _Row(NamedTuple):
-    p: float
-    V: float
-    delta: float
-    S: float
-    branch: int
-    segment: int
-    state: Any
-    kind: str = "point"     # or the kind of a refined turn ("fold", "S_min", ...)
 
 
 def _settings(scene, p_min, p_max, parameter, *, delta_min, delta_max, step, max_step,
@@ -232,98 +227,6 @@ def _outcome(curves, zero, reasons):
 def _connected(onset: Onset) -> bool:
     return bool(math.isfinite(onset.fast_end) and math.isfinite(onset.no_fast_end)
                 and abs(onset.gap) <= _CONNECTED_TOL and abs(onset.S_jump) <= _CONNECTED_TOL)
-
-
-def _turns(tr: Tracer, curves, cfg: _Settings) -> list[Turn]:
-    """Folds of p and extrema of delta and S of every curve, refined, inside the range."""
-    turns: list[Turn] = []
-    for cid, pts in enumerate(curves, start=1):
-        if len(pts) < 3:
-            continue
-        coords = {"fold": [q.p for q in pts], "delta": [q.delta for q in pts],
-                  "S": [q.S for q in pts]}
-        for kind, x in coords.items():
-            for i in turning_indices(np.array(x)):
-                t = refine_turn(tr, pts, i, kind, cfg.fold_tol)
-                if t is not None:
-                    t.fold.branch = cid
-                    turns.append(t)
-    turns = [t for t in turns if cfg.p_min <= t.fold.value <= cfg.p_max]
-    turns.sort(key=lambda t: (t.fold.branch, t.fold.delta))
-    return turns
-
-
-def _range_ends(tr: Tracer, curves, cfg: _Settings) -> list[tuple[int, int, Point]]:
-    """The state at p_min and at p_max wherever a curve crosses them: (curve id, index, point).
-
-    The index k says the state lies between pts[k] and pts[k + 1]. It is the
-    prescribed-p solve warm-started from the prescribed-delta solve at the
-    interpolated delta (or from the traced state beside it), kept only when
-    its delta lies between the two traced ones.
-    """
-    out = []
-    for cid, pts in enumerate(curves, start=1):
-        for k, (q0, q1) in enumerate(zip(pts[:-1], pts[1:])):
-            for e in (cfg.p_min, cfg.p_max):
-                if (q0.p - e) * (q1.p - e) >= 0:
-                    continue
-                lo, hi = sorted((q0.delta, q1.delta))
-                slack = 0.05 * (hi - lo) + 1e-9 * max(1.0, hi)
-                w = (e - q0.p) / (q1.p - q0.p)
-                # warm-started from a cold solve at the interpolated delta, so that the state
-                # does not depend on which traced states were kept (nor on a resumed run);
-                # then from the traced state beside it
-                for attempt in range(2):
-                    if attempt == 0:
-                        g = tr.fix_delta(q0.delta + w * (q1.delta - q0.delta), e, None)
-                        near = None if g is None else g.state
-                    else:
-                        near = q0.state if abs(w) <= 0.5 and q0.state is not None \
-                            else q1.state or q0.state
-                    pt = tr.fix_p(float(e), near)
-                    if pt is not None and lo - slack <= pt.delta <= hi + slack:
-                        out.append((cid, k, pt))
-                        break
-                else:
-                    log.info("no state at the end %s = %g of the range between the traced "
-                             "points at delta = %g and %g", tr.parameter, e, q0.delta, q1.delta)
-    return out
-
-
-def _rows(zero, curves, turns: list[Turn], cfg: _Settings, ends=()) -> list[_Row]:
-    """Every point of the result, clipped to the range, with the refined turns and the states
-    at the ends of the range among them."""
-    rows = [_Row(q.p, q.V, 0.0, q.S, 0, 0, q.state) for q in zero]
-    for cid, pts in enumerate(curves, start=1):
-        # the refined turning points become points too, between their neighbours: on the
-        # side of pts[i] (the traced extreme) where the refined coordinate lies; the states
-        # at the ends of the range after the traced point before them
-        extra = []
-        for t in (t for t in turns if t.fold.branch == cid):
-            i, xa, xb, x = t.where
-            f = t.fold
-            extra.append((i if (x - xb) * (xa - xb) > 0 else i + 1,
-                          _Row(f.value, f.V, f.delta, f.S, cid, 0, t.point.state, f.kind)))
-        for c, k, q in ends:
-            if c == cid:
-                extra.append((k + 1, _Row(q.p, q.V, q.delta, q.S, cid, 0, q.state, "end")))
-        rows_c = [_Row(q.p, q.V, q.delta, q.S, cid, 0, q.state) for q in pts]
-
-        def order(e, pts=pts):        # by index, then by the distance from the point before
-            at, r = e
-            q = pts[max(at - 1, 0)]
-            return at, math.hypot(r.delta - q.delta, r.p - q.p)
-        # inserted from the back, the farthest of one gap first: each lands before the last
-        for at, row in sorted(extra, key=order, reverse=True):
-            rows_c.insert(at, row)
-        # segments: monotone pieces in p, counted along the curve (a fold point ends its piece)
-        pv = np.array([r.p for r in rows_c])
-        seg = np.zeros(len(rows_c), dtype=int)
-        for i in (turning_indices(pv) if len(rows_c) >= 3 else []):
-            seg[i + 1:] += 1
-        rows += [r._replace(segment=int(sg)) for r, sg in zip(rows_c, seg)
-                 if cfg.p_min <= r.p <= cfg.p_max]
-    return rows
 
 
 def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
@@ -490,13 +393,13 @@ def _trace(scene, parameter, cfg, bvp, journal, *, stability, check_resolution, 
     curves, reasons = (_curves_in_V if parameter == "V" else _curves_in_p)(tr, cfg, onset, rec)
     status, message, reasons = _outcome(curves, zero, reasons)
     onset.connected = _connected(onset)
-    turns = _turns(tr, curves, cfg)
+    turns = turns_of(tr, curves, cfg)
     for t in turns:
         rec.found(t.point, t.fold.branch, t.fold.kind, turn=t)
-    ends = _range_ends(tr, curves, cfg)
+    ends = range_ends(tr, curves, cfg)
     for cid, _, pt in ends:
         rec.found(pt, cid, "end")
-    rows = _rows(zero, curves, turns, cfg, ends)
+    rows = assemble_rows(zero, curves, turns, cfg, ends)
     info: dict[str, Any] = {"stop": reasons}
     arr = np.array([r[:6] for r in rows], dtype=float).reshape(-1, 6)
     if keep_states:
@@ -521,62 +424,3 @@ def _trace(scene, parameter, cfg, bvp, journal, *, stability, check_resolution, 
         growth if growth is not None else res.growth_rate, crossings)
     res.seconds = time.perf_counter() - t0
     return res
-
-
-def states_at(scene: Scene, *, delta_min: float = 1e-3, max_step: float = 0.25,
-              bvp_options: dict | None = None) -> list:
-    """Every steady state of ``scene`` at its wall velocity ``scene.V``.
-
-    The state without fast flow (when V <= onset_velocity) and each fast-flow
-    state, found as the crossings of V(delta) = V along the fast branch traced
-    in delta from ``delta_min`` (so states on both sides of a fold are found).
-
-    The state that ``solve_bvp(scene)`` finds (cold, at V) is always among
-    them, also where the trace does not reach it (a state without bed, whose
-    fast flow fills the gap; a V far above the fold).
-
-    Returns
-    -------
-    list of SteadyState
-        Sorted by delta (the delta = 0 state first); empty if none converged.
-        Each state's ``info["segment"]`` says where it lies: "bed" (delta = 0),
-        "lower" (between the onset and the fold of V(delta), where delta
-        decreases as V grows) or "upper" (a state without bed included). A
-        state found by the cold solve only is labelled by the local slope of
-        V(delta) (one BVP with delta prescribed beside it).
-    """
-    if not isinstance(scene, Scene):
-        raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
-    check_range("delta_min", delta_min, 0.0, 1.0)
-    check_range("max_step", max_step, 0.0, 10.0)
-    bvp = dict(bvp_options or {})
-    out = []
-    if scene.V <= onset_velocity(scene):
-        r0 = solve_bvp(scene, **bvp)
-        if r0.success:
-            r0.info["segment"] = "bed"
-            out.append(r0)
-    # a tracer whose parameter (h) is held at its value: seeds at V = scene.V
-    tr = Tracer(scene, "h", bvp)
-    opt = TraceOptions(delta_min=delta_min, delta_max=math.inf, step=min(0.02, max_step),
-                       max_step=max_step, max_angle=0.35, max_points=2000,
-                       inner=(0.0, math.inf))
-    out += [q.state for q in seeds_at(tr, scene.h, opt)]
-    direct = solve_bvp(scene, **bvp)
-    if direct.success and direct.delta > 0 and not any(
-            abs(r.delta - direct.delta) < 1e-3 * max(1.0, direct.delta) for r in out):
-        direct.info["segment"] = _segment_by_slope(scene, direct, bvp)
-        out.append(direct)
-    return sorted(out, key=lambda r: r.delta)
-
-
-def _segment_by_slope(scene: Scene, state, bvp: dict) -> str:
-    """"lower" where V falls as delta grows beside the state, "upper" otherwise (no bed: upper)."""
-    if state.info.get("regime") == "no-bed" or state.delta >= _DELTA_FRACTION * scene.h:
-        return "upper"
-    d = state.delta * (1 + 1e-3)
-    try:
-        near = solve_bvp(scene, delta=d, guess=state, **bvp)
-    except ValueError:
-        return "upper"
-    return "lower" if near.success and near.V < state.V else "upper"
