@@ -15,12 +15,15 @@ Run::
    The issue's target: <= 1 s per verdict.
 2. **A branch.** For each paper scene the branch over V in [0.05, 6] is traced
    with a step chosen so that the fast branch has about 100 points, with the
-   verdicts of each method; the script prints the wall time of the trace and
-   of the verdicts, the number of points and BVP solves, the folds, the
-   onset, where delta decreases with V and the stable/unstable ranges. The
-   issue's target: <= 60 s for 100 points with verdicts.
+   verdicts of each method and the crossings of zero by the leading rate
+   (Hopf points); the script prints the wall time of the trace and of the
+   verdicts, the time per point and its ratio to a cold BVP solve at V = 1
+   timed in the same run (before and after the branch), the 1-minute load
+   average at the start and the end, the number of points and BVP solves,
+   the folds, the onset, where delta decreases with V and the stability
+   ranges. The issue's target: <= 60 s for 100 points with verdicts.
 
-BLAS is limited to one thread inside the eigen-solver. Writes
+BLAS is limited to one thread inside the eigen-solver and the sharp method. Writes
 ``validation/results/branch_benchmark.json`` unless ``--no-save``.
 """
 
@@ -71,15 +74,32 @@ def bench_verdicts(methods, repeat):
     return rows
 
 
+def bvp_reference(scene, repeat=5):
+    """Median time of a cold BVP solve at V = 1 (the unit the branch times are given in)."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        gf.solve_bvp(scene.with_V(1.0))
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 def bench_branch(scene, V_min, V_max, max_step, repeat, method):
+    t_bvp0 = bvp_reference(scene)
+    load0 = os.getloadavg()[0]
     dt, b = _best(partial(branch, scene, V_min, V_max, max_step=max_step,
                                  stability=method or False), repeat)
+    t_bvp = 0.5 * (t_bvp0 + bvp_reference(scene))      # before and after, same run
     n_fast = int((b.branch >= 1).sum())
+    per_point = dt / max(len(b), 1)
     return dict(scene=scene.kind, method=method, V_min=V_min, V_max=V_max, max_step=max_step,
                 seconds=dt, stability_seconds=b.info.get("stability_seconds", 0.0),
                 stability_ranges=b.stability_ranges() if method else None, points=len(b),
                 fast_points=n_fast, bvp_solves=b.info["solves"],
-                seconds_per_point=dt / max(len(b), 1), status=b.status, message=b.message,
+                seconds_per_point=per_point, bvp_seconds=t_bvp, ratio_to_bvp=per_point / t_bvp,
+                load_average=[load0, os.getloadavg()[0]],
+                hopf_points=[c.to_dict() for c in b.hopf_points],
+                status=b.status, message=b.message,
                 folds=[dict(V=f.V, delta=f.delta, S=f.S) for f in b.fold_points],
                 delta_extrema=[dict(kind=f.kind, V=f.V, delta=f.delta, S=f.S)
                                for f in b.folds if f.kind.startswith("delta")],
@@ -105,8 +125,14 @@ def _print(out):
         print(f"{r['scene']:8s} V in [{r['V_min']:g}, {r['V_max']:g}], verdicts "
               f"{r['method'] or 'none'}: {r['points']} points ({r['fast_points']} fast), "
               f"{r['bvp_solves']} BVP solves, {r['seconds']:.2f} s "
-              f"({1e3 * r['seconds_per_point']:.1f} ms/point; verdicts "
-              f"{r['stability_seconds']:.2f} s of it), status {r['status']}")
+              f"({1e3 * r['seconds_per_point']:.1f} ms/point = {r['ratio_to_bvp']:.2f} cold BVP "
+              f"solves of {1e3 * r['bvp_seconds']:.1f} ms; verdicts "
+              f"{r['stability_seconds']:.2f} s of it; load {r['load_average'][0]:.2f} to "
+              f"{r['load_average'][1]:.2f}), status {r['status']}")
+        for c in r.get("hopf_points") or []:
+            print(f"         {c['kind']} crossing of the leading rate at V = {c['V']:.7f} "
+                  f"(+- {c['accuracy']:.1g}), delta = {c['delta']:.5f}, frequency "
+                  f"{c['frequency']:.4g}")
         for f in r["folds"]:
             print(f"         fold at V = {f['V']:.6f}, delta = {f['delta']:.4f}, S = {f['S']:.4f}")
         o = r["onset"]
@@ -118,8 +144,9 @@ def _print(out):
         for f in r["S_extrema"]:
             print(f"         {f['kind']} at V = {f['V']:.6f}, delta = {f['delta']:.4f}, S = {f['S']:.5f}")
         for s in r["stability_ranges"] or []:
-            print(f"         branch {s['branch']}: {s['verdict'] or 'no verdict'} for V in "
-                  f"[{s['from']:.5g}, {s['to']:.5g}] ({s['points']} points)")
+            print(f"         branch {s['branch']} {s.get('segment', '')}: "
+                  f"{s['verdict'] or 'no verdict'} for V in [{s['from']:.7g}, {s['to']:.7g}] "
+                  f"({s['points']} points; {' to '.join(s.get('ends', []))})")
 
 
 def main(argv=None):

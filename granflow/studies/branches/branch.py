@@ -343,7 +343,8 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
                         stability=stability or False, check_resolution=bool(check_resolution),
                         drive=drive, bvp_options=bvp, crossing_tol=crossing_tol,
                         **({"stability_options": sopts} if sopts else {}))
-        journal = open_journal(out, sig, csv_columns(parameter), hold=bool(stability))
+        journal = open_journal(out, sig, csv_columns(parameter), hold=bool(stability),
+                               scene_defaults=_default_description(scene))
     try:
         res = _trace(scene, parameter, cfg, bvp, journal, stability=stability,
                      check_resolution=check_resolution, drive=drive, stability_options=sopts,
@@ -359,6 +360,14 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
     log.info("branch %s: %d points, %d folds, %d BVP solves, %.2f s", parameter, len(res),
              len(res.fold_points), res.info["solves"], res.seconds)
     return res
+
+
+def _default_description(scene: Scene) -> dict:
+    """``describe()`` of the scene kind with its defaults (empty if it has no defaults)."""
+    try:
+        return type(scene)().describe()
+    except (TypeError, ValueError):
+        return {}
 
 
 def _stability_settings(stability, options) -> tuple[str | None, dict]:

@@ -55,6 +55,7 @@ _ADDED_IN_2 = ("format", "crossing_tol")
 
 #: What :meth:`Journal.take` returns for an evaluation that is not in the log.
 MISSING = object()
+_NO_DEFAULT = object()
 
 
 _HEADER = ("# granflow branch: the '# log' lines let a rerun with the same arguments resume; "
@@ -106,14 +107,20 @@ class Journal:
     hold : bool
         Keep log lines back until :meth:`commit` (a point and its verdict go
         to the file together); otherwise each line is written at once.
+    scene_defaults : dict, optional
+        The description of the default scene of this kind: a file of format 1
+        whose scene description lacks a key that was added since matches when
+        the scene has that key's default value.
     """
 
-    def __init__(self, path, signature: dict, header: list[str], *, hold: bool = False):
+    def __init__(self, path, signature: dict, header: list[str], *, hold: bool = False,
+                 scene_defaults: dict | None = None):
         self.path = os.fspath(path)
         self.hold = hold
         self.replayed = 0
         self.upgraded = False          # a format-1 file was rewritten in this format
         self._header = list(header)
+        self._scene_defaults = json.loads(json.dumps(scene_defaults or {}, allow_nan=True))
         self._signature = json.loads(json.dumps(signature, allow_nan=True))
         self._old: dict[str, collections.deque] = collections.defaultdict(collections.deque)
         self._lines: list[str] = []         # every valid log line, old and new
@@ -160,8 +167,11 @@ class Journal:
         """The log of a format-1 file with the same arguments, rewritten at once in format 2."""
         old = entries[0][1]
         mine = {k: v for k, v in self._signature.items() if k not in _ADDED_IN_2}
-        if old != mine:
-            diff = sorted(k for k in set(old) | set(mine) if old.get(k) != mine.get(k))
+        diff = sorted(k for k in set(old) | set(mine)
+                      if k != "scene" and old.get(k) != mine.get(k))
+        if not self._same_scene(old.get("scene") or {}, mine.get("scene") or {}):
+            diff = sorted(diff + ["scene"])
+        if diff:
             raise ValueError(f"out = {self.path!r} holds a branch (file format 1) traced with "
                              f"other arguments ({', '.join(diff)} differ): remove it or give "
                              "another file")
@@ -178,6 +188,13 @@ class Journal:
                  "to compute again", self.path, FORMAT, len(kept) - 1, dropped)
         self.upgraded = True
         return kept
+
+    def _same_scene(self, old: dict, new: dict) -> bool:
+        """An older description of the same scene: what it names agrees, and whatever was added
+        to the description since has its default value (``scene_defaults``)."""
+        if set(old) - set(new) or any(old[k] != new[k] for k in old):
+            return False
+        return all(new[k] == self._scene_defaults.get(k, _NO_DEFAULT) for k in set(new) - set(old))
 
     @property
     def resumed(self) -> bool:

@@ -157,12 +157,13 @@ def signature(scene: Scene, cfg, **args) -> dict:
                 fold_tol=cfg.fold_tol, margin=[cfg.lo_stop, cfg.hi_stop], probe=cfg.probe, **args)
 
 
-def open_journal(out, sig: dict, columns: list[str], *, hold: bool) -> Journal:
+def open_journal(out, sig: dict, columns: list[str], *, hold: bool,
+                 scene_defaults: dict | None = None) -> Journal:
     """The :class:`Journal` of ``out``; a ValueError naming ``out`` when it cannot be written."""
     if isinstance(out, bool) or not isinstance(out, (str, os.PathLike)):
         raise ValueError(f"out must be a path, got {type(out).__name__}")
     try:
-        return Journal(out, sig, columns, hold=hold)
+        return Journal(out, sig, columns, hold=hold, scene_defaults=scene_defaults)
     except OSError as exc:
         raise ValueError(f"out = {os.fspath(out)!r} cannot be written ({exc.strerror or exc})") \
             from None
