@@ -1,8 +1,8 @@
 """The model variants in the finite-volume model, against the BVP (the reference).
 
 One cheap agreement per variant (the benchmark's tolerances: delta within
-max(1e-3 delta, 0.01), S within 1e-3), and the FiPy engine's refusal of what
-its terms do not carry.
+max(1e-3 delta, 0.01), S within 1e-3). The FiPy engine carries every variant
+too (tests/test_fipy_engine.py, tests/test_terms.py).
 """
 
 from __future__ import annotations
@@ -66,15 +66,6 @@ def test_the_centrifugal_pressure_is_part_of_the_state():
     assert res.p[0] == 1.0 and res.p[-1] < 0.99
     assert res.p[-1] == pytest.approx(ref.p[-1], abs=1e-3)
     assert np.all(np.diff(res.p) <= 1e-12)
-
-
-@pytest.mark.parametrize("opts", [dict(bed_energy="kinetic"), dict(shear_rate="curvilinear"),
-                                  dict(pressure="centrifugal")])
-def test_the_fipy_engine_refuses_a_variant_by_name(opts):
-    scene = Annular(options=ModelOptions(**opts))
-    name, value = next(iter(opts.items()))
-    with pytest.raises(ValueError, match=f"engine='fipy' does not carry the option {name} = '{value}'"):
-        solve_transient(scene, engine="fipy")
 
 
 @pytest.mark.parametrize("scene", [

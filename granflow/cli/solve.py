@@ -59,12 +59,15 @@ SOLVER_FLAGS = (
      "the state with fast flow to seek: above a bed, or filling a thin gap (no-bed); "
      "unset: a bed wherever the branch with one has not reached the fixed wall"),
     ("--engine", "engine", str,
-     "numpy (Newton steps on the NumPy assembly of the terms, fast) or fipy (FiPy's sweeps "
+     "numpy (Newton steps on the NumPy assembly of the terms) or fipy (FiPy's coupled sweeps "
      "of the FiPy terms, pseudo mode only)"),
+    ("--max-seconds", "max_seconds", number,
+     "wall-time budget of the stepping in seconds; the run then ends with its reason"),
 )
 
 #: Default of an option that its class leaves to the solver, in words.
 _SOLVER_CHOICE = {"max_steps": ", ".join(f"{n} {m}" for m, n in TransientOptions.MAX_STEPS.items()),
+                  "max_seconds": f"none for numpy, {TransientOptions.FIPY_MAX_SECONDS:g} for fipy",
                   "n_cells": f"spacing {DEFAULT_DX_FINE:g}, finer in a thin gap or under strong gravity",
                   "regime": "by the rule"}
 

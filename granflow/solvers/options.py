@@ -147,10 +147,12 @@ class TransientOptions(SolverOptions):
         Budget of time steps, in [1, 1e6] (None: ``MAX_STEPS`` of the mode,
         ``FIPY_MAX_STEPS`` for the FiPy engine).
     sweeps : int
-        FiPy engine: sweeps per pseudo step, in [1, 100].
+        FiPy engine: sweeps per pseudo step (coupled sweeps of all balances,
+        or rounds of segregated sweeps in the fall-back), in [1, 100].
     max_seconds : float or None
         Wall-time budget of the stepping in seconds, in (0, inf) (None: none for the
-        NumPy engine, ``FIPY_MAX_SECONDS`` for the FiPy engine).
+        NumPy engine, ``FIPY_MAX_SECONDS`` = 120 s for the FiPy engine, which then
+        returns a failed result with the reason).
     n_cells : int or None
         Cells of the fine zone, in [4, 1e6] (None: spacing ``dx_fine``).
     fine_depth, dx_fine, growth, dx_max : float or None
@@ -179,7 +181,7 @@ class TransientOptions(SolverOptions):
     S: float | None = None
     tol: float = 1e-9
     max_steps: int | None = None
-    sweeps: int = 3
+    sweeps: int = 1
     max_seconds: float | None = None
     n_cells: int | None = None
     fine_depth: float | None = None
@@ -197,7 +199,7 @@ class TransientOptions(SolverOptions):
     MAX_STEPS: ClassVar[dict[str, int]] = {"pseudo": 400, "physical": 3000}
     #: Default budget of pseudo steps and of wall time of the FiPy engine.
     FIPY_MAX_STEPS: ClassVar[int] = 2000
-    FIPY_MAX_SECONDS: ClassVar[float] = 600.0
+    FIPY_MAX_SECONDS: ClassVar[float] = 120.0
     CHOICES: ClassVar[dict[str, tuple]] = {"engine": ENGINES, "mode": MODES,
                                            "bottom": BOTTOM_CONDITIONS, "drive": DRIVES}
     RANGES: ClassVar[dict[str, Range]] = {

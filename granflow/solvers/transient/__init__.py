@@ -30,11 +30,11 @@ too: :class:`~.energy_terms.KineticBedSink` (``bed_energy="kinetic"``),
 :class:`~.energy_terms.CurvilinearDivergence` with the curvilinear shear rate
 in the stress and wall terms (``shear_rate="curvilinear"``), and the
 centrifugal pressure as a third unknown per cell (``pressure="centrifugal"``,
-:meth:`TransientModel.set_pressure`); the NumPy engine carries every variant,
-the FiPy engine refuses them by name. Each term assembles itself
-for NumPy and as real FiPy terms (``DiffusionTerm`` with face coefficients
-from the closures at the faces, ``ImplicitSourceTerm`` for the linearised
-sources, constraints and boundary-flux divergences), and the two assemblies
+:meth:`TransientModel.set_pressure`); both engines carry every variant and
+the thin gap. Each term assembles itself for NumPy and as real FiPy terms
+(``DiffusionTerm`` with face coefficients from the closures at the faces,
+convection and diffusion terms for the face fluxes' dependence on the other
+unknowns, sources, constraints and boundary fluxes), and the two assemblies
 agree to round-off (``tests/test_terms.py``). Two engines step them:
 
 * ``engine="numpy"`` (default): implicit pseudo steps solved by Newton with
@@ -42,11 +42,12 @@ agree to round-off (``tests/test_terms.py``). Two engines step them:
   (:mod:`.stepping`, :mod:`.coloured_jacobian`), about 0.2 ms per residual and
   0.1-0.2 s per solve from
   rest for the paper's cases.
-* ``engine="fipy"``: the FiPy equations stepped by FiPy's sweeps and
-  linear solver (:mod:`.fipy_engine`), with the same stopping rule and the
-  same switch at nu_E; tens of times slower (validation/bench_transient.py
-  measures both), it carries terms written in FiPy form alone
-  (``examples/add_a_term.py``).
+* ``engine="fipy"``: the FiPy equations of all balances swept together,
+  coupled, by FiPy's LU solver (:mod:`.fipy_engine`; the terms' derivatives
+  as FiPy terms, :mod:`.fipy_linear`; one matrix per sweep, :mod:`.fipy_system`
+  and :mod:`.fipy_shim`), with the same stopping rule and the same switch at
+  nu_E; about the NumPy engine's time (validation/bench_transient.py measures
+  both), it carries terms written in FiPy form alone (``examples/add_a_term.py``).
 
 granflow sets nothing in FiPy's environment: FiPy picks its solver suite as
 it documents (a user's ``FIPY_SOLVERS`` first).

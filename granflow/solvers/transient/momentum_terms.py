@@ -15,6 +15,7 @@ import numpy as np
 from ...physics import closures
 from .assembly import WallState, wall_correlation_length
 from .discrete import log_mean_exp
+from .fipy_linear import FaceJacobian
 from .interface import bottom_fast_part
 from .terms import Term
 
@@ -30,7 +31,13 @@ class StressFlux(Term):
     :func:`~granflow.physics.closures.viscosity` at T_eff, with T_eff^1/2 the
     logarithmic mean of the two nodes' T^1/2: the exact harmonic mean of
     1/eta ~ T^1/2 for ln T linear between them, so the bed velocity,
-    u' ~ T^1/2, is exact on coarse cells. The flux is r_f^2 eta (u_b - u_a)/d.
+    u' ~ T^1/2, is exact on coarse cells. The flux is r_f^2 eta (u_b - u_a)/d
+    (r_f^2 eta gamma with the curvilinear shear rate gamma = u' + u/r).
+
+    FiPy: ``DiffusionTerm(r_f^2 eta_f, u)`` (with the curvilinear u/r part a
+    central convection and a diffusion term in u, the face value of u linear
+    between the centres), and eta's dependence on ln T at the two nodes
+    (and on p) as the Newton part.
     """
 
     balance = "momentum"
@@ -59,18 +66,69 @@ class StressFlux(Term):
             a.F[0] = 0.0                     # a boundary-flux term supplies it
 
     def fipy(self, f):
-        from fipy import DiffusionTerm, FaceVariable
+        from fipy import CellVariable, CentralDifferenceConvectionTerm, DiffusionTerm, FaceVariable
         self._coeff = FaceVariable(mesh=f.mesh, value=0.0)
-        return DiffusionTerm(coeff=self._coeff, var=f.u)
+        parts = (DiffusionTerm(coeff=self._coeff, var=f.u),)
+        if f.curvilinear:
+            # gamma = u' + u/r: the u/r part of r^2 eta gamma is r^2 eta kappa times the face
+            # value of u, linear between the centres (a central convection and a diffusion)
+            self._v = FaceVariable(mesh=f.mesh, rank=1, value=0.0)
+            self._D = FaceVariable(mesh=f.mesh, value=0.0)
+            self._wall = CellVariable(mesh=f.mesh, value=0.0)
+            parts += (CentralDifferenceConvectionTerm(coeff=self._v, var=f.u),
+                      DiffusionTerm(coeff=self._D, var=f.u), self._wall)
+        return parts
 
     def refresh(self, f) -> None:
-        below, above = f.face_neighbours(f.phi.value, f.phi_face)
-        sqT = log_mean_exp(0.5 * below, 0.5 * above)
-        self._coeff.setValue(f.r_f2 * closures.viscosity(f.p_f, sqT * sqT, f.mat))
+        n, mat = f.n, f.mat
+        u = f.x_u
+        below, above = f.face_neighbours(f.x_phi, f.phi_face)
+        p_f = f.p_f
 
-    def fipy_flux(self, f):
-        """The face fluxes r^2 s of the current FiPy state (zero where the face is not assembled)."""
-        return np.asarray(self._coeff.value) * np.asarray(f.u.faceGrad.value)[0]
+        def eta(below, above, p_f):
+            sqT = log_mean_exp(0.5 * below, 0.5 * above)
+            return closures.viscosity(p_f, sqT * sqT, mat)
+
+        h = 1e-7
+        hp = 1e-7 * np.maximum(np.abs(p_f), 1.0) if f.centrifugal else None
+        e, (d_lo, d_hi, d_p) = f.partials(eta, (below, above, p_f), (h, h, hp))
+        w = f.r_f2 * e                                  # r^2 eta on every face (n: unused)
+        f.set(self._coeff, w)
+        # gamma = c_du u' + c_u u (closures.shear_rate, linear in both)
+        c_du = float(closures.shear_rate(1.0, 0.0, 1.0, f.opt))
+        c_u = np.broadcast_to(np.asarray(closures.shear_rate(0.0, 1.0, f.kappa_f, f.opt), dtype=float),
+                           (n + 1,))
+        ulo = np.empty(n)
+        ulo[0] = 0.0 if f.u_bottom is None else f.u_bottom
+        ulo[1:] = u[:-1]
+        u_f = np.empty(n)
+        u_f[0] = ulo[0]
+        u_f[1:] = u[:-1] + f.w_face * (u[1:] - u[:-1])
+        gamma = closures.shear_rate((u - ulo) / f.d_lo, u_f, f.kappa_f[:-1], f.opt)
+        F = w[:-1] * gamma
+        f.F[:-1] = F
+        wi = w[1:-1]
+        Ju = FaceJacobian(n, -wi * c_du / f.dyc + wi * c_u[1:-1] * (1.0 - f.w_face),
+                          wi * c_du / f.dyc + wi * c_u[1:-1] * f.w_face, hi0=w[0] * c_du / f.d_lo[0])
+        if f.curvilinear:
+            v = np.zeros((1, n + 1))
+            D = np.zeros(n + 1)
+            v[0, 1:-1] = wi * c_u[1:-1]
+            D[1:-1] = wi * c_u[1:-1] * (f.w_face - 0.5) * f.dyc
+            f.set(self._v, v)
+            f.set(self._D, D)
+            wall = np.zeros(n)
+            wall[0] = -w[0] * c_u[0] * ulo[0] / f.vol[0]      # the fixed wall's u/r part
+            f.set(self._wall, wall)
+        f.add_flux_derivatives("momentum", "u", Ju, carried=True)
+        # eta's dependence on ln T at both nodes (at the fixed wall both are phi_0's)
+        f.add_flux_derivatives("momentum", "phi", FaceJacobian(
+            n, F[1:] * d_lo[1:-1] / e[1:-1], F[1:] * d_hi[1:-1] / e[1:-1],
+            hi0=F[0] * (d_lo[0] + d_hi[0]) / e[0]))
+        if f.centrifugal:               # and on p, interpolated to the interior faces
+            dlp = F[1:] * d_p[1:-1] / e[1:-1]
+            f.add_flux_derivatives("momentum", "p", FaceJacobian(n, dlp * (1.0 - f.w_face),
+                                                                  dlp * f.w_face))
 
 
 class WallSlip(Term):
@@ -84,10 +142,11 @@ class WallSlip(Term):
     the wall flux is r_h^2 S (a Neumann condition) and V = u_h + u_B is an
     outcome.
 
-    In FiPy the part in u_{n-1} is an ``ImplicitSourceTerm`` on the wall
-    cell and the rest an explicit boundary flux (the divergence of a face
-    vector on the wall face), as in FiPy's documented Robin condition; the
-    u_{n-2} part is lagged by one sweep.
+    In FiPy the wall flux enters the wall cell as the flux through its
+    boundary face (a source there), and its derivatives in the two top
+    cells' u, ln T (and p) -- by differences of the wall state -- are the
+    Newton part: u_{n-1} on the diagonal, u_{n-2} through the face between
+    them, as in FiPy's documented Robin condition but without lagging.
     """
 
     balance = "momentum"
@@ -137,32 +196,54 @@ class WallSlip(Term):
         a.F[-1] = m.r_f2[-1] * w.S
 
     def fipy(self, f):
-        from fipy import FaceVariable, ImplicitSourceTerm
-        self._g = FaceVariable(mesh=f.mesh, rank=1, value=0.0)     # explicit wall flux
-        self._c = FaceVariable(mesh=f.mesh, rank=1, value=0.0)     # its coefficient of u_{n-1}
-        return self._g.divergence, ImplicitSourceTerm(coeff=self._c.divergence, var=f.u)
+        from fipy import CellVariable
+        self._flux = CellVariable(mesh=f.mesh, value=0.0)     # the wall flux into the top cell
+        return self._flux
 
     def refresh(self, f) -> None:
-        u = f.u.value
-        T_h = math.exp(f.phi_face[-1])
-        eta_h = float(closures.viscosity(f.p_h, T_h, f.mat))
-        a0, a1, a2 = f.alpha
-        if self.drive == "velocity":
-            ell = float(f.top.slip_length(T_h, eta_h, f.p_wall))
-            w = f.r_h2 * eta_h / (1.0 + ell * a0)
-            g, c = w * (a0 * f.top.velocity + a2 * u[-2]), w * a1
-        else:
-            g, c = f.r_h2 * self.S, 0.0
-        self._g.setValue(f.on_top_face(g))
-        self._c.setValue(f.on_top_face(c))
+        """The wall flux r_h^2 S and its derivatives in the two top cells' u, ln T (and p).
 
-    def fipy_flux(self, f):
-        """The wall flux r_h^2 S of the current FiPy state; sets the wall state ``f.wall``."""
-        u = f.u.value
-        f.wall = w = self._state(f, float(f.phi_face[-1]), float(u[-1]), float(u[-2]))
-        out = np.zeros(f.n + 1)
-        out[-1] = f.r_h2 * w.S
-        return out
+        Also the wall's energy supply Q_B at each of those states, for
+        :class:`~.energy_terms.WallEnergySupply` (``f.wall_derivatives``).
+        """
+        n, u, phi = f.n, f.x_u, f.x_phi
+        c = f.dphi_h_dphi - 1.0                      # phi_h = phi_1 + c (phi_1 - phi_2)
+        x0 = [phi[-1], phi[-2], u[-1], u[-2]]
+        if f.centrifugal:
+            x0 += [f.x_p[-1], f.x_p[-2]]
+        p_h0, p_wall0 = f.p_h, f.p_wall
+
+        def flux(x):
+            if f.centrifugal:          # the wall's pressure, extrapolated from the two top cells
+                f.p_h = f.p_wall = x[4] + (f.h - f.yc[-1]) * (x[4] - x[5]) / f.dyc[-1]
+            w = self._state(f, x[0] + c * (x[0] - x[1]), x[2], x[3])
+            Q_B = float(f.top.energy_supply(w.S, w.u_B, w.T_h, w.L_h, f.p_wall))
+            return w, np.array([w.S, Q_B])
+
+        f.wall, base = flux(x0)
+        f.wall.Q_B = float(base[1])
+        steps = [1e-7, 1e-7, 1e-7 * (abs(u[-1]) + 1e-6 * max(f.model.V, 1e-6)),
+                 1e-7 * (abs(u[-2]) + 1e-6 * max(f.model.V, 1e-6))]
+        if f.centrifugal:
+            steps += [1e-7 * max(abs(x0[4]), 1.0), 1e-7 * max(abs(x0[5]), 1.0)]
+        d = []
+        for i, h in enumerate(steps):
+            x = list(x0)
+            x[i] += h
+            d.append((flux(x)[1] - base) / h)
+        f.p_h, f.p_wall = p_h0, p_wall0
+        # per variable: d(S, Q_B)/d(x_{n-1}, x_{n-2})
+        f.wall_derivatives = {"phi": (d[0], d[1]), "u": (d[2], d[3])}
+        if f.centrifugal:
+            f.wall_derivatives["p"] = (d[4], d[5])
+        F = f.r_h2 * f.wall.S
+        f.F[-1] = F
+        wall = np.zeros(n)
+        wall[-1] = F / f.vol[-1]
+        f.set(self._flux, wall)
+        for key, (d1, d2) in f.wall_derivatives.items():
+            f.add_flux_derivatives("momentum", key, FaceJacobian(n, lon=f.r_h2 * d1[0],
+                                                                  farn=f.r_h2 * d2[0]))
 
 
 class FixedWallVelocity(Term):
@@ -223,7 +304,10 @@ class FixedWallSlip(Term):
     flow reaches it (w = 1), continuously in between, so that the Newton
     iteration does not chatter between the two.
 
-    FiPy: not carried (:meth:`refresh` refuses a state with w > 0).
+    FiPy: the same change of the bottom face's flux, w (r_0^2 s_0 - F_fixed),
+    as a source in the first cell (the divergence of a boundary flux), its
+    derivatives in the first two cells' u and ln T (the weight's too) as
+    the Newton part; the no-slip constraint stays on the face.
     """
 
     balance = "momentum"
@@ -259,18 +343,57 @@ class FixedWallSlip(Term):
         if b is not None:
             a.F[0] = (1.0 - b.weight) * a.F[0] + b.weight * m.r_f2[0] * b.s
 
+    def fipy(self, f):
+        from fipy import CellVariable
+        self._flux = CellVariable(mesh=f.mesh, value=0.0)     # the change of the bottom face's flux
+        return self._flux
+
     def refresh(self, f) -> None:
-        w, _ = bottom_fast_part(f, np.asarray(f.phi.value, dtype=float))
-        if w > 0.0:
-            raise FixedWallRefusal()
+        """The bottom face's change w (r_0^2 s_0 - F_fixed) and its derivatives in the first two cells.
 
+        Also the fixed wall's energy flux at each of those states, for
+        :class:`~.energy_terms.FixedWallSupply` (``f.bottom_derivatives``).
+        """
+        from .assembly import wall_correlation_length
+        n = f.n
+        f.bottom_wall = None
+        f.bottom_derivatives = None
+        if bottom_fast_part(f, f.x_phi)[0] <= 0.0:
+            f.set(self._flux, np.zeros(n))
+            return
+        wall, p, mat = self.wall, f.p_wall0, f.mat
 
-class FixedWallRefusal(ValueError):
-    """The FiPy engine does not carry Richman's conditions at the fixed wall."""
+        def values(phi, u):
+            b = self.state(f, phi, u)
+            if b is None:
+                return None, np.zeros(3)
+            nu, _ = closures.nu_from_pressure(p, b.T, mat)
+            L = wall_correlation_length(nu, b.T, b.du, mat, f.opt)
+            Q0 = float(wall.energy_flux(wall.energy_supply(b.s, b.u_B, b.T, L, p)))
+            return b, np.array([b.weight, b.weight * f.r_f2[0] * b.s, b.weight * Q0])
 
-    def __init__(self):
-        super().__init__("the fast flow reaches the fixed wall (no bed): engine='fipy' does not "
-                         "carry Richman's conditions there; solve with engine='numpy'")
+        phi, u = f.x_phi, f.x_u
+        f.bottom_wall, base = values(phi, u)
+        d = {"phi": [], "u": []}
+        for key, x in (("phi", phi), ("u", u)):
+            for i in (0, 1):
+                h = 1e-7 if key == "phi" else 1e-7 * (abs(u[i]) + 1e-6 * max(f.model.V, 1e-6))
+                moved = x.copy()
+                moved[i] += h
+                d[key].append((values(moved, u)[1] if key == "phi" else values(phi, moved)[1]) - base)
+                d[key][-1] = d[key][-1] / h
+        f.bottom_derivatives = d
+        w = base[0]
+        f.bottom_flux = base[2] / w                   # Q(0) of (12), for FixedWallSupply
+        F_fixed = f.F[0]
+        f.F[0] = (1.0 - w) * F_fixed + base[1]
+        flux = np.zeros(n)
+        flux[0] = -(f.F[0] - F_fixed) / f.vol[0]      # the first cell's lower face
+        f.set(self._flux, flux)
+        dF = f.dF
+        for key, (d0, d1) in d.items():
+            f.add_flux_derivatives("momentum", key, FaceJacobian(
+                n, hi0=d0[1] - d0[0] * F_fixed - w * dF[key].hi[0], far0=d1[1] - d1[0] * F_fixed))
 
 
 class BodyForce(Term):
@@ -287,5 +410,8 @@ class BodyForce(Term):
 
     def fipy(self, f):
         from fipy import CellVariable
-        force = np.asarray(self.scene.body_force(f.yc), dtype=float)
-        return CellVariable(mesh=f.mesh, value=f.w_u * force)
+        self._force = np.asarray(self.scene.body_force(f.yc), dtype=float)
+        return CellVariable(mesh=f.mesh, value=f.w_u * self._force)
+
+    def refresh(self, f) -> None:
+        f.add_magnitude("momentum", self._force)

@@ -149,6 +149,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     x0 = _perturb(model, x0, perturbation)
     total_steps = sum(level["steps"] for level in sequence)
     total_sweeps = sum(level["sweeps"] for level in sequence)
+    total_segregated = 0
     calls = 0
     remeshes = 0
     history = []
@@ -160,7 +161,8 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
                       dt0=_first_step(dt0, mode, warm),
                       max_seconds=max(deadline - time.perf_counter(), 0.0))
         if engine == "fipy":
-            return fipy_pseudo_transient(model, x0, sweeps=opts.sweeps, **budget)
+            return fipy_pseudo_transient(model, x0, sweeps=opts.sweeps, budget=opts.max_seconds,
+                                         **budget)
         return pseudo_transient(model, x0, **budget)
 
     with np.errstate(all="ignore"):
@@ -179,6 +181,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
             out = relax(model, x0, max(max_steps - total_steps, 0), initial is not None or attempt > 0)
             total_steps += out["steps"]
             total_sweeps += out.get("sweeps", 0)
+            total_segregated += out.get("segregated_steps", 0)
             history.extend(out["history"])
             if not out["converged"] or not remesh or attempt == _MAX_REMESH:
                 break
@@ -239,6 +242,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
                 bottom_weight=float(prof["bottom"]))
     if engine == "fipy":
         info["fipy_suite"] = out.get("suite")
+        info["segregated_steps"] = total_segregated
     if physical is not None:
         info["physical_time"] = float(physical["t"])
         info["physical_steps"] = int(physical["steps"])

@@ -14,17 +14,24 @@ assembles itself two ways, from the same closures:
   two hundred cells).
 * **FiPy** (:meth:`Term.fipy` once, :meth:`Term.refresh` at every sweep):
   it returns real FiPy terms -- ``DiffusionTerm`` with face coefficients
-  computed from the closures at the faces, ``ImplicitSourceTerm`` for its
-  linearised part, sources, boundary conditions by constraints or by the
-  divergence of a boundary flux -- whose coefficients it recomputes from the
-  FiPy variables of a :class:`~.fipy_terms.FipyAssembly`.
+  computed from the closures at the faces, sources, boundary conditions by
+  constraints or by the flux through the boundary face -- whose
+  coefficients it recomputes from the current state of a
+  :class:`~.fipy_terms.FipyAssembly`. In ``refresh`` a term also states the
+  derivatives its FiPy form does not carry (the stress flux's in ln T, a
+  source's through the stress, a wall's in both cells next to it:
+  :meth:`~.fipy_terms.FipyAssembly.add_flux_derivatives`,
+  :meth:`~.fipy_terms.FipyAssembly.add_source_derivatives`), which the
+  assembly writes as FiPy terms too (:mod:`.fipy_linear`), so that the FiPy
+  engine's coupled sweep is a Newton step; a term that states none is
+  lagged by a step (Picard), and still converges to the same state.
 
 The two assemblies share the physics (the closures, the boundary objects of
 the scene, the switch at nu_E of :mod:`.interface`), not the discretisation:
 face interpolation, face gradients, cell sizes and the divergence are NumPy
-arithmetic in one and FiPy's (``faceValue``, ``faceGrad``, ``cellVolumes``,
-the terms' own assembly) in the other, so comparing their residuals checks
-each term's discretisation (``tests/test_terms.py``).
+arithmetic in one and the FiPy terms' (the FiPy mesh's geometry, the terms'
+face fluxes) in the other, so comparing their residuals checks each term's
+discretisation (``tests/test_terms.py``).
 
 Boundary conditions follow FiPy's model: a *constraint* (a value of u or a
 gradient of phi on a boundary face, :attr:`Term.constraint`) is applied by
