@@ -169,6 +169,23 @@ def test_the_time_budget_ends_a_run_with_its_reason_and_progress_is_logged(caplo
         granflow.solvers.TransientOptions.FIPY_MAX_SECONDS
 
 
+def test_a_term_without_a_fipy_form_is_refused_by_name():
+    """A term written for NumPy alone: the FiPy engine says which, and does not drop it silently."""
+    from granflow.solvers.transient import Term
+
+    class NumpyOnly(Term):
+        balance = "energy"
+        name = "numpy-only sink"
+
+        def numpy(self, a):
+            a.add_source("energy", -1e-9 * a.T)
+
+    assert NumpyOnly().has_numpy and not NumpyOnly().has_fipy
+    res = solve_transient(Planar(h=10.0, V=1.0), engine="fipy", terms=[NumpyOnly()], **SMALL)
+    assert not res.success and "numpy-only sink" in res.message and "no FiPy form" in res.message
+    assert solve_transient(Planar(h=10.0, V=1.0), terms=[NumpyOnly()], **SMALL).success
+
+
 def test_physical_mode_is_refused_by_the_fipy_engine():
     with pytest.raises(ValueError, match="engine = 'fipy'"):
         solve_transient(Planar(), engine="fipy", mode="physical")

@@ -15,7 +15,10 @@ validation/results/transient_benchmark.json; a table is printed.
    Criteria: delta within max(1e-3 delta, 0.01), S within 1e-3 relative, u within
    1e-3 V in the fast flow and 1e-2 relative in the bed down to u/V = 1e-6; the
    FiPy engine also against the NumPy engine on the same mesh: delta within
-   1e-3 max(delta, 1), S within 1e-4 relative.
+   1e-6 max(delta, 1), S within 1e-6 relative (the two solve the same discrete
+   equations to the same tolerance). Each case records both engines' steps,
+   the FiPy engine's sweeps and segregated (fall-back) steps, and the time
+   ratios FiPy / NumPy and FiPy / BVP of the same run.
 2. Grid convergence: five or more resolutions (fine spacing, bed growth and
    largest bed cell refined together), errors against a tight BVP, fitted
    orders; both engines at each resolution.
@@ -28,6 +31,9 @@ validation/results/transient_benchmark.json; a table is printed.
    fast cells, and what the skips save (coloured Jacobian against a
    column-by-column one; Jacobian reuse between steps; warm start).
 5. Physical mode from rest against pseudo mode.
+6. Where the FiPy engine's time goes: one solve of the paper's planar case
+   from rest with its parts timed (the terms' refresh, the switch's
+   derivatives, the build of the matrix, FiPy's LU solve, the residual).
 
 Timings are single-threaded when run as below (OPENBLAS_NUM_THREADS=1);
 the load average of the machine is recorded before and after.
@@ -173,8 +179,8 @@ def run_sweep(quick):
         e = errors(res, ref) if res.success and ref.success else {}
         ef = errors(fp, ref) if fp.success and ref.success else {}
         same = bool(fp.success and res.success and fp.info["n_cells"] == res.info["n_cells"]
-                    and abs(fp.delta - res.delta) <= 1e-3 * max(res.delta, 1.0)
-                    and abs(fp.S / res.S - 1.0) <= 1e-4)
+                    and abs(fp.delta - res.delta) <= 1e-6 * max(res.delta, 1.0)
+                    and abs(fp.S / res.S - 1.0) <= 1e-6)
         rows.append(dict(set=label, scene=sc.kind, h=sc.h, V=sc.V, g=getattr(sc, "g", 0.0),
                          delta_bvp=ref.delta, S_bvp=ref.S, delta=res.delta, S=res.S,
                          success=bool(res.success), steps=res.info.get("steps"),
@@ -184,6 +190,8 @@ def run_sweep(quick):
                          delta_tol=max(1e-3 * ref.delta, 0.01), passed=_passed(res, ref, e),
                          fipy=dict(success=bool(fp.success), delta=fp.delta, S=fp.S, seconds=t_fp,
                                    steps=fp.info.get("steps"), sweeps=fp.info.get("sweeps"),
+                                   segregated_steps=fp.info.get("segregated_steps"),
+                                   over_numpy=t_fp / t_fv, over_bvp=t_fp / t_bvp if t_bvp else None,
                                    errors=ef, passed=_passed(fp, ref, ef), same_as_numpy=same,
                                    delta_diff=abs(fp.delta - res.delta),
                                    S_rel_diff=abs(fp.S / res.S - 1.0), message=fp.message)))
@@ -289,7 +297,7 @@ def run_speed(repeat):
         out.append(dict(scene=sc.kind, V=sc.V, from_rest_s=best["numpy"],
                         steps_from_rest=cold.info["steps"],
                         fipy_from_rest_s=best["fipy"], fipy_steps=fp.info["steps"],
-                        fipy_sweeps=fp.info["sweeps"],
+                        fipy_sweeps=fp.info["sweeps"], fipy_segregated_steps=fp.info["segregated_steps"],
                         fipy_ms_per_sweep=1e3 * best["fipy"] / max(fp.info["sweeps"], 1),
                         fipy_over_numpy=best["fipy"] / best["numpy"],
                         fipy_over_bvp=best["fipy"] / best["bvp"],
@@ -340,6 +348,8 @@ def run_skips():
     def fipy_residual():
         f.set_state(x)
         return f.evaluation()
+    _, t_fipy_newton = timed(fipy_residual, repeat=20)      # the refresh with the Newton part
+    f.linearise = False                                     # the terms' values and the residual
     _, t_fipy = timed(fipy_residual, repeat=20)
     Jc = coloured_jacobian.jacobian(m, x).toarray()
     jac_diff = float(np.max(np.abs(Jc - Jd)) / np.max(np.abs(Jd)))
@@ -365,6 +375,7 @@ def run_skips():
                 residual_fast_cells_only_ms=t_skip * 1e3, fast_cell_fraction=frac_fast, n_cells=m.n,
                 jacobian_coloured_ms=t_col * 1e3, jacobian_column_by_column_ms=t_dense * 1e3,
                 jacobian_max_relative_difference=jac_diff, fipy_assembly_residual_ms=t_fipy * 1e3,
+                fipy_assembly_refresh_with_derivatives_ms=t_fipy_newton * 1e3,
                 annular_gravity="p(y), r(y) and ln T_switch(y) are computed once per model, so "
                                 "neither scene evaluates pressure or gravity terms inside a step")
 
@@ -381,6 +392,64 @@ def run_physical():
     return out
 
 
+def run_profile(repeat=3):
+    """The FiPy engine's time by part: one solve of the planar case from rest, its parts timed.
+
+    Each part is wrapped in a timer (no profiler overhead on the rest): the
+    terms' refresh (momentum, energy and pressure terms), the energy
+    balance's derivatives through the switch (:mod:`.fipy_interface`, part
+    of the refresh), the assembly of the system's entries, the matrix, FiPy's
+    LU solve and the residual. The best of ``repeat`` solves.
+    """
+    import fipy.solvers
+
+    from granflow.solvers.transient import fipy_shim, fipy_system, fipy_terms
+    sc = Planar(h=70, V=2.0, g=0.05)
+    solver_cls = type(fipy_terms.linear_solver())
+    parts = {"refresh (all terms, derivatives included)": (fipy_terms.FipyAssembly, "refresh"),
+             "of which the switch's derivatives": (fipy_terms, "add_interface_derivatives"),
+             "entries of the system (build)": (fipy_system.System, "build"),
+             "matrix of the solver suite": (fipy_system.System, "_matrix"),
+             "FiPy's LU solve (_solve_)": (solver_cls, "_solve_"),
+             "residual from the face fluxes": (fipy_shim.Terms, "residual")}
+    originals = {k: getattr(owner, name) for k, (owner, name) in parts.items()}
+    spent = dict.fromkeys(parts, 0.0)
+
+    def timed(key, fn):
+        def wrapper(*args, **kw):
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kw)
+            finally:
+                spent[key] += time.perf_counter() - t0
+        return wrapper
+
+    best = None
+    solve_transient(sc, engine="fipy")               # imports and caches warmed
+    for _ in range(repeat):
+        for key in spent:
+            spent[key] = 0.0
+        for key, (owner, name) in parts.items():
+            setattr(owner, name, timed(key, originals[key]))
+        try:
+            res, total = timed_call(partial(solve_transient, sc, engine="fipy"))
+        finally:
+            for key, (owner, name) in parts.items():
+                setattr(owner, name, originals[key])
+        if best is None or total < best[0]:
+            best = (total, dict(spent), res.info["steps"], res.info["sweeps"])
+    total, spent, steps, sweeps = best
+    rows = {k: dict(seconds=v, share=v / total) for k, v in spent.items()}
+    return dict(scene="planar", V=2.0, total_s=total, steps=steps, sweeps=sweeps,
+                ms_per_step=1e3 * total / steps, parts=rows, suite=str(fipy.solvers.solver_suite))
+
+
+def timed_call(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer sweep cases and repeats")
@@ -395,6 +464,7 @@ def main(argv=None):
     out["speed"] = run_speed(1 if args.quick else 3)
     out["skips"] = run_skips()
     out["physical"] = run_physical()
+    out["fipy_profile"] = run_profile(1 if args.quick else 3)
     out["total_seconds"] = time.perf_counter() - t0
     out["environment"]["load_average_after"] = os.getloadavg()
     os.makedirs(os.path.dirname(RESULTS), exist_ok=True)
@@ -409,7 +479,7 @@ def report(out):
     print("Accuracy sweep (default resolution, from rest): NumPy engine | FiPy engine")
     print(f"{'set':17s} {'h':>5s} {'V':>6s} {'g':>5s} {'delta_bvp':>9s} {'d_err':>8s} {'S_err':>8s} "
           f"{'u_fast':>8s} {'u_bed':>8s} {'t_fv':>6s} {'t_bvp':>6s} ok | {'d_err':>8s} {'S_err':>8s} "
-          f"{'dS_np':>8s} {'t_fipy':>6s} {'sweeps':>6s} ok")
+          f"{'dS_np':>8s} {'t_fipy':>6s} {'sweeps':>6s} {'seg':>4s} {'/np':>5s} ok")
     for r in out["sweep"]:
         e = r["errors"] or {}
         f = r["fipy"]
@@ -419,6 +489,7 @@ def report(out):
               f"{e.get('u_bed', math.nan):8.1e} {r['t_transient']:6.2f} {r['t_bvp']:6.2f} "
               f"{'yes' if r['passed'] else 'NO'} | {ef.get('delta', math.nan):8.1e} "
               f"{ef.get('S', math.nan):8.1e} {f['S_rel_diff']:8.1e} {f['seconds']:6.2f} {f['sweeps']:6d} "
+              f"{f.get('segregated_steps') or 0:4d} {f.get('over_numpy', math.nan):5.2f} "
               f"{'yes' if f['passed'] and f['same_as_numpy'] else 'NO'}")
     print("\nGrid convergence against a tight BVP")
     for c in out["convergence"]:
@@ -458,7 +529,8 @@ def report(out):
           f"{k['jacobian_coloured_ms']:.1f} ms vs column by column "
           f"{k['jacobian_column_by_column_ms']:.0f} ms "
           f"(max rel. difference {k['jacobian_max_relative_difference']:.1e}); the same residual by the FiPy "
-          f"assembly {k['fipy_assembly_residual_ms']:.1f} ms")
+          f"assembly {k['fipy_assembly_residual_ms']:.1f} ms, with the derivatives of a coupled sweep "
+          f"{k.get('fipy_assembly_refresh_with_derivatives_ms', math.nan):.1f} ms")
     print(f"Jacobian reuse: from rest {k['jacobian_lagged_s']:.3f}s ({k['jacobian_lagged_steps']} steps, "
           f"{k['jacobian_lagged_residual_calls']} residuals) vs fresh every step "
           f"{k['jacobian_every_step_s']:.3f}s ({k['jacobian_every_step_steps']} steps, "
@@ -468,6 +540,12 @@ def report(out):
               f"({s['physical_steps']} time-accurate steps to t = {s['physical_time']:.1f}, then "
               f"{s['steps'] - s['physical_steps']} continuation steps); |delta - delta_pseudo| = "
               f"{s['delta_diff']:.1e}, |S/S_pseudo - 1| = {s['S_diff']:.1e}")
+    prof = out.get("fipy_profile")
+    if prof:
+        print(f"\nFiPy engine, {prof['scene']} V={prof['V']:g} from rest: {prof['total_s']:.3f}s, "
+              f"{prof['steps']} steps, {prof['sweeps']} sweeps, {prof['ms_per_step']:.1f} ms per step")
+        for k, v in prof["parts"].items():
+            print(f"  {k:45s} {v['seconds']:7.3f}s {100 * v['share']:5.1f}%")
     n_ok = sum(r["passed"] for r in out["sweep"])
     n_fp = sum(r["fipy"]["passed"] and r["fipy"]["same_as_numpy"] for r in out["sweep"])
     env = out.get("environment", {})

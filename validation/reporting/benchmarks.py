@@ -18,24 +18,31 @@ def _sweep_table(page: Page, sweep: list[dict]) -> None:
     def fipy_cols(r):
         f = r.get("fipy")
         if not f:
-            return ["", "", "", "", ""]
+            return ["", "", "", "", "", "", "", ""]
         e = f.get("errors") or {}
         return [fmt(e.get("delta"), 2), fmt(e.get("S"), 2), fmt(f.get("seconds"), 3),
-                fmt(f.get("sweeps")), fmt(bool(f.get("passed")) and bool(f.get("same_as_numpy")))]
+                fmt(f.get("steps")), fmt(f.get("sweeps")), fmt(f.get("segregated_steps")),
+                fmt(f.get("over_numpy"), 2),
+                fmt(bool(f.get("passed")) and bool(f.get("same_as_numpy")))]
 
     rows = [[r.get("set"), r.get("scene"), fmt(r.get("h")), fmt(r.get("V")), fmt(r.get("g")),
              fmt(r.get("delta_bvp")), fmt(r.get("delta")),
              fmt(abs(r["delta"] - r["delta_bvp"]) if r.get("success") else None, 2),
              fmt(abs(r["S"] - r["S_bvp"]) / r["S_bvp"] if r.get("success") else None, 2),
-             fmt(r.get("t_transient"), 3), fmt(r.get("t_bvp"), 3), fmt(r.get("passed"))]
+             fmt(r.get("t_transient"), 3), fmt(r.get("steps")), fmt(r.get("t_bvp"), 3),
+             fmt(r.get("passed"))]
             + fipy_cols(r) for r in sweep]
+    strict = any("segregated_steps" in (r.get("fipy") or {}) for r in sweep)
     page.add("Accuracy against the BVP at the default resolution, from rest, both engines "
              "(tolerance on delta: max(1e-3 delta, 0.01); on S: 1e-3 relative; the FiPy engine "
              "passes when it also agrees with the NumPy engine on the same mesh: delta within "
-             "1e-3 max(delta, 1), S within 1e-4 relative):\n")
+             + ("1e-6 max(delta, 1), S within 1e-6 relative" if strict else
+                "1e-3 max(delta, 1), S within 1e-4 relative")
+             + "; FiPy / NumPy is the ratio of the two engines' times in this run):\n")
     page.table(["set", "scene", "h", "V", "g", "delta BVP", "delta transient", "|d delta|",
-                "|dS|/S", "NumPy engine [s]", "BVP [s]", "passed", "FiPy |d delta|", "FiPy |dS|/S",
-                "FiPy engine [s]", "FiPy sweeps", "FiPy passed"], rows)
+                "|dS|/S", "NumPy engine [s]", "NumPy steps", "BVP [s]", "passed", "FiPy |d delta|",
+                "FiPy |dS|/S", "FiPy engine [s]", "FiPy steps", "FiPy sweeps", "FiPy segregated steps",
+                "FiPy / NumPy", "FiPy passed"], rows)
     n_fipy = sum(bool((r.get("fipy") or {}).get("passed"))
                  and bool((r.get("fipy") or {}).get("same_as_numpy")) for r in sweep)
     page.add(f"{sum(bool(r.get('passed')) for r in sweep)} of {len(sweep)} cases pass with the NumPy "
@@ -108,6 +115,17 @@ def _speed_table(page: Page, speed: list[dict]) -> None:
                [[k] + [fmt(r.get(k), 3) for r in speed] for k in keys])
 
 
+def _profile_table(page: Page, prof: dict) -> None:
+    """Where the FiPy engine's time goes (bench_transient.run_profile)."""
+    page.add(f"Where the FiPy engine's time goes: the {prof.get('scene')} case (V = "
+             f"{fmt(prof.get('V'))}) from rest, {fmt(prof.get('total_s'), 3)} s for "
+             f"{fmt(prof.get('steps'))} steps ({fmt(prof.get('ms_per_step'), 3)} ms per step; each "
+             "part timed on its own, the residual also inside the switch's derivatives):\n")
+    page.table(["part", "seconds", "share"],
+               [[k, fmt(v.get("seconds"), 3), fmt(100 * v.get("share", 0.0), 3) + " %"]
+                for k, v in (prof.get("parts") or {}).items()])
+
+
 def transient_benchmark(page: Page, p: Path) -> bool:
     """The transient benchmark (validation/bench_transient.py)."""
     try:
@@ -135,6 +153,9 @@ def transient_benchmark(page: Page, p: Path) -> bool:
         speed = data.get("speed") or []
         if speed:
             _speed_table(page, speed)
+        prof = data.get("fipy_profile")
+        if prof:
+            _profile_table(page, prof)
         skips = data.get("skips") or {}
         if skips:
             page.add("What the skips save:\n")

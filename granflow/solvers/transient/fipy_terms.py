@@ -52,12 +52,17 @@ BALANCES = ("momentum", "energy", "pressure")
 
 
 def refuse_scene(model) -> None:
-    """Raise a ValueError for a model whose unknowns the FiPy assembly does not know."""
+    """Raise a ValueError for a model the FiPy assembly cannot carry: unknowns it does not know,
+    or a term without a FiPy form (each named)."""
     expected = 3 if model.centrifugal else 2
     if model.nv != expected:
         raise ValueError(f"engine='fipy' does not carry the unknowns of the scene "
                          f"{type(model.scene).__name__} ({model.nv} per cell); solve with "
                          "engine='numpy'")
+    missing = [t.name for t in model.momentum + model.energy if not t.has_fipy]
+    if missing:
+        raise ValueError(f"the term(s) {missing} have no FiPy form: engine='fipy' does not carry "
+                         "them; solve with engine='numpy'")
 
 
 def solver_suite() -> str:
@@ -333,7 +338,7 @@ class FipyAssembly:
         for t in self.momentum:
             t.refresh(self)
         self.switch = locate_switch(self, self.x_phi, float(self.phi_face[-1]), self.F, self.wall)
-        if self.interface_derivatives:
+        if self.interface_derivatives and self.linearise:
             add_interface_derivatives(self)
         self._fast = None
         for t in self.energy:

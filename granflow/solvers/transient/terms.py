@@ -96,8 +96,19 @@ class Term:
         """
         return None
 
+    @property
+    def has_fipy(self) -> bool:
+        """Whether the term has a FiPy form (the FiPy engine refuses a term without one)."""
+        return type(self).fipy is not Term.fipy
+
     def refresh(self, f) -> None:
-        """Recompute the FiPy coefficients from the current FiPy variables (default: none)."""
+        """Recompute the FiPy coefficients from the current FiPy variables (default: none).
+
+        A term may also state the derivatives its FiPy form does not carry
+        (:meth:`~.fipy_terms.FipyAssembly.add_flux_derivatives`,
+        :meth:`~.fipy_terms.FipyAssembly.add_source_derivatives`); without
+        them it is lagged by a sweep.
+        """
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
