@@ -63,9 +63,10 @@ def test_fipy_engine_reports_engine_and_sweeps(both):
     Annular(h=8.0, V=1.2, options=ModelOptions(pressure="centrifugal", shear_rate="curvilinear")),
     Annular(h=8.0, V=1.2, options=ModelOptions(bed_energy="kinetic")),
     Annular(h=8.0, V=1.2, options=ModelOptions(correlation_prefactor="2J")),
+    Annular(h=8.0, V=1.2, material=Annular().material.replace(g0="torquato")),
     Planar(h=5.0, V=5.0),
     Annular(h=3.0, V=2.5),
-], ids=["curvilinear", "centrifugal", "curvilinear+centrifugal", "kinetic", "2J",
+], ids=["curvilinear", "centrifugal", "curvilinear+centrifugal", "kinetic", "2J", "torquato g0",
         "thin gap planar", "thin gap annular"])
 def test_fipy_engine_carries_every_variant_and_the_thin_gap(scene):
     """From rest, the FiPy engine's steady state is the NumPy engine's (the same discrete equations)."""

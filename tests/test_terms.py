@@ -143,6 +143,8 @@ VARIANTS = {
     "kinetic bed": Annular(h=8.0, V=1.2, options=ModelOptions(bed_energy="kinetic")),
     "kinetic bed, gravity": Planar(h=15.0, V=1.5, g=0.1, options=ModelOptions(bed_energy="kinetic")),
     "2J": Annular(h=8.0, V=1.2, options=ModelOptions(correlation_prefactor="2J")),
+    "Carnahan-Starling g0": Planar(h=15.0, V=1.5, g=0.1,
+                                   material=Planar().material.replace(g0="carnahan-starling")),
     "thin gap, planar": Planar(h=5.0, V=5.0),
     "thin gap, annular": Annular(h=3.0, V=2.5),
 }
