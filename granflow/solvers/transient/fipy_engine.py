@@ -70,7 +70,7 @@ PROGRESS_SECONDS = 5.0
 INTERFACE_BELOW = 0.1
 
 
-def _relative(model, f, ev):
+def _relative(model, ev):
     """Each cell's residual over the magnitude of its terms (the NumPy engine's unit)."""
     scale = model.residual_scale(None, ev)
     return ev.residual / scale, scale
@@ -151,7 +151,7 @@ class _Run:
                 ev = self.f.evaluation(full=True)
             except (ArithmeticError, ValueError):       # a state the closures cannot take
                 return None, None, None
-            rel, scale = _relative(self.model, self.f, ev)
+            rel, scale = _relative(self.model, ev)
         if not np.all(np.isfinite(rel)):
             return None, None, None
         return ev, rel, scale
@@ -172,9 +172,9 @@ class _Run:
         rounds = self.sweeps
         with np.errstate(all="ignore"):
             for r in range(rounds):
-                if r > 0:
-                    f.refresh()
                 try:
+                    if r > 0:
+                        f.refresh()
                     if segregated:
                         for k in range(len(f.variables)):
                             if k > 0:
