@@ -123,6 +123,23 @@ def test_both_assemblies_agree_on_an_annular_state(annular):
     _agrees(mismatch(model, _perturbed(model, x, seed=5)))
 
 
+@pytest.mark.parametrize("name", ["curvilinear+centrifugal", "thin gap, annular"])
+def test_the_fipy_values_do_not_depend_on_the_derivatives(name):
+    """The terms' values alone (no Newton part, as the switch's derivatives evaluate them)."""
+    model, x = _case(name)
+    y = _perturbed(model, x, seed=31, du=0.01, dphi=0.01)
+    full = FipyAssembly(model)
+    full.set_state(y)
+    a = full.evaluation()
+    bare = FipyAssembly(model)
+    bare.linearise = False
+    bare.set_state(y)
+    b = bare.evaluation()
+    scale = model.residual_scale(y, model.evaluate(y, full=True))
+    assert np.max(np.abs(a.residual - b.residual) / scale) <= AGREE      # the Newton part is zero there
+    assert a.S == b.S and np.array_equal(a.Q, b.Q) and np.array_equal(a.F, b.F)
+
+
 def test_both_assemblies_agree_with_a_fast_pocket_in_the_bed(planar):
     """An up and a down crossing below the main interface: the series face from both sides."""
     model, x = planar

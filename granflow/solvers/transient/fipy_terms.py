@@ -248,7 +248,7 @@ class FipyAssembly:
     def partials(self, fn, args, steps):
         """:func:`.fipy_linear.partials`, or the value and zero derivatives when not linearising."""
         if not self.linearise:
-            return fn(*args), [0.0] * len(args)
+            return fn(*args), [np.zeros_like(np.asarray(a, dtype=float)) for a in args]
         return partials(fn, args, steps)
 
     def add_flux_derivatives(self, balance: str, var: str, J: FaceJacobian, sign: float = 1.0,
