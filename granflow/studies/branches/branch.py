@@ -39,10 +39,18 @@ Each point can be reported as it is found (``callback=``) and written to a
 file (``out=``) from which a rerun with the same arguments resumes
 (:mod:`granflow.studies.branches.journal`).
 
+With a verdict at every point, the points where the leading rate crosses
+zero (Hopf points and real crossings) are located between neighbouring
+points of opposite sign (:mod:`granflow.studies.branches.crossings`), and
+:meth:`Branch.stability_ranges` cuts each branch at folds and crossings.
+
 The result objects are in :mod:`granflow.studies.branches.results`, the continuation
 engine (correctors, tracer) in :mod:`granflow.studies.branches.continuation`, the
-refinement of turns in :mod:`granflow.studies.branches.turns`, what happens to each
-point found in :mod:`granflow.studies.branches.recorder`; this module assembles them.
+refinement of turns in :mod:`granflow.studies.branches.turns`, the rows (turns and
+the states at the ends of the range among the traced points) in
+:mod:`granflow.studies.branches.rows`, what happens to each point found in
+:mod:`granflow.studies.branches.recorder`, :func:`states_at` in
+:mod:`granflow.studies.branches.states`; this module assembles them.
 """
 
 from __future__ import annotations
@@ -53,15 +61,13 @@ import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
 from ...physics.material import check_range
 from ...scenes.base import Scene
 from ...scenes.boundaries import DRIVES
-from ...solvers.bvp.bed_profiles import onset_velocity
-from ...solvers.bvp.solve import solve_bvp
 from ...solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS
 from ..stability.verdicts import METHODS as STABILITY_METHODS
 from ..stability.verdicts import point_stability
@@ -78,13 +84,18 @@ from .continuation import (
     seeds_at,
     trace_curve,
 )
+from .crossings import CROSSING_TOL, locate_crossings
+from .journal import FORMAT
 from .recorder import Recorder, open_journal, signature
-from .results import Branch, Fold, Onset
-from .turns import Turn, refine_turn, turning_indices
+from .results import Branch, Crossing, Fold, Onset
+from .rows import assemble_rows, range_ends, turns_of
+from .states import states_at
+from .tables import csv_columns
 
 log = logging.getLogger(__name__)
 
-__all__ = ["branch", "states_at", "point_stability", "Branch", "Fold", "Onset", "PARAMETERS"]
+__all__ = ["branch", "states_at", "point_stability", "Branch", "Fold", "Crossing", "Onset",
+           "PARAMETERS"]
 
 
 _CONNECTED_TOL = 1e-3      # the two ends of the onset meet within this, in p and in S
@@ -102,16 +113,6 @@ class _Settings:
     probe: int
     fold_tol: float
     trace: TraceOptions
-
-
-class _Row(NamedTuple):
-    p: float
-    V: float
-    delta: float
-    S: float
-    branch: int
-    segment: int
-    state: Any
 
 
 def _settings(scene, p_min, p_max, parameter, *, delta_min, delta_max, step, max_step,
@@ -228,52 +229,11 @@ def _connected(onset: Onset) -> bool:
                 and abs(onset.gap) <= _CONNECTED_TOL and abs(onset.S_jump) <= _CONNECTED_TOL)
 
 
-def _turns(tr: Tracer, curves, cfg: _Settings) -> list[Turn]:
-    """Folds of p and extrema of delta and S of every curve, refined, inside the range."""
-    turns: list[Turn] = []
-    for cid, pts in enumerate(curves, start=1):
-        if len(pts) < 3:
-            continue
-        coords = {"fold": [q.p for q in pts], "delta": [q.delta for q in pts],
-                  "S": [q.S for q in pts]}
-        for kind, x in coords.items():
-            for i in turning_indices(np.array(x)):
-                t = refine_turn(tr, pts, i, kind, cfg.fold_tol)
-                if t is not None:
-                    t.fold.branch = cid
-                    turns.append(t)
-    turns = [t for t in turns if cfg.p_min <= t.fold.value <= cfg.p_max]
-    turns.sort(key=lambda t: (t.fold.branch, t.fold.delta))
-    return turns
-
-
-def _rows(zero, curves, turns: list[Turn], cfg: _Settings) -> list[_Row]:
-    """Every point of the result, clipped to the range, with the refined turns among them."""
-    rows = [_Row(q.p, q.V, 0.0, q.S, 0, 0, q.state) for q in zero]
-    for cid, pts in enumerate(curves, start=1):
-        rows_c = [_Row(q.p, q.V, q.delta, q.S, cid, 0, q.state) for q in pts]
-        # the refined turning points become points too, between their neighbours: on the
-        # side of pts[i] (the traced extreme) where the refined coordinate lies
-        mine = [t for t in turns if t.fold.branch == cid]
-        for t in sorted(mine, key=lambda t: t.where[0], reverse=True):
-            i, xa, xb, x = t.where
-            at = i if (x - xb) * (xa - xb) > 0 else i + 1
-            f = t.fold
-            rows_c.insert(at, _Row(f.value, f.V, f.delta, f.S, cid, 0, t.point.state))
-        # segments: monotone pieces in p, counted along the curve (a fold point ends its piece)
-        pv = np.array([r.p for r in rows_c])
-        seg = np.zeros(len(rows_c), dtype=int)
-        for i in (turning_indices(pv) if len(rows_c) >= 3 else []):
-            seg[i + 1:] += 1
-        rows += [r._replace(segment=int(sg)) for r, sg in zip(rows_c, seg)
-                 if cfg.p_min <= r.p <= cfg.p_max]
-    return rows
-
-
 def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
            delta_min: float = 1e-3, delta_max: float | None = None, step: float = 0.02,
            max_step: float = 0.25, max_angle: float = 0.35, max_points: int = 2000,
-           zero_points: int = 11, fold_tol: float = 1e-4, margin: float | None = None,
+           zero_points: int = 11, fold_tol: float = 1e-4, crossing_tol: float = CROSSING_TOL,
+           margin: float | None = None,
            probe: int = 3, keep_states: bool = False, stability: bool | str = False,
            check_resolution: bool = False, drive: str = "velocity",
            stability_options: dict | None = None, bvp_options: dict | None = None,
@@ -307,6 +267,10 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
         Points of the delta = 0 branch over the range.
     fold_tol : float
         Tolerance on the parameter value of each fold (default 1e-4).
+    crossing_tol : float
+        With ``stability``: tolerance on the parameter value of each point
+        where the leading rate crosses zero (``Branch.hopf_points``), in units
+        of the parameter's scale (1 for V, 0.1 for g, 10 for h); default 1e-7.
     margin : float, optional
         How far beyond the range the trace continues before it stops
         (default 10 % of the range, and never below p_min / 2), so that folds
@@ -322,9 +286,10 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
     stability : bool or {"sharp", "fv"}
         Give each point a linear-stability verdict (:func:`point_stability`);
         fills ``stable`` and ``growth_rate``, and ``info["stability"]`` with
-        each verdict. ``True`` or ``"sharp"``: the sharp-interface reference
-        (converged to about 1e-6, a verdict at folds too); ``"fv"``: the
-        finite-volume model of the transient solver. Default False.
+        each verdict, and locates where the leading rate crosses zero
+        (``hopf_points``). ``True`` or ``"sharp"``: the sharp-interface
+        reference (converged to about 1e-6, a verdict at folds too); ``"fv"``:
+        the finite-volume model of the transient solver. Default False.
     check_resolution : bool
         With ``stability``: repeat each verdict at twice the resolution and
         record whether the rates agree within 10 % (``resolution_converged``).
@@ -355,7 +320,9 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
     -------
     Branch
         Points within [p_min, p_max]: branch 0 (delta = 0) and branch 1 (fast
-        flow), folds and extrema of delta refined with the BVP, and the onset.
+        flow), folds and extrema of delta refined with the BVP, and the onset;
+        with ``stability`` the verdicts and the crossings of zero by the
+        leading rate (Hopf points and real crossings, ``hopf_points``).
         ``status`` is 0 when the branch was followed to the ends of the range
         (or to delta -> 0 / delta_max), 1 when a step or point budget ran out
         first, 2 when no fast-flow state could be found to start from.
@@ -368,18 +335,20 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
     if callback is not None and not callable(callback):
         raise ValueError(f"callback must be callable, got {type(callback).__name__}")
     stability, sopts = _stability_settings(stability, stability_options)
+    crossing_tol = check_range("crossing_tol", crossing_tol, 0.0, 1.0)
     bvp = dict(bvp_options or {})
     journal = None
     if out is not None:
-        sig = signature(scene, cfg, parameter=parameter, stability=stability or False,
-                         check_resolution=bool(check_resolution), drive=drive, bvp_options=bvp,
-                         **({"stability_options": sopts} if sopts else {}))
-        columns = ([parameter] if parameter != "V" else []) + \
-            ["V", "delta", "S", "branch", "segment", "stable", "growth_rate"]
-        journal = open_journal(out, sig, columns, hold=bool(stability))
+        sig = signature(scene, cfg, format=FORMAT, parameter=parameter,
+                        stability=stability or False, check_resolution=bool(check_resolution),
+                        drive=drive, bvp_options=bvp, crossing_tol=crossing_tol,
+                        **({"stability_options": sopts} if sopts else {}))
+        journal = open_journal(out, sig, csv_columns(parameter), hold=bool(stability),
+                               scene_defaults=_default_description(scene))
     try:
         res = _trace(scene, parameter, cfg, bvp, journal, stability=stability,
                      check_resolution=check_resolution, drive=drive, stability_options=sopts,
+                     crossing_tol=crossing_tol,
                      callback=callback, keep_states=keep_states, t0=t0)
     except BaseException:
         if journal is not None:
@@ -391,6 +360,14 @@ def branch(scene: Scene, p_min: float, p_max: float, *, parameter: str = "V",
     log.info("branch %s: %d points, %d folds, %d BVP solves, %.2f s", parameter, len(res),
              len(res.fold_points), res.info["solves"], res.seconds)
     return res
+
+
+def _default_description(scene: Scene) -> dict:
+    """``describe()`` of the scene kind with its defaults (empty if it has no defaults)."""
+    try:
+        return type(scene)().describe()
+    except (TypeError, ValueError):
+        return {}
 
 
 def _stability_settings(stability, options) -> tuple[str | None, dict]:
@@ -413,7 +390,7 @@ def _stability_settings(stability, options) -> tuple[str | None, dict]:
 
 
 def _trace(scene, parameter, cfg, bvp, journal, *, stability, check_resolution, drive,
-           stability_options, callback, keep_states, t0) -> Branch:
+           stability_options, crossing_tol, callback, keep_states, t0) -> Branch:
     """The steps of :func:`branch`: delta = 0 branch, fast curves, turns, rows, verdicts."""
     tr = Tracer(scene, parameter, bvp, journal)
     rec = Recorder(tr, cfg, stability=stability, check_resolution=check_resolution,
@@ -425,58 +402,34 @@ def _trace(scene, parameter, cfg, bvp, journal, *, stability, check_resolution, 
     curves, reasons = (_curves_in_V if parameter == "V" else _curves_in_p)(tr, cfg, onset, rec)
     status, message, reasons = _outcome(curves, zero, reasons)
     onset.connected = _connected(onset)
-    turns = _turns(tr, curves, cfg)
+    turns = turns_of(tr, curves, cfg)
     for t in turns:
-        rec.found(t.point, t.fold.branch, t.fold.kind)
-    rows = _rows(zero, curves, turns, cfg)
+        rec.found(t.point, t.fold.branch, t.fold.kind, turn=t)
+    ends = range_ends(tr, curves, cfg)
+    for cid, _, pt in ends:
+        rec.found(pt, cid, "end")
+    rows = assemble_rows(zero, curves, turns, cfg, ends)
     info: dict[str, Any] = {"stop": reasons}
     arr = np.array([r[:6] for r in rows], dtype=float).reshape(-1, 6)
     if keep_states:
         info["states"] = [r.state for r in rows]
-    info["solves"] = tr.solves
     stable = growth = None
+    crossings = []
+    res = Branch(scene=scene, parameter=parameter, value=arr[:, 0], V=arr[:, 1], delta=arr[:, 2],
+                 S=arr[:, 3], branch=arr[:, 4].astype(int), piece=arr[:, 5].astype(int),
+                 folds=[t.fold for t in turns], onset=onset, kinds=[r.kind for r in rows],
+                 status=status, message=message, info=info)
     if stability:
         stable, growth = rec.arrays(rows, info)
         info["stability_method"] = stability
+        crossings = locate_crossings(tr, rec, rows, res.segment_labels(), info["stability"],
+                                     tol=crossing_tol)
+        info["stability_seconds"] = rec.seconds
+    info["solves"] = tr.solves
     if journal is not None:
         journal.commit()
-    return Branch(scene=scene, parameter=parameter, value=arr[:, 0], V=arr[:, 1], delta=arr[:, 2],
-                  S=arr[:, 3], branch=arr[:, 4].astype(int), segment=arr[:, 5].astype(int),
-                  folds=[t.fold for t in turns], onset=onset, stable=stable, growth_rate=growth,
-                  status=status, message=message, seconds=time.perf_counter() - t0, info=info)
-
-
-def states_at(scene: Scene, *, delta_min: float = 1e-3, max_step: float = 0.25,
-              bvp_options: dict | None = None) -> list:
-    """Every steady state of ``scene`` at its wall velocity ``scene.V``.
-
-    The state without fast flow (when V <= onset_velocity) and each fast-flow
-    state, found as the crossings of V(delta) = V along the fast branch traced
-    in delta from ``delta_min`` (so states on both sides of a fold are found).
-
-    Returns
-    -------
-    list of SteadyState
-        Sorted by delta (the delta = 0 state first); empty if none converged.
-        Each state's ``info["segment"]`` says where it lies: "bed" (delta = 0),
-        "lower" (between the onset and the fold of V(delta), where delta
-        decreases as V grows) or "upper".
-    """
-    if not isinstance(scene, Scene):
-        raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
-    check_range("delta_min", delta_min, 0.0, 1.0)
-    check_range("max_step", max_step, 0.0, 10.0)
-    bvp = dict(bvp_options or {})
-    out = []
-    if scene.V <= onset_velocity(scene):
-        r0 = solve_bvp(scene, **bvp)
-        if r0.success:
-            r0.info["segment"] = "bed"
-            out.append(r0)
-    # a tracer whose parameter (h) is held at its value: seeds at V = scene.V
-    tr = Tracer(scene, "h", bvp)
-    opt = TraceOptions(delta_min=delta_min, delta_max=math.inf, step=min(0.02, max_step),
-                       max_step=max_step, max_angle=0.35, max_points=2000,
-                       inner=(0.0, math.inf))
-    out += [q.state for q in seeds_at(tr, scene.h, opt)]
-    return sorted(out, key=lambda r: r.delta)
+    res.stable, res.growth_rate, res.hopf_points = (
+        stable if stable is not None else res.stable,
+        growth if growth is not None else res.growth_rate, crossings)
+    res.seconds = time.perf_counter() - t0
+    return res
