@@ -12,8 +12,8 @@
   then gives s = p tan(theta) on every face, exactly as the continuous
   balances do (s' = -nu sin(theta), p' = -nu cos(theta)).
 
-The FiPy engine does not carry them: :meth:`fipy` refuses by name (and
-:func:`granflow.solve_transient` refuses ``engine="fipy"`` for such a scene).
+They have no FiPy form, so the FiPy engine refuses them by name
+(:func:`granflow.solve_transient` refuses ``engine="fipy"`` for such a scene first).
 """
 
 from __future__ import annotations
@@ -23,15 +23,7 @@ import math
 from .assembly import WallState
 from .terms import Term
 
-__all__ = ["FreeSurfaceStress", "FreeSurfaceFlux", "SlopeWeight", "FreeSurfaceRefusal"]
-
-
-class FreeSurfaceRefusal(ValueError):
-    """The FiPy engine does not carry the terms of a free surface."""
-
-    def __init__(self, name: str):
-        super().__init__(f"the term {name!r} of a free surface has no FiPy form: engine='fipy' "
-                         "does not solve the inclined scene; solve it with engine='numpy'")
+__all__ = ["FreeSurfaceStress", "FreeSurfaceFlux", "SlopeWeight"]
 
 
 class FreeSurfaceStress(Term):
@@ -60,9 +52,6 @@ class FreeSurfaceStress(Term):
         a.wall = WallState(phi_h, T_h, 0.0, u_h, du_h, 0.0, 0.0, m.top.volume_fraction, 0.0)
         a.F[-1] = m.top.shear_stress
 
-    def fipy(self, f):
-        raise FreeSurfaceRefusal(self.name)
-
 
 class FreeSurfaceFlux(Term):
     """The free surface at y = h: no energy flux through the top face, Q(h) = 0."""
@@ -72,9 +61,6 @@ class FreeSurfaceFlux(Term):
     def numpy(self, a) -> None:
         a.wall.Q_B = 0.0
         a.Q[-1] = a.m.top.energy_flux()
-
-    def fipy(self, f):
-        raise FreeSurfaceRefusal(self.name)
 
 
 class SlopeWeight(Term):
@@ -95,6 +81,3 @@ class SlopeWeight(Term):
     def numpy(self, a) -> None:
         m = a.m
         a.add_source("momentum", self.slope * (m.p_f[:-1] - m.p_f[1:]) / m.dx)
-
-    def fipy(self, f):
-        raise FreeSurfaceRefusal(self.name)

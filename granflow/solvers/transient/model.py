@@ -250,6 +250,8 @@ class TransientModel:
         # unknown per cell, with the algebraic rows dp/dy = g from the reference (:meth:`set_pressure`)
         self.free_surface = has_free_surface(sc)
         self.solved_pressure = not sc.pressure_is_known
+        # the annular cell's centrifugal pressure: the solved pressure that the FiPy engine carries
+        self.centrifugal = self.solved_pressure and not self.free_surface
         self.nv = 3 if self.solved_pressure else 2
         if self.solved_pressure:
             y_ref, self.p_ref = sc.pressure_reference

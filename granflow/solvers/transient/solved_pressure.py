@@ -32,28 +32,30 @@ def set_pressure(model, p_cells, u=None, T=None) -> None:
 
     From the cell pressures: the reference value on the face at the reference
     height (the fixed wall y = 0 -- or the mesh's bottom in a deep bed, at rest
-    below -- or the free surface y = h); the other faces from the normal
-    balance itself when the state's u and T are given -- each face is reached
-    from the centre below with the mean of g over the half segment (g at the
-    centre and g interpolated to the face), exact for a quadratic p, as under
-    a free surface, where p ~ (H - y)^2 -- the end opposite the reference
-    with g of its cell; without u and T (a starting state) linearly. The
-    gradients at the centres are kept for the rows (:func:`pressure_residual`).
-    Then the switch temperature (nu = nu_E, Eq. 2) at the local pressure, so
-    that the wall's and the interface's pressure follow the state (T = 0
-    without a bed: every cell is fast).
+    below -- or the free surface y = h). The other faces: linearly between the
+    centres and extrapolated linearly at the far end; under a free surface,
+    where p ~ (H - y)^2 and linear interpolation misses the faces of the top
+    cells by O(1), from the normal balance itself when the state's u and T
+    are given -- each face reached from the centre below with the mean of g
+    over the half segment (g at the centre and g interpolated to the face),
+    exact for a quadratic p -- and the base with g of its cell. The gradients
+    at the centres are kept for the rows (:func:`pressure_residual`). Then
+    the switch temperature (nu = nu_E, Eq. 2) at the local pressure, so that
+    the wall's and the interface's pressure follow the state (T = 0 without a
+    bed: every cell is fast).
     """
     p = np.asarray(p_cells, dtype=float)
     yc, yf = model.yc, model.yf
     pf = np.empty(model.n + 1)
-    if T is None:
-        model.g_c = None
+    g = model.g_c = None
+    if T is not None:
+        nu, _ = closures.nu_from_pressure(p, T, model.mat)
+        g = model.g_c = np.asarray(model.scene.solved_pressure_gradient(nu, u, yc), dtype=float)
+    if g is None or not model.p_top_reference:
         pf[1:-1] = p[:-1] + model.w_face * (p[1:] - p[:-1])
         lo = p[0] - (yc[0] - yf[0]) * (p[1] - p[0]) / model.dyc[0]
         hi = p[-1] + (model.h - yc[-1]) * (p[-1] - p[-2]) / model.dyc[-1]
     else:
-        nu, _ = closures.nu_from_pressure(p, T, model.mat)
-        g = model.g_c = np.asarray(model.scene.solved_pressure_gradient(nu, u, yc), dtype=float)
         g_f = g[:-1] + model.w_face * (g[1:] - g[:-1])
         pf[1:-1] = p[:-1] + model.half_hi[:-1] * 0.5 * (g[:-1] + g_f)
         lo, hi = p[0] - model.half_lo[0] * g[0], p[-1] + model.half_hi[-1] * g[-1]
