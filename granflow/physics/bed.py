@@ -149,9 +149,10 @@ def planar_bed_shape(y, delta, h, g, lam):
 def annular_bed_shape(y, delta, h, lam):
     """Bracket of Eq. (28): u = C S T_E^1/2 * shape(y) in the annular bed.
 
-    With r = 2h - y and the printed Ei terms rewritten through H:
-    shape = h^2 [ e^{-(h-delta-y)/(2 lambda)} H(r/(2 lambda))/r
-                  - e^{-(h-delta)/(2 lambda)} H(h/lambda)/(2h) ].
+    With r = 2h - y and the printed Ei terms rewritten through H::
+
+        shape = h^2 [ e^{-(h-delta-y)/(2 lambda)} H(r/(2 lambda))/r
+                      - e^{-(h-delta)/(2 lambda)} H(h/lambda)/(2h) ].
     """
     y = np.asarray(y, dtype=float)
     r = 2.0 * h - y

@@ -4,7 +4,7 @@ The bed below the interface is the scene's :attr:`~granflow.scenes.base.Scene.be
 (:mod:`granflow.scenes.beds`). Where it is known in advance (the printed bed,
 the curvilinear and kinetic ones) the state without fast flow follows from
 the wall conditions by a root in S; the centrifugal bed is solved as a BVP
-with the wall conditions (:mod:`.bvp_bed`).
+with the wall conditions (:mod:`~granflow.solvers.bvp.bed`).
 """
 
 from __future__ import annotations
@@ -110,7 +110,7 @@ def no_fast_flow_state(scene: Scene, y):
     The slip (11) with the bed velocity (19)/(29) at delta = 0 gives
     T_h^1/2 = V / (S (C bed_shape(h) + c_slip)); the wall energy flux (12)
     must then equal the flux drawn by the bed (13)/(25), which fixes S.
-    (The centrifugal bed: a BVP with the same conditions, :mod:`.bvp_bed`.)
+    (The centrifugal bed: a BVP with the same conditions, :mod:`~granflow.solvers.bvp.bed`.)
 
     Returns
     -------

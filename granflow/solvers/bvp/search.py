@@ -1,7 +1,7 @@
 """Searches in delta behind the BVP, used when a direct solve from a guess fails.
 
 :func:`run` wraps :func:`scipy.integrate.solve_bvp` (with the parameters as
-logarithms, see :mod:`.bvp_problem`) so that a failure of the equations (a
+logarithms, see :mod:`.problem`) so that a failure of the equations (a
 trial outside their domain) is a failed solve, never an exception.
 :func:`continue_in_delta` steps a prescribed-delta solution toward another
 delta; :func:`secant_in_delta` brings V(delta) to the scene's V by a bounded
@@ -35,7 +35,7 @@ SEARCH_NODES = 3000
 def run(fun, bc, x, Y, q, tol, max_nodes):
     """solve_bvp with q as its parameters (None: none); a failure of the equations is status 2.
 
-    Non-finite right-hand sides are bounded (:class:`.bvp_bed.Finite`).
+    Non-finite right-hand sides are bounded (:class:`.bed.Finite`).
     """
     try:
         with np.errstate(all="ignore"):

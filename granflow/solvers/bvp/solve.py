@@ -3,7 +3,7 @@
 The fast layer y in [h - delta, h] is mapped onto x in [0, 1] (y = h - delta(1 - x))
 and solved with :func:`scipy.integrate.solve_bvp` for z = ln T, u, Q (and p
 with the centrifugal pressure) and the parameters (delta, S), with the five
-conditions of sections 2.1/3.1 (:mod:`.bvp_problem`):
+conditions of sections 2.1/3.1 (:mod:`.problem`):
 
     x = 0:  T = T_E (nu = nu_E),  Q = Q_E (13)/(25),  u = u_E (19)/(29);
     x = 1:  u = V - u_B (11),     Q = -Q_B (12).
@@ -35,8 +35,8 @@ without bed may already have nu < nu_E everywhere): the option
 state exists (as it follows one branch of the states with a bed).
 
 Cold start: the full problem is tried from crude straight-line guesses
-(:mod:`.bvp_guess`) first; only when every one fails, a guess by shooting from
-the interface and a secant search in delta (:mod:`.bvp_search`). With the
+(:mod:`.guess`) first; only when every one fails, a guess by shooting from
+the interface and a secant search in delta (:mod:`.search`). With the
 centrifugal pressure the state under the uniform pressure is solved first and
 extended.
 """

@@ -44,7 +44,7 @@ class EnergyFlux(Term):
 
     A = k T with k of Eq. (5) on a face between two fast nodes, kappa_b T on
     a face between two bed nodes (kappa_b of the bed region of the upper
-    cell, the uniform conductivity that draws (13)/(25), see :mod:`.model`),
+    cell, the uniform conductivity that draws (13)/(25), see :mod:`~granflow.solvers.transient.model`),
     and on the face inside a segment that the interface crosses the series
     combination of its bed part and its fast part. T at a face is exp of phi
     interpolated linearly (exact for exponential profiles), boosted for a

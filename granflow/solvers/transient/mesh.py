@@ -6,7 +6,7 @@ interface where nu crosses nu_E, and coarsens geometrically (ratio
 ``growth``, spacing capped at ``dx_max``) down to the fixed wall y = 0, or to
 :data:`BED_DEPTH` decay lengths below the fine zone in a deep gap.
 Deep in the bed ln T is linear in y, and the discrete bed operator is exact
-for that profile (see :mod:`.model`), so coarse bed cells cost no accuracy.
+for that profile (see :mod:`~granflow.solvers.transient.model`), so coarse bed cells cost no accuracy.
 
 granflow leaves FiPy's configuration to FiPy: it sets nothing in the
 environment, so FiPy picks its solver suite as it documents (a user's
