@@ -1,4 +1,5 @@
 """Add a term to the energy balance the FiPy way: side walls that dissipate fluctuation energy.
+============================================================================================
 
 The planar shear cell of the paper, but between two side walls a width W
 apart, as in an annular shear cell of finite width or a channel. In the fast

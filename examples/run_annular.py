@@ -1,4 +1,5 @@
 """Annular shearing: the four cases of the paper's Fig. 9 with granflow's transient solver.
+========================================================================================
 
 Grains between two coaxial bumpy cylinders (annular parameter set of section
 3.3), sheared by the inner cylinder at tangential velocity V. For each case the

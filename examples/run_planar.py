@@ -1,4 +1,5 @@
 """Planar shearing under gravity: the three cases of the paper's Fig. 2.
+=====================================================================
 
 Grains between two bumpy plates (planar parameter set of section 2.3), the
 upper plate moving at V, gravity g, gap h = 70. For each case the steady state

@@ -1,4 +1,5 @@
 """The slider experiments of Siavoshi et al. (the paper's Fig. 7): scaled bed profiles.
+====================================================================================
 
 A slider pulled at V = 0.0015 over a layer of glass spheres under g = 0.24
 (dimensionless), for layer thicknesses h = 4, 7, 10. No fast flow is expected,

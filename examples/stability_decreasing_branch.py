@@ -1,4 +1,5 @@
 """Stability of the branch on which delta decreases as V grows: both scenes, both drivings, both methods.
+======================================================================================================
 
 For the paper's planar (h = 70, g = 0.05) and annular (h = 50) sets it
 
