@@ -21,7 +21,8 @@ from .solvers import METHODS, BVPOptions, SteadyState, TransientOptions, solve, 
 from .solvers.bvp.bed_profiles import onset_velocity
 from .studies import Branch, branch, point_stability, state_stability, states_at, sweep
 
-__version__ = "0.1.0"
+#: The version of granflow; pyproject.toml reads it from here (its one source).
+__version__ = "0.2.0"
 
 _LAZY = {"solve_transient": ("granflow.solvers.transient", "solve_transient"),
          "TransientModel": ("granflow.solvers.transient", "TransientModel")}

@@ -35,9 +35,23 @@ def _run(*argv, **kw):
                           stdin=subprocess.DEVNULL, timeout=120, cwd=ROOT, **kw)
 
 
-def test_version_matches_pyproject(pyproject):
-    assert granflow.__version__ == pyproject["project"]["version"]
+def test_the_version_has_one_source(pyproject):
+    """pyproject.toml states no version of its own: setuptools reads granflow.__version__."""
+    assert "version" not in pyproject["project"]
+    assert "version" in pyproject["project"]["dynamic"]
+    assert pyproject["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "granflow.__version__"}
     assert re.fullmatch(r"\d+\.\d+\.\d+([.-]?\w+)?", granflow.__version__)
+
+
+def test_the_version_setuptools_reads_is_granflows(pyproject):
+    from setuptools.config.expand import read_attr
+    assert read_attr("granflow.__version__", root_dir=ROOT) == granflow.__version__
+
+
+def test_the_changelog_has_a_section_for_this_version():
+    text = (ROOT / "CHANGELOG.md").read_text(encoding="utf-8")
+    versions = re.findall(r"^## \[(\d+\.\d+\.\d+[^\]]*)\]", text, flags=re.M)
+    assert versions and versions[0] == granflow.__version__, versions
 
 
 def test_installed_metadata_matches_when_installed(pyproject):
@@ -45,7 +59,7 @@ def test_installed_metadata_matches_when_installed(pyproject):
         dist = metadata.distribution("granflow")
     except metadata.PackageNotFoundError:
         pytest.skip("granflow is not installed (running from the source tree)")
-    assert dist.version == pyproject["project"]["version"]
+    assert dist.version == granflow.__version__
     scripts = {ep.name: ep.value for ep in dist.entry_points if ep.group == "console_scripts"}
     assert scripts.get("granflow") == "granflow.cli:main"
 
@@ -56,7 +70,8 @@ def test_pyproject_declares_what_the_issue_asks(pyproject):
     names = {re.split(r"[<>=!~\[ ;]", d, maxsplit=1)[0].lower() for d in project["dependencies"]}
     assert {"fipy", "numpy", "scipy", "matplotlib"} <= names
     # nothing pinned tightly: no == and no upper bounds
-    for dep in project["dependencies"] + project["optional-dependencies"]["test"]:
+    extras = project["optional-dependencies"]
+    for dep in project["dependencies"] + extras["test"] + extras["docs"]:
         assert "==" not in dep and "<" not in dep, dep
     test_names = {re.split(r"[<>=!~\[ ;]", d, maxsplit=1)[0].lower()
                   for d in project["optional-dependencies"]["test"]}
@@ -89,6 +104,9 @@ def test_console_script_when_installed():
     res = _run(script, "--help")
     assert res.returncode == 0, res.stderr
     assert "solve" in res.stdout
+    res = _run(script, "--version")
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == f"granflow {granflow.__version__}"
 
 
 def test_every_subpackage_has_an_init():
