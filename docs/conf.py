@@ -101,7 +101,8 @@ sphinx_gallery_conf = {
     "remove_config_comments": True,
     "show_memory": False,
     "min_reported_time": 1,
-    "reset_modules": ("matplotlib",),
+    "reset_modules": ("matplotlib", "granflow_pages.example_file"),
+    "reset_modules_order": "both",
     "abort_on_example_error": True,
 }
 

@@ -35,6 +35,22 @@ def _add_stored_figure(app, docname, source):
     source[0] = text[:at] + block + text[at:]
 
 
+def example_file(gallery_conf, fname, when):
+    """Give the example being run its ``__file__``, as ``python examples/NAME.py`` does.
+
+    sphinx-gallery runs an example's code in a module namespace without ``__file__``, and the
+    examples place their output beside themselves (``Path(__file__).parent / "output"``).
+    The name is set in ``builtins`` for the run, where a module-level lookup finds it, and
+    removed afterwards. (``sphinx_gallery_conf["reset_modules"]``, called before and after
+    each example.)
+    """
+    import builtins
+    if when == "before" and fname is not None:
+        builtins.__file__ = str(fname)
+    elif hasattr(builtins, "__file__"):
+        del builtins.__file__
+
+
 def setup(app):
     app.connect("source-read", _add_stored_figure)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
