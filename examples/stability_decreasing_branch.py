@@ -33,6 +33,8 @@ prints the verdict, writes ``validation/results/stability_study.json`` (read by
 the validation report) and saves ``examples/output/stability_decreasing_branch.png``.
 """
 
+# The documentation's gallery shows the figure of the last full run (this study is not run there).
+# sphinx_gallery_thumbnail_path = '../validation/figures/stability_decreasing_branch.png'
 import json
 import sys
 import time
