@@ -1,13 +1,14 @@
 """The API reference, generated from the code at every build.
 
 Every module of granflow gets a page ``api/generated/<module>.rst``: its
-docstring, a table of its ``__all__`` and the full documentation of the
-names it defines itself (those of its ``__all__`` and the constants with a
-``#:`` comment). Each object is documented once, in the module that defines
-it; a package's page lists the names it exports (``granflow.__all__`` and
-each subpackage's ``__all__``) with links to where they are documented, and
-its submodules. A name another engineer adds to an ``__all__`` therefore
-gets its entry without any edit here.
+docstring, a table of its ``__all__`` and the full documentation of the names
+it defines itself (those of its ``__all__``, or without one its classes and
+functions not starting with ``_``, and the constants with a ``#:`` comment).
+Each object is documented once, in the module that defines it; a package's
+page lists the names it exports (``granflow.__all__`` and each subpackage's
+``__all__``) with links to where they are documented, and its submodules. A
+name another engineer adds to an ``__all__`` therefore gets its entry without
+any edit here.
 
 Cross-references may name an object by any path it can be imported from
 (``granflow.Planar``, ``granflow.scenes.Planar``), or relative to the module
@@ -69,7 +70,12 @@ def _defined_names(module: types.ModuleType) -> set[str]:
 def _own_members(modname: str, module: types.ModuleType) -> list[str]:
     """Names to document on the module's page: its own definitions that are public."""
     defined = _defined_names(module)
-    public = list(getattr(module, "__all__", []))
+    if hasattr(module, "__all__"):
+        public = list(module.__all__)
+    else:   # a module without __all__: its classes and functions without a leading underscore
+        public = sorted(n for n in defined if not n.startswith("_")
+                        and (inspect.isclass(getattr(module, n, None))
+                             or inspect.isfunction(getattr(module, n, None))))
     try:
         commented = [name for (cls, name) in ModuleAnalyzer.for_module(modname).find_attr_docs()
                      if cls == ""]
