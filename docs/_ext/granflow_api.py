@@ -306,10 +306,12 @@ def missing_reference(app, env, node, contnode):
     else:
         if modname:
             homes.append(_member_of_module_classes(modname, target.lstrip(".")))
-    if "." in target.lstrip("."):
-        # Class.member written without its module: the one documented object of that name
+    if not homes or homes == [None]:
+        # a name written without its module (``Class.member``, or a name of another module
+        # quoted in a summary table): the one documented object of that name, if only one
         suffix = "." + target.lstrip(".")
-        found = [name for name in domain.objects if name.endswith(suffix)]
+        found = [name for name in domain.objects
+                 if name.endswith(suffix) and name.startswith(PACKAGE + ".")]
         if len(found) == 1:
             homes.append(found[0])
     for home in homes:
