@@ -379,7 +379,7 @@ class FipyAssembly:
         """The steady balances as FiPy's own sums of terms (for ``justResidualVector``).
 
         The ``ImplicitSourceTerm`` parts in one variable are one term with
-        the sum of their coefficients, as :class:`~.fipy_shim.System` takes them.
+        the sum of their coefficients, as :class:`~.fipy_system.System` takes them.
         """
         if self._equations is None:
             import functools
