@@ -1,4 +1,5 @@
 """Stability of the branch on which delta decreases as V grows: both scenes, both drivings, both methods.
+======================================================================================================
 
 For the paper's planar (h = 70, g = 0.05) and annular (h = 50) sets it
 
@@ -32,6 +33,8 @@ prints the verdict, writes ``validation/results/stability_study.json`` (read by
 the validation report) and saves ``examples/output/stability_decreasing_branch.png``.
 """
 
+# The documentation's gallery shows the figure of the last full run (this study is not run there).
+# sphinx_gallery_thumbnail_path = '../validation/figures/stability_decreasing_branch.png'
 import json
 import sys
 import time
