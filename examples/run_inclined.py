@@ -1,4 +1,5 @@
 """Steady flow down a bumpy incline: profiles at three angles and the flow rule.
+=============================================================================
 
 A layer of depth H of the planar material (section 2.3) flows down a bumpy
 plane inclined at theta (degrees) to a free surface. Units: lengths in d,
