@@ -118,12 +118,28 @@ def test_dense_and_sparse_agree_with_singular_mass():
     assert sparse.success, sparse.message
     for res in (dense, sparse):
         assert np.allclose(np.sort_complex(res.eigenvalues), np.sort_complex(exact), rtol=1e-8)
-    # a non-diagonal mass goes to the QZ algorithm and gives the same eigenvalues
+    # a non-diagonal mass (the dilatant frame's) has its zero rows eliminated the same way,
+    # the full mass of the dynamic unknowns inverted, and gives the same eigenvalues
     Mfull = sp.diags(m).toarray()
     Mfull[0, 1] = 1e-300            # not diagonal in form, the same pencil in value
-    qz = rightmost_eigenvalues(J.toarray(), Mfull, k=4, method="dense")
-    assert qz.method == "dense-qz"
-    assert np.allclose(np.sort_complex(qz.eigenvalues), np.sort_complex(exact), rtol=1e-6)
+    full = rightmost_eigenvalues(J.toarray(), Mfull, k=4, method="dense")
+    assert full.method == "dense-schur"
+    assert np.allclose(np.sort_complex(full.eigenvalues), np.sort_complex(exact), rtol=1e-8)
+    # with a mass that couples a dynamic row to an algebraic unknown as well
+    alg = np.flatnonzero(m == 0)
+    dyn = np.flatnonzero(m > 0)
+    Mc = sp.diags(m).toarray()
+    Mc[dyn[0], alg[0]] = 0.3 * m[dyn[0]]
+    Jd = J.toarray()
+    X = np.linalg.solve(Jd[np.ix_(alg, alg)], Jd[np.ix_(alg, dyn)])
+    A = np.linalg.solve(Mc[np.ix_(dyn, dyn)] - Mc[np.ix_(dyn, alg)] @ X,
+                        Jd[np.ix_(dyn, dyn)] - Jd[np.ix_(dyn, alg)] @ X)
+    coupled = rightmost_eigenvalues(Jd, Mc, k=4, method="dense")
+    assert coupled.method == "dense-schur"
+    assert np.allclose(np.sort_complex(coupled.eigenvalues),
+                       np.sort_complex(_rightmost(np.linalg.eigvals(A), 4)), rtol=1e-8)
+    v = coupled.eigenvectors[:, 0]
+    assert np.max(np.abs(Jd @ v - coupled.eigenvalues[0] * (Mc @ v))) < 1e-8 * np.max(np.abs(Jd))
 
 
 def test_stable_model_is_reported_stable_with_its_rate():

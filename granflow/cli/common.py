@@ -72,6 +72,15 @@ OPTION_FLAGS = (
      "the bed of (15)-(17) and (13)/(25), or the kinetic bed with (5) and (6), L of (16)"),
     ("--correlation-prefactor", "correlation_prefactor",
      "prefactor of Eq. (7): [4J/(15(1-eps^2))]^1/2 as printed, or with 2J"),
+    ("--frame", "frame",
+     "time-dependent frame of the physical-time runs and the stability verdicts (never a "
+     "steady state): nu slaved to (p, T) without normal velocity, or mass-conserving with the "
+     "normal velocity, its advection and the compression work, the fixed wall following the "
+     "mass"),
+    ("--bed-response", "bed_response",
+     "the bed conductivity of (13)/(25) in time: re-evaluated from the interface state at every "
+     "instant, or held at its value in the state being perturbed (no effect on the kinetic bed, "
+     "whose conductivity is local)"),
 )
 
 

@@ -161,6 +161,26 @@ class ModelOptions:
         The prefactor of Eq. (7): [4J/(15(1-eps^2))]^1/2 as printed, or
         [2J/(15(1-eps^2))]^1/2, with which (7) reduces to its bracket in simple
         shearing (what (16) calls L there).
+    frame : {"isochoric", "dilatant"}
+        The time-dependent frame (the paper writes steady equations only; a
+        frame changes time derivatives only, never a steady state).
+        ``"isochoric"``: nu slaved to (p, T) by Eq. (2), no normal velocity
+        (granflow's frame since its first stability results). ``"dilatant"``:
+        mass-conserving, with the normal velocity w of the grains from
+        nu_t + r^-1 (r nu w)_y = 0 (zero at the moving wall), its advection in
+        the momentum and energy balances and the compression work
+        -p r^-1 (r w)_y; the moving wall holds its position under the fixed
+        load (p = 1 there) and the fixed wall follows the conserved mass.
+        Used by the physical-time mode of the transient method and by both
+        stability methods (:mod:`granflow.physics.dilatancy`).
+    bed_response : {"instantaneous", "frozen"}
+        How the paper's bed conductivity kappa_b = -Q_E lambda / T_E (from the
+        interface flux (13)/(25)) responds in time. ``"instantaneous"``: it is
+        re-evaluated from the interface state at every instant.
+        ``"frozen"``: it is held at its value in the state being perturbed
+        (the steady state analysed, or the initial state of a physical-time
+        run). With ``bed_energy="kinetic"`` the bed's conductivity (5) is
+        local and this option has no effect (the scene's ``describe()`` says so).
     """
 
     correlation_length: str = "printed"
@@ -170,6 +190,8 @@ class ModelOptions:
     pressure: str = "uniform"
     bed_energy: str = "paper"
     correlation_prefactor: str = "4J"
+    frame: str = "isochoric"
+    bed_response: str = "instantaneous"
 
     _ALLOWED = {
         "correlation_length": ("printed", "floor"),
@@ -179,7 +201,11 @@ class ModelOptions:
         "pressure": ("uniform", "centrifugal"),
         "bed_energy": ("paper", "kinetic"),
         "correlation_prefactor": ("4J", "2J"),
+        "frame": ("isochoric", "dilatant"),
+        "bed_response": ("instantaneous", "frozen"),
     }
+    #: The options that change only the time-dependent model (never a steady state).
+    TIME_DEPENDENT = ("frame", "bed_response")
 
     def __post_init__(self) -> None:
         for name, allowed in self._ALLOWED.items():
@@ -197,6 +223,17 @@ class ModelOptions:
                         f"option {name} = {value!r} applies to bed_energy = 'paper' only: the "
                         "kinetic bed draws -k T' with the conductivity (5), continuous at nu_E "
                         f"and without an interface L; leave {name} at {self._ALLOWED[name][0]!r}")
+        if self.frame == "dilatant" and self.pressure == "centrifugal":
+            raise ValueError(
+                "option frame = 'dilatant' needs a pressure known in advance at each height "
+                "below the moving wall; with pressure = 'centrifugal' the pressure is part of the "
+                "solution and would move with the grains (not implemented): use "
+                "pressure = 'uniform' or frame = 'isochoric'")
+
+    @property
+    def bed_is_local(self) -> bool:
+        """Whether the bed's conductivity is local (the kinetic bed): then ``bed_response`` has no effect."""
+        return self.bed_energy == "kinetic"
 
 
 @dataclass(frozen=True)

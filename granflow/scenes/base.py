@@ -271,12 +271,18 @@ class Scene(ABC):
         return new
 
     def describe(self) -> dict:
-        """Control parameters as a plain dict (used in JSON and CSV headers)."""
+        """Control parameters as a plain dict (used in JSON and CSV headers).
+
+        Every model option is listed; with the kinetic bed (whose conductivity
+        is local) ``bed_response`` reads "no effect (kinetic bed: local)".
+        """
         d = dict(scene=self.kind, **{k: v for k, v in self._args().items()
                                       if k not in ("material", "options")})
         m = self.material
         d.update({f.name: getattr(m, f.name) for f in fields(m) if f.compare})
         d.update({f.name: getattr(self.options, f.name) for f in fields(self.options)})
+        if self.options.bed_is_local:
+            d["bed_response"] = "no effect (kinetic bed: local)"
         return d
 
     def __repr__(self) -> str:

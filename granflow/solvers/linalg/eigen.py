@@ -6,7 +6,9 @@ conditions); they give infinite eigenvalues, which carry no dynamics.
 Dense (up to ``dense_limit`` unknowns): with a diagonal M the algebraic
 unknowns are eliminated (Schur complement) and LAPACK's ``geev`` solves the
 standard problem that is left, balancing it first (which matters for the
-graded, stiff matrices of diffusion operators); any other M goes to QZ
+graded, stiff matrices of diffusion operators); a full M whose algebraic
+rows are zero (the dilatant frame's) is treated the same way, the dense mass
+of the dynamic unknowns inverted; any other M goes to QZ
 (``scipy.linalg.eig(J, M)``). BLAS threads are limited meanwhile (with
 threadpoolctl when installed): on two cores the default threading made a
 276-unknown solve about a hundred times slower.
@@ -186,8 +188,13 @@ def _dense(J, m, Mfull, k, vectors):
                     v[alg] = -X @ vd
             w, v = _order(w, v, k)
             return w, v, "dense-schur", {}
-        Mfull = np.diag(m)
+        Mfull, full = np.diag(m), False
+    else:
+        full = True
     Md = Mfull.toarray() if scipy.sparse.issparse(Mfull) else np.asarray(Mfull, dtype=float)
+    out = _dense_schur_full(J, Md, k, vectors) if full else None
+    if out is not None:
+        return out
     if vectors:
         w, v = scipy.linalg.eig(J, Md)
     else:
@@ -195,6 +202,47 @@ def _dense(J, m, Mfull, k, vectors):
     w = np.where(np.abs(w) > 1e12 * max(np.abs(J).max(), 1.0), np.inf, w)
     w, v = _order(w, v, k)
     return w, v, "dense-qz", {}
+
+
+def _dense_schur_full(J, Md, k, vectors):
+    """A full M whose zero rows are algebraic: eliminate those unknowns, then geev.
+
+    With x_a = -J_aa^-1 J_ad x_d (the rows without mass), J v = sigma M v is
+    (J_dd - J_da X) v_d = sigma (M_dd - M_da X) v_d, X = J_aa^-1 J_ad, a
+    standard problem once the (dense) mass of the dynamic unknowns is
+    inverted. None when a block is singular or M has no dynamic row (then QZ).
+    """
+    alg = ~np.any(Md != 0, axis=1)
+    dyn = ~alg
+    if not np.any(dyn):
+        return None
+    try:
+        if np.any(alg):
+            Jaa = J[np.ix_(alg, alg)]
+            lu = scipy.linalg.lu_factor(Jaa, check_finite=True)
+            if 1.0 / max(np.linalg.cond(Jaa, 1), 1.0) <= 1e-14:
+                return None
+            X = scipy.linalg.lu_solve(lu, J[np.ix_(alg, dyn)])
+        else:
+            X = np.zeros((0, int(dyn.sum())))
+        A_J = J[np.ix_(dyn, dyn)] - J[np.ix_(dyn, alg)] @ X
+        A_M = Md[np.ix_(dyn, dyn)] - Md[np.ix_(dyn, alg)] @ X
+        rows = 1.0 / np.maximum(np.max(np.abs(A_M), axis=1), 1e-300)   # masses span decades
+        A_M, A_J = A_M * rows[:, None], A_J * rows[:, None]
+        if 1.0 / max(np.linalg.cond(A_M, 1), 1.0) <= 1e-14:
+            return None
+        A = scipy.linalg.solve(A_M, A_J)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    if vectors:
+        w, vd = scipy.linalg.eig(A)
+        v = np.zeros((J.shape[0], w.size), dtype=complex)
+        v[dyn] = vd
+        v[alg] = -X @ vd
+    else:
+        w, v = scipy.linalg.eig(A, right=False), None
+    w, v = _order(w, v, k)
+    return w, v, "dense-schur", {}
 
 
 def rightmost_eigenvalues(J, M=None, k: int = 6, *, method: str = "auto",

@@ -17,7 +17,7 @@ import numpy as np
 
 from ...physics.material import check_range
 
-__all__ = ["chebyshev", "Domain", "Layout", "build_layout"]
+__all__ = ["chebyshev", "chebyshev_integral", "Domain", "Layout", "build_layout"]
 
 #: Depths of the bed layer boundaries below y_I, in decay lengths lambda.
 _BED_DEPTHS = (2.0, 6.0, 14.0, 30.0, 62.0, 126.0, 254.0, 510.0, 1022.0, 2046.0, 4094.0)
@@ -40,6 +40,23 @@ def chebyshev(N: int):
     D = np.outer(c, 1.0 / c) / (X + np.eye(N + 1))
     D -= np.diag(D.sum(axis=1))
     return 0.5 * (x + 1.0), 2.0 * D
+
+
+def chebyshev_integral(N: int) -> np.ndarray:
+    """C with (C f)_j = the integral of f from xi_j to 1, f interpolated at the nodes of :func:`chebyshev`.
+
+    The interpolant's Chebyshev coefficients are integrated exactly
+    (numpy.polynomial.chebyshev); row 0 holds the Clenshaw-Curtis weights on [0, 1].
+    """
+    from numpy.polynomial import chebyshev as C
+
+    x = -np.cos(np.pi * np.arange(N + 1) / N)
+    V = C.chebvander(x, N)
+    anti = np.empty((N + 1, N + 1))
+    for k in range(N + 1):
+        P = C.chebint(np.eye(N + 1)[k])
+        anti[:, k] = C.chebval(1.0, P) - C.chebval(x, P)
+    return 0.5 * np.linalg.solve(V.T, anti.T).T
 
 
 @dataclass

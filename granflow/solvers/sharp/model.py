@@ -12,8 +12,13 @@ quasi-static normal balance (2) (``closures.nu_from_pressure``):
   recomputed from the state at every instant: Q_E of Eq. (13)/(25) at the
   interface state (T_E = T_switch(y_I), L_E of Eq. (7) at nu_E, T_E and the
   interface shear rate s(y_I)/eta(p_E, T_E), or L of (16) with
-  ``interface_L="bed"``). With phi = ln T and kappa_b uniform the bed
+  ``interface_L="bed"``); with ``bed_response="frozen"`` it is held at its
+  value in the state linearised about (:attr:`SharpModel.frozen_kappa`).
+  With phi = ln T and kappa_b uniform the bed
   equation reads (3/2) nu phi_t = kappa_b (phi_yy + phi_y^2 - 1/lambda^2).
+
+These are the masses of the isochoric frame (the default); the dilatant
+frame's mass matrix and its extra unknown are added in :mod:`.frames`.
 
 Here the switch is a sharp interface y_I(t), an unknown of the problem, where
 T = T_switch(y_I) from both sides, and u, s and Q are continuous. The moving
@@ -104,6 +109,8 @@ class SharpModel:
         self.sc = sc
         self.n = layout.size
         self.iff = layout.first_fast
+        #: kappa_b held fixed (``bed_response="frozen"``, :func:`.frames.freeze_bed`); None: from the state
+        self.frozen_kappa: float | None = None
 
     # ------------------------------------------------------------------ residual
     def _interface(self, X):
@@ -175,6 +182,8 @@ class SharpModel:
             w = self._wall(fields[-1])
             T_E, p_E = w["T"], w["p"]
             L_E = w["L"] if opt.interface_L == "fast" else np.full_like(T_E, self.bed_L)
+        if self.frozen_kappa is not None:       # held at its value in the state perturbed
+            return np.full_like(T_E, self.frozen_kappa), T_E, L_E
         Q_E = boundary.bed_energy_flux(p_E, T_E, L_E, mat, opt)
         return -Q_E * self.lam / T_E, T_E, L_E
 

@@ -24,13 +24,14 @@ from ...physics import boundary
 from ...physics.material import check_range
 from ...scenes.boundaries import DRIVES, check_layout
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
+from .frames import FRAME_NOTE, dilatant_operators, freeze_bed
 from .grid import build_layout
 from .model import BOTTOM_CONDITIONS, SharpModel
 from .steady import initial_state, newton, wall_values
 
 log = logging.getLogger(__name__)
 
-__all__ = ["SharpStabilityResult", "sharp_stability", "linearise"]
+__all__ = ["SharpStabilityResult", "sharp_stability", "linearise", "frame_info"]
 
 
 @dataclass
@@ -117,7 +118,7 @@ class SharpStabilityResult:
                     verdict=self.verdict, stable=self.stable,
                     eigenvalues=[[float(z.real), float(z.imag)] for z in self.eigenvalues],
                     delta=num(self.delta), V=num(self.V), S=num(self.S), n=list(self.n),
-                    seconds=float(self.seconds))
+                    seconds=float(self.seconds), frame=self.info.get("frame"))
 
 
 def _q_scale(scene, delta) -> float:
@@ -130,11 +131,17 @@ def _q_scale(scene, delta) -> float:
 def linearise(state: SteadyState, n: int, drive: str = "velocity", bottom: str = "bed"):
     """The sharp model of ``state`` at Chebyshev degree ``n``, polished and linearised.
 
+    The scene's frame (``options.frame``, ``options.bed_response``) is that
+    of the linearisation (:mod:`.frames`); the steady state is the same in
+    every frame.
+
     Returns
     -------
     dict with model (the linearised :class:`SharpModel`), x (its steady
-    state), J (Eulerian Jacobian), M (mass diagonal), newton (report),
-    wall (V, S, delta... of the polished state), ok (bool), message.
+    state), J (Eulerian Jacobian), M (mass diagonal; in the dilatant frame J
+    and M are matrices with the fixed wall's position as one more, algebraic
+    unknown), newton (report), wall (V, S, delta... of the polished state),
+    ok (bool), message.
     """
     sc = state.scene
     lay = build_layout(sc.h, float(state.delta), sc.decay_length, n)
@@ -150,9 +157,14 @@ def linearise(state: SteadyState, n: int, drive: str = "velocity", bottom: str =
         x[-1] = lay.yI0
     model = SharpModel(sc, lay, drive=drive, free="y_I", V=wall["V"], S=wall["S"], bottom=bottom,
                        scales=scales)
+    opt = sc.options
+    if opt.bed_response == "frozen" and not opt.bed_is_local:
+        freeze_bed(model, x)
     with np.errstate(all="ignore"):
         J = model.eulerian_jacobian(x)
-    M = model.mass(x)
+        M = model.mass(x)
+        if opt.frame == "dilatant":
+            J, M = dilatant_operators(model, x, J)
     if not (np.all(np.isfinite(J)) and np.all(np.isfinite(M))):
         out.update(ok=False, message="the Jacobian or the mass is not finite at the steady state")
         return out
@@ -258,6 +270,8 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
     msg = (f"leading rate {g2:.8g} converged: n = {n} and {n2} differ by {err:.2g}" if converged else
            f"leading rate not converged: {g1:.8g} at n = {n} against {g2:.8g} at n = {n2}")
     vectors_out = runs[1].pop("vectors", None)
+    if vectors_out is not None:               # the state's unknowns (not the dilatant frame's b)
+        vectors_out = vectors_out[:runs[1]["unknowns"]]
     for r in runs:
         r["eigenvalues"] = [[float(z.real), float(z.imag)] for z in r["eigenvalues"]]
         r.pop("vectors", None)
@@ -269,9 +283,19 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
         eigenvalues=np.array([complex(*z) for z in runs[1]["eigenvalues"]]),
         eigenvectors=vectors_out if vectors else None,
         residual_norm=float(runs[1]["newton"]["residual"]), delta=w["delta"], V=w["V"], S=w["S"],
-        n=(n, n2), seconds=time.perf_counter() - t0, info=dict(runs=runs, bottom=bottom))
+        n=(n, n2), seconds=time.perf_counter() - t0,
+        info=dict(runs=runs, bottom=bottom, frame=frame_info(state.scene)))
     log.info("sharp stability (%s): rate %.6g +- %.2g, %s", drive, g2, err, verdict)
     return res
+
+
+def frame_info(scene) -> dict:
+    """The time-dependent frame of a result: frame, bed_response and how a neutral mode is treated."""
+    opt = scene.options
+    return dict(frame=opt.frame,
+                bed_response="no effect (kinetic bed: local)" if opt.bed_is_local
+                else opt.bed_response,
+                neutral_mode=FRAME_NOTE if opt.frame == "dilatant" else "none")
 
 
 def _failed(state, drive, ns, runs, t0, message):

@@ -129,7 +129,7 @@ def bottom_fast_part(geom, phi) -> tuple[float, float]:
     state, 0 while the bed covers the wall and 1 once the fast flow reaches
     it. Zero where the mesh stops in a deep bed above the wall.
     """
-    if geom.yf[0] > 0.0 or phi.size < 2:
+    if getattr(geom, "mesh_bottom", geom.yf[0]) > 0.0 or phi.size < 2:
         return 0.0, -math.inf
     D0 = float(phi[0] - geom.phisw_n[0])
     phi_w = float(phi[0] - (phi[1] - phi[0]) * geom.half_lo[0] / (geom.yc[1] - geom.yc[0]))
@@ -146,10 +146,17 @@ def bottom_interface(geom, bottom: float) -> float:
     return float(geom.yc[0] - bottom * geom.half_lo[0])
 
 
+def _frozen(geom):
+    """kappa_b held at its value in a reference state (``bed_response="frozen"``), or None."""
+    return getattr(geom, "frozen_kappa", None)
+
+
 def wall_conductivity(geom, wall) -> float:
     """Bed conductivity when the bed reaches the moving wall: (13)/(25) with the wall's state."""
     if geom.kinetic:                 # the kinetic bed has (5) itself: no uniform kappa
         return float(closures.kinetic_bed_conductivity(geom.p_h, wall.T_h, geom.mat))
+    if _frozen(geom) is not None:
+        return float(_frozen(geom))
     bed = geom.bed
     L_w = max(float(bed.correlation_length(wall.nu_h, wall.T_h, wall.du_h, L_fast=wall.L_h)), L_MIN)
     Q_w = float(bed.energy_flux(geom.p_h, wall.T_h, L_w))
@@ -160,7 +167,9 @@ def interface_conductivity(model, yE: float, F) -> tuple[float, float]:
     """Bed conductivity -Q_E lambda / T_E and the fast conductivity (5) at an interface y_E.
 
     The scene is asked at y_E itself (pressure, radius, switch temperature);
-    the stress there comes from the face momentum fluxes F = r^2 s.
+    the stress there comes from the face momentum fluxes F = r^2 s. A model
+    with ``frozen_kappa`` set (``bed_response="frozen"``, :func:`.frames.freeze_bed`)
+    returns that value as the bed conductivity.
     """
     sc, mat, bed = model.scene, model.mat, model.bed
     p_E = float(model.pressure_at(yE))
@@ -170,6 +179,8 @@ def interface_conductivity(model, yE: float, F) -> tuple[float, float]:
     k_fast = float(closures.conductivity(closures.nu2g0_from_pressure(p_E, T_E, mat), T_E, mat))
     if model.kinetic:                # the kinetic bed: (5) on both sides, no jump at nu_E
         return k_fast, k_fast
+    if _frozen(model) is not None:   # held at its value in the state perturbed
+        return float(_frozen(model)), k_fast
     du_E = s_E / float(closures.viscosity(p_E, T_E, mat))
     L_E = max(float(bed.correlation_length(model.nu_E, T_E, du_E)), L_MIN)
     Q_E = float(bed.energy_flux(p_E, T_E, L_E))

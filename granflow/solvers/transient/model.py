@@ -106,7 +106,7 @@ from ...physics import closures
 from ...scenes.base import Scene
 from ...scenes.boundaries import check_layout
 from ..options import BOTTOM_CONDITIONS, MODES, TransientOptions
-from . import centrifugal
+from . import centrifugal, frames
 from . import profiles as model_profiles
 from .assembly import NumpyAssembly
 from .discrete import one_sided_weights
@@ -289,6 +289,11 @@ class TransientModel:
                     self.grad_bottom = kind[2]
         self.numpy_ready = all(t.has_numpy for t in self.momentum + self.energy)
         self.counters = dict(residual_calls=0, fast_cells=0, cells=0)
+        # the time-dependent frame (:mod:`.frames`): kappa_b held, and the fixed wall's displacement
+        self.frozen_kappa = None
+        self.bottom_shift = 0.0
+        self.mesh_bottom = me.bottom
+        frames.check_frame(self)
 
     @property
     def size(self) -> int:
@@ -314,6 +319,14 @@ class TransientModel:
     def switch_temperature_at(self, y) -> float:
         """T at which nu = nu_E under the pressure at y."""
         return float(self.bed.temperature(self.pressure_at(y)))
+
+    def freeze_bed(self, state) -> float | None:
+        """Hold kappa_b at its value in ``state`` (``bed_response="frozen"``, :func:`.frames.freeze_bed`)."""
+        return frames.freeze_bed(self, state)
+
+    def set_bottom(self, b: float) -> None:
+        """Move the fixed wall by b (the dilatant frame, :func:`.frames.set_bottom`)."""
+        frames.set_bottom(self, b)
 
     def require_numpy(self) -> None:
         """Raise a ValueError if a term has no NumPy assembly (the FiPy engine carries it)."""
@@ -406,7 +419,11 @@ class TransientModel:
         return self.evaluate(state).residual
 
     def mass(self, state) -> np.ndarray:
-        """Diagonal of the physical mass matrix: rho nu for u, (3/2) rho nu T for phi = ln T."""
+        """Diagonal of the physical mass matrix: rho nu for u, (3/2) rho nu T for phi = ln T.
+
+        These are the masses of the isochoric frame; the dilatant frame's
+        are in :mod:`.frames` (:func:`.frames.linearised`, :class:`.frames.DilatantStepper`).
+        """
         u, phi = self.split(state)
         T = np.exp(phi)
         if self.centrifugal:

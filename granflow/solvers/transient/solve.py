@@ -68,6 +68,14 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         ``remesh`` (if the interface leaves the fine zone the mesh is
         rebuilt around it and the solve continues),
         and for the physical mode ``rtol``, ``physical_until`` and ``t_end``.
+        The physical mode steps in the scene's time-dependent frame
+        (``scene.options.frame``, ``bed_response``; :mod:`.frames`): with
+        ``bed_response="frozen"`` kappa_b is held at its value in ``initial``
+        (required then), in the dilatant frame the fixed wall moves with the
+        conserved mass (``info["physical_bottom"]``: its displacement when
+        the time stepping hands over). The continuation that follows solves
+        the steady equations, which are the same in every frame, at the
+        scene's gap.
 
     Notes
     -----
@@ -146,6 +154,13 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     if engine == "numpy":
         model.require_numpy()
     x0 = _initial_state(model, initial)
+    frozen = mode == "physical" and scene.options.bed_response == "frozen"
+    if frozen:                        # kappa_b held at its value in the state perturbed
+        if initial is None:
+            raise ValueError("bed_response = 'frozen' holds the bed conductivity at its value in the "
+                             "state being perturbed: give initial= (a steady state or a state "
+                             "vector) with mode = 'physical'")
+        model.freeze_bed(x0)
     x0 = _perturb(model, x0, perturbation)
     total_steps = sum(level["steps"] for level in sequence)
     total_sweeps = sum(level["sweeps"] for level in sequence)
@@ -172,6 +187,12 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
             total_steps += physical["steps"]
             x0 = states[-1]
             physical["times"] = times
+            # the steady state is the paper's in every frame: the continuation that follows
+            # solves the steady equations at the scene's gap, kappa_b from the state
+            physical["bottom"] = float(model.bottom_shift)
+            model.frozen_kappa = None
+            if model.bottom_shift != 0.0:
+                model.set_bottom(0.0)
             if physical["status"] == "failed":
                 log.info("physical stepping failed (%s); continuing with continuation steps",
                          physical["message"])
@@ -243,6 +264,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         info["physical_time"] = float(physical["t"])
         info["physical_steps"] = int(physical["steps"])
         info["physical_status"] = physical["status"]
+        info["physical_bottom"] = physical["bottom"]
     if drive == "stress" and converged and math.isfinite(prof["V"]) and prof["V"] > 0:
         scene = scene.with_V(prof["V"])     # the wall velocity is an outcome
     return SteadyState(success=converged, status=status, message=message, method="transient",

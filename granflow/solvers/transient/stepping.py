@@ -29,6 +29,7 @@ from scipy.sparse.linalg import splu
 
 from ..options import TransientOptions
 from .coloured_jacobian import jacobian
+from .frames import stepper_for
 
 log = logging.getLogger(__name__)
 
@@ -285,12 +286,20 @@ def integrate(model, t_end, state0, *, dt0=1e-3, rtol=1e-3, max_steps=2000, dt_m
     steady_tol : float, optional
         Stop when the largest relative steady residual falls below it.
 
+    In the dilatant frame (``scene.options.frame``) each step is one of
+    :class:`.frames.DilatantStepper`: the normal velocity, its advection and
+    the compression work, with the fixed wall moving so that the mass in the
+    gap is that of ``state0``.
+
     Returns
     -------
     times : ndarray
     states : ndarray, shape (len(times), 2 n)
     info : dict
-        steps, status ("t_end", "steady", "budget" or "failed"), message, t, residual.
+        steps, status ("t_end", "steady", "budget" or "failed"), message, t, residual;
+        in the dilatant frame also ``bottom`` (the fixed wall's displacement at
+        the returned times) and ``steps_bottom`` (times, displacement and the
+        gap's mass at every accepted step).
         It never raises for a state it cannot follow: a step that fails after
         ``max_retries`` retries, or a step that falls below 1e-13 t (a state
         running into a singularity), ends the run with status "failed" and the
@@ -311,6 +320,9 @@ def integrate(model, t_end, state0, *, dt0=1e-3, rtol=1e-3, max_steps=2000, dt_m
     steps = 0
     need_res = callback is not None or steady_tol is not None
     J = None
+    frame = stepper_for(model)
+    if frame is not None:
+        frame.start(x)
     while steps < max_steps:
         if t >= t_end * (1.0 - 1e-12):
             status, message = "t_end", f"t_end = {t_end:g} reached"
@@ -332,7 +344,11 @@ def integrate(model, t_end, state0, *, dt0=1e-3, rtol=1e-3, max_steps=2000, dt_m
         for _ in range(max_retries):
             lag = t - t_prev if x_prev is not None else 0.0
             guess = x if lag <= 0.0 else x + (x - x_prev) * (dt / lag)
-            xn, conv, its, J = _newton_implicit_euler(model, x, M, dt, guess, newton_tol, max_newton, J)
+            if frame is None:
+                xn, conv, its, J = _newton_implicit_euler(model, x, M, dt, guess, newton_tol,
+                                                          max_newton, J)
+            else:
+                xn, conv, its, J = frame.step(x, dt, guess, newton_tol, max_newton, J, _limit)
             if not conv:
                 dt *= 0.5
                 J = None
@@ -349,6 +365,8 @@ def integrate(model, t_end, state0, *, dt0=1e-3, rtol=1e-3, max_steps=2000, dt_m
         steps += 1
         x_prev, t_prev = x, t
         x, t = xn, t + dt
+        if frame is not None:
+            frame.accept(x, t)
         times.append(t)
         states.append(x.copy())
         dt *= 2.0 if err == 0.0 else min(2.0, max(0.5, 0.9 * math.sqrt(rtol / err)))
@@ -371,4 +389,10 @@ def integrate(model, t_end, state0, *, dt0=1e-3, rtol=1e-3, max_steps=2000, dt_m
         else:
             states = np.repeat(states, te.size, axis=0)
         times = te
-    return times, states, dict(steps=steps, status=status, message=message, t=t, residual=rel)
+    extra = {}
+    if frame is not None:
+        tb, bb = np.array(frame.times), np.array(frame.positions)
+        extra = dict(bottom=np.interp(times, tb, bb),
+                     steps_bottom=dict(t=tb, bottom=bb, mass=np.array(frame.masses)))
+    return times, states, dict(steps=steps, status=status, message=message, t=t, residual=rel,
+                               **extra)

@@ -3,7 +3,11 @@
 A model is anything with
 
 - ``residual(x) -> ndarray``: the right-hand side F of M(x) dx/dt = F(x);
-- ``mass(x) -> ndarray``: the diagonal of the physical mass matrix M (> 0);
+- ``mass(x) -> ndarray``: the diagonal of the physical mass matrix M (> 0),
+  or the matrix itself (dense or sparse; rows of zeros are algebraic), as
+  the dilatant frame's, whose unknowns extend the state's: then the model
+  says how many of them are the state's (``state_size``) and its Jacobian
+  has the size of the mass;
 - optionally ``jacobian(x)`` returning dF/dx (dense or sparse); otherwise the
   Jacobian is formed by finite differences of ``residual``;
 - optionally ``run(t_end, x0, ...)`` returning ``(times, states)`` for the
@@ -22,6 +26,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse
 
 from ...solvers.linalg.eigen import DENSE_LIMIT, rightmost_eigenvalues
 from ...solvers.linalg.eigen import METHODS as EIGEN_METHODS
@@ -141,14 +146,19 @@ def linear_stability(model, x_star, *, n_eigs: int = 6, tol: float = 1e-8,
     x_star = np.asarray(x_star, dtype=float)
     f0 = np.asarray(model.residual(x_star), dtype=float)
     res_norm = float(np.max(np.abs(f0))) if f0.size else 0.0
-    m = np.asarray(model.mass(x_star), dtype=float)
-    if np.any(~np.isfinite(m)) or np.any(m <= 0):
-        raise ValueError("mass(x) must be finite and positive at the steady state")
     if hasattr(model, "jacobian"):
         J = model.jacobian(x_star)
     else:
         J = finite_difference_jacobian(model.residual, x_star, rel_step=rel_step, f0=f0)
-    n = x_star.size
+    m = model.mass(x_star)
+    if scipy.sparse.issparse(m) or np.ndim(m) == 2:
+        if not np.all(np.isfinite(m.data if scipy.sparse.issparse(m) else m)):
+            raise ValueError("mass(x) must be finite at the steady state")
+    else:
+        m = np.asarray(m, dtype=float)
+        if np.any(~np.isfinite(m)) or np.any(m <= 0):
+            raise ValueError("mass(x) must be finite and positive at the steady state")
+    n = J.shape[0]
     k = min(int(n_eigs), n if (eigen_method == "dense" or
                                (eigen_method == "auto" and n <= dense_limit)) else n - 2)
     eig = rightmost_eigenvalues(J, m, k=k, method=eigen_method, dense_limit=dense_limit)
@@ -156,6 +166,9 @@ def linear_stability(model, x_star, *, n_eigs: int = 6, tol: float = 1e-8,
     if eig.eigenvalues.size == 0:
         return failed_result(f"no eigenvalue: {eig.message}", res_norm, "model", **info)
     w, v = eig.eigenvalues, eig.eigenvectors
+    size = getattr(model, "state_size", None)
+    if v is not None and size is not None and size < v.shape[0]:     # the state's unknowns
+        v = v[:size] / np.maximum(np.max(np.abs(v[:size]), axis=0, keepdims=True), 1e-300)
     g = float(w[0].real)
     verdict = "marginal" if abs(g) <= tol else ("stable" if g < 0 else "unstable")
     status = STATUS_SUCCESS if eig.success else STATUS_NOT_CONVERGED

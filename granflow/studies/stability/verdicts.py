@@ -77,6 +77,8 @@ def model_of(result, drive: str = "velocity"):
     x = np.asarray(result.info["state"], dtype=float)
     if x.shape != (model.size,):
         raise ValueError("the state of the result does not fit its mesh")
+    if sc.options.bed_response == "frozen":   # kappa_b held at its value in this state
+        model.freeze_bed(x)
     return model, x
 
 
@@ -89,18 +91,29 @@ class _Linearised:
     """
 
     def __init__(self, model):
-        from ...solvers.transient import jacobian
+        from ...solvers.transient import frames, jacobian
         self._model = model
         self._jac = jacobian
+        self._frames = frames
+        self.dilatant = model.opt.frame == "dilatant"
+        self.state_size = model.size
+        self._M = None
 
     def residual(self, x):
         return self._model.residual(x)
 
     def mass(self, x):
+        if self.dilatant:             # the dilatant frame's (sparse) mass, built with its Jacobian
+            if self._M is None:
+                self.jacobian(x)
+            return self._M
         return self._model.mass(x)
 
     def jacobian(self, x):
-        return central_jacobian(self._model.residual, x, self._jac(self._model, x))
+        J = central_jacobian(self._model.residual, x, self._jac(self._model, x))
+        if self.dilatant:             # with the face sums and the fixed wall's position appended
+            J, self._M = self._frames.linearised(self._model, x, J)
+        return J
 
     def run(self, *a, **kw):
         return self._model.run(*a, **kw)
