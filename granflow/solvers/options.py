@@ -131,7 +131,8 @@ class TransientOptions(SolverOptions):
         only in FiPy form; pseudo mode only).
     mode : {"pseudo", "physical"}
         Pseudo-transient continuation with local time steps, or time-accurate
-        physical steps (the true start-up) followed by continuation.
+        physical steps (the true start-up, in the scene's time-dependent
+        frame: ``ModelOptions.frame``, ``bed_response``) followed by continuation.
     bottom : {"bed", "adiabatic"} or None
         Condition on T at the fixed wall: T' = T/lambda or no flux (None: the
         one the scene's fixed wall states, ``"bed"`` in the paper's scenes).

@@ -17,7 +17,19 @@ from pathlib import Path
 
 import numpy as np
 
-from . import annular, claims, convergence, external, header, planar, profiles, siavoshi, thin_gap, variants
+from . import (
+    annular,
+    claims,
+    convergence,
+    external,
+    frames,
+    header,
+    planar,
+    profiles,
+    siavoshi,
+    thin_gap,
+    variants,
+)
 from .common import HERE, RESULTS, Page, TransientRuns
 
 #: The scripts whose results the report reads, run first by ``--all`` (each
@@ -28,6 +40,7 @@ PRODUCERS = [
     ["validation/bench_branch.py"],
     ["validation/stress_test.py", "--n", "80", "--fresh", "--methods", "bvp,transient"],
     ["examples/stability_decreasing_branch.py"],
+    ["validation/frames_study.py"],
 ]
 
 
@@ -96,7 +109,8 @@ def build(out_dir: Path | str = HERE, quick: bool = False, results: Path = RESUL
                         "failed.\n")
     rest = [(var_page, None, None), run("Thin gaps", thin_gap.section, quick, transient),
             run("Grid convergence and work-precision", convergence.section, quick),
-            run("Sections from validation/results", external.section, results)]
+            run("Sections from validation/results", external.section, results),
+            run("Time-dependent frames", frames.section, results)]
     pages = [head, claims_page] + [p for p, _, _ in figure_sections] + [p for p, _, _ in rest]
     text = "\n".join(part for page in pages for part in page.parts).replace("\u00a0", " ")
     total = time.perf_counter() - t0

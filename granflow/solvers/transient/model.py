@@ -38,6 +38,9 @@ closures.nu_from_pressure(p(y), T), cancellation-free.
 
 The bed equation is a model of the steady bed, not a physical transient: in
 physical time the bed relaxes towards (15) with the physical mass (3/2) rho nu.
+These are the time derivatives of the isochoric frame (the default); the
+dilatant frame and the frozen kappa_b (``scene.options.frame``,
+``bed_response``) are in :mod:`.frames`.
 
 Discretisation
 --------------
