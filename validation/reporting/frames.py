@@ -45,6 +45,8 @@ def section(page: Page, results: Path) -> Path | None:
              "*lower* (onset to fold), *sliver* (the fold to the isochoric frame's Hopf point, "
              "the fold included), *upper* (beyond it).\n")
     verdict = data.get("verdict") or []
+    page.add("What holds in every frame, and where the verdict depends on the frame (from the "
+             "tables below):\n\n" + "\n".join(f"- {c}" for c in _conclusions(data)) + "\n")
     rows = []
     for kind, e in data["scenes"].items():
         for drive, segs in e["segments"].items():
@@ -119,6 +121,42 @@ def section(page: Page, results: Path) -> Path | None:
     return p
 
 
+def _conclusions(data: dict) -> list[str]:
+    """Per scene and drive: the segments whose verdict is the same in every frame, and the
+    stretch of the upper branch between the frames' zero crossings."""
+    out = []
+    for kind, e in data["scenes"].items():
+        for drive, segs in e["segments"].items():
+            same = []
+            for seg in _SEGMENTS:
+                s = segs.get(seg)
+                if s is None or not s["same_in_every_frame"]:
+                    continue
+                counts = next(iter(s["by_frame"].values()))
+                word = ("unstable" if counts["unstable"] == s["points"] else
+                        "stable" if counts["stable"] == s["points"] else "mixed")
+                same.append(f"{seg} {word}")
+            zeros = [c.get(drive) for c in e["crossings"].values() if c.get(drive)]
+            line = f"{kind}, {drive}-driven: the same verdict in every frame on " + \
+                ", ".join(same)
+            if zeros:
+                lo = min(zeros, key=lambda z: z["delta"])
+                hi = max(zeros, key=lambda z: z["delta"])
+                up = [q for q in e["points"] if q["segment"] in ("sliver", "upper")]
+                below = {v for q in up if q["delta"] < lo["delta"]
+                         for v in (q["verdicts"][n][drive] for n in q["verdicts"])}
+                above = {v for q in up if q["delta"] > hi["delta"]
+                         for v in (q["verdicts"][n][drive] for n in q["verdicts"])}
+                line += (f"; on the upper branch the leading rate crosses zero between delta = "
+                         f"{fmt(lo['delta'], 5)} (V = {fmt(lo['V'], 7)}) and "
+                         f"{fmt(hi['delta'], 5)} (V = {fmt(hi['V'], 7)}) depending on the frame, "
+                         f"with verdicts {'/'.join(sorted(map(str, below)))} below and "
+                         f"{'/'.join(sorted(map(str, above)))} above in every frame, and "
+                         "frame-dependent between")
+            out.append(line)
+    return out
+
+
 def _figure(page: Page, data: dict, frames: list) -> None:
     """The leading rate along the fast branch against delta, one curve per frame."""
     scenes = list(data["scenes"])
@@ -141,9 +179,10 @@ def _figure(page: Page, data: dict, frames: list) -> None:
             ax.set_yscale("symlog", linthresh=0.1)
             ax.set_xlabel(r"$\delta$")
             ax.set_ylabel(r"leading rate $\max\,\mathrm{Re}\,\sigma$")
-            ax.set_title(f"{kind}, {drive}-driven (grey: the fold; circles: zero crossings)",
-                         fontsize=9)
+            ax.set_title(f"{kind}, {drive}-driven", fontsize=9)
             ax.legend(fontsize=7)
+    fig.tight_layout()
     page.save(fig, "frames_rate_along_branch.png",
               "The leading growth rate along the fast-flow branch in every time-dependent frame "
-              "(sharp reference; symlog scale, linear within 0.1 of zero)")
+              "(sharp reference; symlog scale, linear within 0.1 of zero; grey: the fold; "
+              "circles: where the leading rate crosses zero)")
