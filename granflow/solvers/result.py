@@ -11,7 +11,8 @@ import numpy as np
 
 from ..scenes.base import Scene
 
-__all__ = ["SteadyState", "STATUS_SUCCESS", "STATUS_NOT_CONVERGED", "STATUS_FAILED"]
+__all__ = ["SteadyState", "STATUS_SUCCESS", "STATUS_NOT_CONVERGED", "STATUS_FAILED", "time_frame",
+           "NEUTRAL_MODE_REMOVED"]
 
 #: The solver converged.
 STATUS_SUCCESS = 0
@@ -19,6 +20,24 @@ STATUS_SUCCESS = 0
 STATUS_NOT_CONVERGED = 1
 #: The solver stopped for another reason (singular system, non-finite values...).
 STATUS_FAILED = 2
+
+
+#: How the stability methods treat the dilatant frame's neutral mode (said in every result).
+NEUTRAL_MODE_REMOVED = ("removed: the mass is held, the fixed wall's position is an algebraic "
+                        "unknown of the eigenproblem")
+
+
+def time_frame(scene: Scene) -> dict[str, str]:
+    """The time-dependent frame of a rate: frame, bed_response and how a neutral mode is treated.
+
+    A frame changes no steady state; it is recorded with every growth rate
+    (docs/guide/time-dependent-frames.md).
+    """
+    opt = scene.options
+    return dict(frame=opt.frame,
+                bed_response="no effect (kinetic bed: local)" if opt.bed_is_local
+                else opt.bed_response,
+                neutral_mode=NEUTRAL_MODE_REMOVED if opt.frame == "dilatant" else "none")
 
 
 @dataclass

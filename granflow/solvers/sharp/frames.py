@@ -39,11 +39,7 @@ import numpy as np
 from ...physics import closures, dilatancy
 from .grid import chebyshev_integral
 
-__all__ = ["freeze_bed", "dilatant_operators", "FRAME_NOTE"]
-
-#: How the dilatant frame's neutral mode is treated (said in every result).
-FRAME_NOTE = ("neutral mode removed: the mass is held, the fixed wall's position is an "
-              "algebraic unknown of the eigenproblem")
+__all__ = ["freeze_bed", "dilatant_operators"]
 
 
 @lru_cache(maxsize=32)

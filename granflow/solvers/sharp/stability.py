@@ -23,15 +23,15 @@ import numpy as np
 from ...physics import boundary
 from ...physics.material import check_range
 from ...scenes.boundaries import DRIVES, check_layout
-from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
-from .frames import FRAME_NOTE, dilatant_operators, freeze_bed
+from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState, time_frame
+from .frames import dilatant_operators, freeze_bed
 from .grid import build_layout
 from .model import BOTTOM_CONDITIONS, SharpModel
 from .steady import initial_state, newton, wall_values
 
 log = logging.getLogger(__name__)
 
-__all__ = ["SharpStabilityResult", "sharp_stability", "linearise", "frame_info"]
+__all__ = ["SharpStabilityResult", "sharp_stability", "linearise"]
 
 
 @dataclass
@@ -284,18 +284,9 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
         eigenvectors=vectors_out if vectors else None,
         residual_norm=float(runs[1]["newton"]["residual"]), delta=w["delta"], V=w["V"], S=w["S"],
         n=(n, n2), seconds=time.perf_counter() - t0,
-        info=dict(runs=runs, bottom=bottom, frame=frame_info(state.scene)))
+        info=dict(runs=runs, bottom=bottom, frame=time_frame(state.scene)))
     log.info("sharp stability (%s): rate %.6g +- %.2g, %s", drive, g2, err, verdict)
     return res
-
-
-def frame_info(scene) -> dict:
-    """The time-dependent frame of a result: frame, bed_response and how a neutral mode is treated."""
-    opt = scene.options
-    return dict(frame=opt.frame,
-                bed_response="no effect (kinetic bed: local)" if opt.bed_is_local
-                else opt.bed_response,
-                neutral_mode=FRAME_NOTE if opt.frame == "dilatant" else "none")
 
 
 def _failed(state, drive, ns, runs, t0, message):

@@ -34,7 +34,7 @@ import numpy as np
 
 from ...scenes.boundaries import DRIVES, check_layout
 from ...solvers.linalg.fd_jacobian import central_jacobian
-from ...solvers.result import STATUS_FAILED, SteadyState
+from ...solvers.result import STATUS_FAILED, SteadyState, time_frame
 from .fv_states import bvp_state_of, fitted_mesh, fv_state
 from .linear import (
     StabilityResult,
@@ -218,7 +218,7 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
     with np.errstate(all="ignore"):
         res = linear_stability(lin, x, n_eigs=n_eigs, tol=tol)
     res.method, res.drive = "fv", drive
-    res.info.update(info, drive=drive, n_cells=model.n, state=tr,
+    res.info.update(info, drive=drive, n_cells=model.n, state=tr, frame=time_frame(tr.scene),
                     dx_fine=float(tr.info["dx_fine"]), fine_depth=float(tr.info["fine_depth"]))
     if nonlinear and res.growth_rate is not None:
         sigma = res.eigenvalues[0]
@@ -245,7 +245,8 @@ def _summary(res, state: SteadyState) -> dict[str, Any]:
              stable=res.stable if g is not None else None, growth_rate=_num(g),
              verdict=res.verdict if g is not None else None, message=res.message,
              eigenvalues=[[float(z.real), float(z.imag)] for z in res.eigenvalues],
-             delta=float(state.delta), S=float(state.S), V=float(state.V))
+             delta=float(state.delta), S=float(state.S), V=float(state.V),
+             frame=time_frame(state.scene))
     if res.method == "sharp":
         d.update(rate_error=_num(res.rate_error), converged=bool(res.converged), n=list(res.n))
     else:
@@ -300,7 +301,9 @@ def point_stability(state, *, method: str = "sharp", drive: str = "velocity",
         ``method``, ``drive``, ``success``, ``stable`` (bool, or None when no
         verdict), ``growth_rate``, ``verdict`` ("stable", "unstable",
         "marginal" or None), ``message``, ``eigenvalues`` (list of [re, im]),
-        ``delta``, ``S``, ``V`` (of the given state), ``rate_error`` (sharp:
+        ``delta``, ``S``, ``V`` (of the given state), ``frame`` (the
+        time-dependent frame of the rate: frame, bed_response, neutral_mode;
+        :func:`granflow.solvers.result.time_frame`), ``rate_error`` (sharp:
         the difference between its two degrees), ``seconds``; "fv" also
         ``delta_discrete``, ``S_discrete``, ``V_discrete``, ``n`` (unknowns),
         ``dx_fine``, ``fine_depth``, ``solve_drive``, ``eigen_method``,
