@@ -32,6 +32,12 @@ The dilatant frame (``frame="dilatant"``)
     :func:`linearised` appends the face sums Z (algebraic rows) and b (the
     mass held, algebraic: the neutral mode of the family of steady states of
     a plate under a fixed load is removed from the eigenproblem).
+
+    Each term of the frame beyond the isochoric masses is a :class:`FrameTerm`
+    (:data:`DILATANT_TERMS`: the dilatancy capacity and the advection by w in
+    each balance) that gives its linearised mass, its value in a step and that
+    value's derivative, so the linearisation and the steps share one
+    statement of each term, its derivatives written out exactly.
 """
 
 from __future__ import annotations
@@ -48,7 +54,8 @@ from .coloured_jacobian import jacobian
 from .discrete import one_sided_weights
 
 __all__ = ["check_frame", "freeze_bed", "set_bottom", "gap_mass", "bottom_for_mass",
-           "coefficients", "linearised", "DilatantStepper", "stepper_for"]
+           "coefficients", "FrameTerm", "DilatancyCapacity", "NormalAdvection", "DILATANT_TERMS",
+           "linearised", "DilatantStepper", "stepper_for"]
 
 _GEOMETRY = ("yf", "dx", "half_lo", "d_lo", "r_f2", "kappa_f", "p_f")
 _MAX_BOTTOM_ITER = 12
@@ -160,10 +167,75 @@ def coefficients(model, x) -> dict:
     u_f[1:-1] = u[:-1] + model.w_face * (u[1:] - u[:-1])
     u_f[-1] = ev.u_h
     A_u = (r_f[1:] * u_f[1:] - r_f[:-1] * u_f[:-1]) / (model.dx * r_c)
-    return dict(nu=nu, dnu=dnu, nu_phi=nu_phi, V=_volumes(model), r=r_c, T=T,
+    return dict(nu=nu, dnu=dnu, nu_phi=nu_phi, V=_volumes(model), r=r_c, T=T, p=model.p_c,
                 capacity=dilatancy.dilatancy_capacity(nu, model.p_c, mat, dnu),
                 adv_u=dilatancy.momentum_advection(nu, A_u),
                 adv_E=dilatancy.energy_advection(nu, T * dphi, model.p_c, nu_y))
+
+
+class FrameTerm:
+    """One term of the dilatant frame's time derivatives (left of M x_t = R), for one balance.
+
+    From the coefficients of :func:`coefficients` at the state linearised
+    about (or at the start of a step) a term gives
+
+    * :meth:`mass`: its part of the linearised mass, ``("phi", c)`` for
+      c delta phi_t on the rows of its balance, or ``("w", c)`` for
+      c delta w with delta w = sigma (Z_i + Z_{i+1}) / (2 r nu) (the face sums Z);
+    * :meth:`step`: its value in an implicit Euler step per unit volume, from
+      the step's exact change of nu (``change`` = nu - nu_old) and normal velocity ``w``;
+    * :meth:`step_jacobian`: the derivative of that value in phi, with
+      ``W`` = dw/dphi (dense: w couples each cell to every cell above it).
+    """
+
+    balance = "energy"
+    name = "frame term"
+
+    def mass(self, co):
+        raise NotImplementedError
+
+    def step(self, co, change, w, dt):
+        raise NotImplementedError
+
+    def step_jacobian(self, co, nu_phi, W, dt):
+        raise NotImplementedError
+
+
+class DilatancyCapacity(FrameTerm):
+    """-(p/nu) nu_t = C_d phi_t: the compression work of grains that dilate at fixed p."""
+
+    name = "dilatancy capacity"
+
+    def mass(self, co):
+        return "phi", co["capacity"]
+
+    def step(self, co, change, w, dt):
+        return -co["p"] * change / (co["nu"] * dt)
+
+    def step_jacobian(self, co, nu_phi, W, dt):
+        return np.diag(-co["p"] * nu_phi / (co["nu"] * dt))
+
+
+class NormalAdvection(FrameTerm):
+    """The terms in w: nu r^-1 (r u)_y w (momentum), [(3/2) nu T_y - (p/nu) nu_y] w (energy)."""
+
+    def __init__(self, balance: str):
+        self.balance = balance
+        self.key = "adv_u" if balance == "momentum" else "adv_E"
+        self.name = f"normal advection ({balance})"
+
+    def mass(self, co):
+        return "w", co[self.key]
+
+    def step(self, co, change, w, dt):
+        return co[self.key] * w
+
+    def step_jacobian(self, co, nu_phi, W, dt):
+        return co[self.key][:, None] * W
+
+
+#: The dilatant frame's terms, added to the isochoric masses nu u_t and (3/2) nu T phi_t.
+DILATANT_TERMS = (DilatancyCapacity(), NormalAdvection("momentum"), NormalAdvection("energy"))
 
 
 def _bottom_column(model, x) -> np.ndarray:
@@ -189,8 +261,8 @@ def linearised(model, x, J):
     co = coefficients(model, x)
     N = 3 * n + 1
     iu, ip, iz, ib = np.arange(n), n + np.arange(n), 2 * n + np.arange(n), 3 * n
-    J0 = sp.csr_matrix(J)
-    rows, cols, vals = list(J0.tocoo().row), list(J0.tocoo().col), list(J0.tocoo().data)
+    J0 = sp.csr_matrix(J).tocoo()
+    rows, cols, vals = list(J0.row), list(J0.col), list(J0.data)
     dRdb = _bottom_column(model, x)
     nz = np.flatnonzero(dRdb)
     rows += nz.tolist()
@@ -205,15 +277,22 @@ def linearised(model, x, J):
     cols += [iz[0], ib]
     vals += [1.0 / (r0 * co["nu"][0]), -1.0]
     J_aug = sp.csr_matrix((vals, (rows, cols)), shape=(N, N))
-    # masses: nu for u, (3/2) nu T + C_d for phi, and the coefficients of w = sigma (Z_i + Z_{i+1}) / (2 r nu)
-    half = 0.5 / (co["r"] * co["nu"])
+    # the isochoric masses, then each term of the frame
     mr = iu.tolist() + ip.tolist()
     mc = iu.tolist() + ip.tolist()
-    mv = co["nu"].tolist() + (1.5 * co["nu"] * co["T"] + co["capacity"]).tolist()
-    for base, coef in ((iu, co["adv_u"]), (ip, co["adv_E"])):
-        mr += base.tolist() + base[:-1].tolist()
-        mc += iz.tolist() + iz[1:].tolist()
-        mv += (coef * half).tolist() + (coef * half)[:-1].tolist()
+    mv = co["nu"].tolist() + (1.5 * co["nu"] * co["T"]).tolist()
+    half = 0.5 / (co["r"] * co["nu"])
+    for term in DILATANT_TERMS:
+        base = iu if term.balance == "momentum" else ip
+        kind, c = term.mass(co)
+        if kind == "phi":
+            mr += base.tolist()
+            mc += ip.tolist()
+            mv += c.tolist()
+        else:                         # c delta w, delta w = sigma (Z_i + Z_{i+1}) / (2 r nu)
+            mr += base.tolist() + base[:-1].tolist()
+            mc += iz.tolist() + iz[1:].tolist()
+            mv += (c * half).tolist() + (c * half)[:-1].tolist()
     M_aug = sp.csr_matrix((mv, (mr, mc)), shape=(N, N))
     return J_aug, M_aug
 
@@ -259,10 +338,12 @@ class DilatantStepper:
         change = co["dnu"] - dnu          # nu - nu_old without cancellation (nu ~ nu_c in the bed)
         Z = np.append(np.cumsum((co["V"] * change)[::-1])[::-1], 0.0)
         w = 0.5 * (Z[:-1] + Z[1:]) / (dt * co["r"] * co["nu"])
-        D_u = co["nu"] * (x[:n] - x_old[:n]) / dt + co["adv_u"] * w
-        D_E = (1.5 * co["nu"] * co["T"] * (x[n:2 * n] - x_old[n:2 * n]) / dt
-               - m.p_c * change / (co["nu"] * dt) + co["adv_E"] * w)
-        return R - np.concatenate((D_u, D_E))
+        D = np.concatenate((co["nu"] * (x[:n] - x_old[:n]) / dt,
+                            1.5 * co["nu"] * co["T"] * (x[n:2 * n] - x_old[n:2 * n]) / dt))
+        for term in DILATANT_TERMS:
+            block = slice(0, n) if term.balance == "momentum" else slice(n, 2 * n)
+            D[block] += term.step(co, change, w, dt)
+        return R - D
 
     def _matrix(self, x, dt, co, J):
         """The dense Newton matrix -dG/dx of a step, equilibrated and factorised."""
@@ -272,15 +353,16 @@ class DilatantStepper:
         nu_phi = dilatancy.nu_log_temperature_derivative(nu, m.mat, dnu)
         set_bottom(m, bottom_for_mass(m, x, self.m0))
         A = -J.toarray()
-        db = np.zeros(2 * n)
+        db = np.zeros(2 * n)                 # db/dphi: the mass held
         db[n:] = co["V"] * nu_phi / (float(np.sqrt(m.r_f2[0])) * nu[0])
         A -= np.outer(_bottom_column(m, x), db)
         W = np.triu(np.ones((n, n)), 1) + 0.5 * np.eye(n)
         W *= (co["V"] * nu_phi)[None, :] / (dt * co["r"] * co["nu"])[:, None]
         A[:n, :n] += np.diag(co["nu"] / dt)
-        A[:n, n:] += co["adv_u"][:, None] * W
-        A[n:, n:] += co["adv_E"][:, None] * W + np.diag(
-            1.5 * co["nu"] * co["T"] / dt - m.p_c * nu_phi / (co["nu"] * dt))
+        A[n:, n:] += np.diag(1.5 * co["nu"] * co["T"] / dt)
+        for term in DILATANT_TERMS:
+            block = slice(0, n) if term.balance == "momentum" else slice(n, 2 * n)
+            A[block, n:] += term.step_jacobian(co, nu_phi, W, dt)
         rs = 1.0 / np.maximum(np.max(np.abs(A), axis=1), 1e-300)
         A *= rs[:, None]
         cs = 1.0 / np.maximum(np.max(np.abs(A), axis=0), 1e-300)
