@@ -44,16 +44,17 @@ __all__ = ["nu_log_temperature_derivative", "nu_pressure_derivative", "dilatancy
 def nu_log_temperature_derivative(nu, mat: Material, dnu=None):
     """(d nu / d ln T) at fixed p, from Eq. (2): -nu^2 g0 / (nu^2 g0)_nu (< 0).
 
-    p = 2(1+e) nu^2 g0 T at fixed p gives (nu^2 g0)_nu d nu = -nu^2 g0 d ln T.
-    Pass ``dnu = nu_c - nu`` when it is known more accurately than ``nu``
-    (deep in the bed it is proportional to T and the derivative vanishes with it).
+    p = 2(1+e) nu^2 g0 T at fixed p gives (nu^2 g0)_nu d nu = -nu^2 g0 d ln T,
+    with the material's g0 (``material.g0``). Pass ``dnu = nu_c - nu`` when it
+    is known more accurately than ``nu`` (deep in the bed it is proportional to
+    T under the paper's g0, and the derivative vanishes with it).
     """
-    return -nu2g0(nu, mat.nu_c, dnu) / d_nu2g0_dnu(nu, mat.nu_c, dnu)
+    return -nu2g0(nu, mat, dnu) / d_nu2g0_dnu(nu, mat, dnu)
 
 
 def nu_pressure_derivative(nu, p, mat: Material, dnu=None):
     """(d nu / d p) at fixed T, from Eq. (2): nu^2 g0 / (p (nu^2 g0)_nu) (> 0)."""
-    return nu2g0(nu, mat.nu_c, dnu) / (np.asarray(p, dtype=float) * d_nu2g0_dnu(nu, mat.nu_c, dnu))
+    return nu2g0(nu, mat, dnu) / (np.asarray(p, dtype=float) * d_nu2g0_dnu(nu, mat, dnu))
 
 
 def dilatancy_capacity(nu, p, mat: Material, dnu=None):

@@ -273,6 +273,9 @@ class Scene(ABC):
     def describe(self) -> dict:
         """Control parameters as a plain dict (used in JSON and CSV headers).
 
+        With the material's fields (g0, mu and eps_rule among them) come the
+        sources of g0 and eps, ``g0_source`` and ``eps_source``
+        (:meth:`Material.citations <granflow.physics.material.Material.citations>`).
         Every model option is listed; with the kinetic bed (whose conductivity
         is local) ``bed_response`` reads "no effect (kinetic bed: local)".
         """
@@ -280,6 +283,7 @@ class Scene(ABC):
                                       if k not in ("material", "options")})
         m = self.material
         d.update({f.name: getattr(m, f.name) for f in fields(m) if f.compare})
+        d.update({f"{k}_source": v for k, v in m.citations().items()})
         d.update({f.name: getattr(self.options, f.name) for f in fields(self.options)})
         if self.options.bed_is_local:
             d["bed_response"] = "no effect (kinetic bed: local)"

@@ -21,6 +21,7 @@ from . import (
     annular,
     claims,
     convergence,
+    crossings,
     external,
     frames,
     header,
@@ -40,6 +41,7 @@ PRODUCERS = [
     ["validation/bench_branch.py"],
     ["validation/stress_test.py", "--n", "80", "--fresh", "--methods", "bvp,transient"],
     ["examples/stability_decreasing_branch.py"],
+    ["validation/hopf_points.py"],
     ["validation/frames_study.py"],
 ]
 
@@ -110,6 +112,7 @@ def build(out_dir: Path | str = HERE, quick: bool = False, results: Path = RESUL
     rest = [(var_page, None, None), run("Thin gaps", thin_gap.section, quick, transient),
             run("Grid convergence and work-precision", convergence.section, quick),
             run("Sections from validation/results", external.section, results),
+            run("Hopf points and marginal verdicts", crossings.section, results),
             run("Time-dependent frames", frames.section, results)]
     pages = [head, claims_page] + [p for p, _, _ in figure_sections] + [p for p, _, _ in rest]
     text = "\n".join(part for page in pages for part in page.parts).replace("\u00a0", " ")
