@@ -20,8 +20,10 @@ For each scene it then records
 2. per frame, where the leading rate crosses zero on the upper branch
    (velocity-driven: the Hopf point, located by brentq on the leading rate
    between the fold and the first stable state, with the imaginary part of
-   the leading pair there; stress-driven: the real crossing), and the
-   eigenvalue nearest zero at the fold (the fold's zero eigenvalue);
+   the leading pair there; stress-driven: the real crossing), the same
+   crossings as ``granflow.branch(..., stability=True).hopf_points`` finds
+   them near the fold (an independent location), and the eigenvalue nearest
+   zero at the fold (the fold's zero eigenvalue);
 3. at the acceptance points of the stability study (planar V = 0.42249,
    0.42774, 0.43689; annular V = 0.37803, 0.38101; lower segment) the sharp
    rate with its convergence estimate and the finite-volume rate
@@ -149,6 +151,20 @@ def crossing(scene, options, drive, lo, hi, f_lo, f_hi):
     return dict(delta=float(d), V=float(st.V), S=float(st.S), rate=_num(res.growth_rate),
                 imag=float(abs(lead.imag)), kind="hopf" if abs(lead.imag) > 1e-6 else "real",
                 bracket=[float(lo), float(hi)], rates=[_num(f_lo), _num(f_hi)])
+
+
+def branch_hopf_points(scene, fold):
+    """``Branch.hopf_points`` of ``granflow.branch(..., stability=True)`` near the fold, per frame.
+
+    An independent location of the same crossings (Brent on the leading rate along the
+    branch, refined to 1e-7 in V) to set against :func:`crossing`.
+    """
+    out = {}
+    for name, options in FRAMES.items():
+        sc = scene.replace(options=granflow.ModelOptions(**options))
+        br = granflow.branch(sc, fold["V"] - 0.005, fold["V"] + 0.01, stability=True)
+        out[name] = [c.to_dict() for c in br.hopf_points]
+    return out
 
 
 def find_crossings(scene, pts, rates):
@@ -293,6 +309,7 @@ def study_scene(kind, scene, quick):
     points = [dict(V=p["V"], delta=p["delta"], S=p["S"], segment=segment_of(p, hopf_default),
                    rates=rates[id(p)], verdicts=verdicts[id(p)]) for p in pts]
     out = dict(fold=dict(fold, frames=at_fold), points=points, crossings=cross,
+               branch_hopf_points=branch_hopf_points(scene, fold),
                segments=summarise(pts, rates, verdicts, hopf_default),
                S_min=next(({"V": f.V, "delta": f.delta} for f in br.folds if f.kind == "S_min"),
                           None))

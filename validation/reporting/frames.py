@@ -74,23 +74,27 @@ def section(page: Page, results: Path) -> Path | None:
             h = e["crossings"][name].get("velocity")
             s = e["crossings"][name].get("stress")
             at = f["frames"][name]
+            bh = [c for c in (e.get("branch_hopf_points") or {}).get(name, [])
+                  if c.get("kind") == "hopf"]
             crow.append([kind, name, fmt(at["velocity"]["leading"], 4),
                          fmt(abs(complex(*at["velocity"]["nearest_zero"])), 2),
                          fmt(h["delta"], 6) if h else "none", fmt(h["V"], 8) if h else "none",
+                         fmt(bh[0]["V"], 8) if bh else "n/a",
                          fmt(h["V"] - f["V"], 2) if h else "n/a",
                          fmt(h["imag"], 3) if h else "n/a",
                          fmt(s["delta"], 6) if s else "none", fmt(s["V"], 6) if s else "none"])
     page.add("At the fold (V, delta of the fold of V(delta) located on the BVP) the leading "
              "velocity-driven rate and the eigenvalue nearest zero; above the fold, where the "
              "leading rate crosses zero velocity-driven (a Hopf point: a complex pair, its "
-             "frequency) and stress-driven (a real eigenvalue, at the minimum of S in the "
-             "isochoric frame): "
+             "frequency; brentq on the sharp rate at n = 24, and `Branch.hopf_points` of "
+             "`granflow.branch(..., stability=True)` in the same frame, an independent location) "
+             "and stress-driven (a real eigenvalue, at the minimum of S in the isochoric frame): "
              + "; ".join(f"{k}: fold V = {fmt(e['fold']['V'], 8)}, delta = {fmt(e['fold']['delta'], 6)}"
                          + (f", minimum of S at V = {fmt(e['S_min']['V'], 6)}" if e.get("S_min") else "")
                          for k, e in data["scenes"].items()) + ".\n")
     page.table(["scene", "frame", "leading rate at the fold", "|sigma| nearest zero there",
-                "Hopf delta", "Hopf V", "Hopf V - fold V", "frequency", "stress-driven zero delta",
-                "at V"], crow)
+                "Hopf delta", "Hopf V", "Branch.hopf_points V", "Hopf V - fold V", "frequency",
+                "stress-driven zero delta", "at V"], crow)
     arows = []
     for kind, e in data["scenes"].items():
         for a in e.get("acceptance", []):
