@@ -276,6 +276,8 @@ class Scene(ABC):
         With the material's fields (g0, mu and eps_rule among them) come the
         sources of g0 and eps, ``g0_source`` and ``eps_source``
         (:meth:`Material.citations <granflow.physics.material.Material.citations>`).
+        Every model option is listed; with the kinetic bed (whose conductivity
+        is local) ``bed_response`` reads "no effect (kinetic bed: local)".
         """
         d = dict(scene=self.kind, **{k: v for k, v in self._args().items()
                                       if k not in ("material", "options")})
@@ -283,6 +285,8 @@ class Scene(ABC):
         d.update({f.name: getattr(m, f.name) for f in fields(m) if f.compare})
         d.update({f"{k}_source": v for k, v in m.citations().items()})
         d.update({f.name: getattr(self.options, f.name) for f in fields(self.options)})
+        if self.options.bed_is_local:
+            d["bed_response"] = "no effect (kinetic bed: local)"
         return d
 
     def __repr__(self) -> str:

@@ -35,7 +35,7 @@ import numpy as np
 from ...scenes.boundaries import DRIVES, check_layout
 from ...solvers.linalg.fd_jacobian import central_jacobian
 from ...solvers.linalg.modes import declared_neutral_modes, is_converged, rate_verdict
-from ...solvers.result import STATUS_FAILED, SteadyState
+from ...solvers.result import STATUS_FAILED, SteadyState, time_frame
 from .fv_states import bvp_state_of, fitted_mesh, fv_state
 from .linear import (
     StabilityResult,
@@ -82,6 +82,8 @@ def model_of(result, drive: str = "velocity"):
     x = np.asarray(result.info["state"], dtype=float)
     if x.shape != (model.size,):
         raise ValueError("the state of the result does not fit its mesh")
+    if sc.options.bed_response == "frozen":   # kappa_b held at its value in this state
+        model.freeze_bed(x)
     return model, x
 
 
@@ -94,18 +96,29 @@ class _Linearised:
     """
 
     def __init__(self, model):
-        from ...solvers.transient import jacobian
+        from ...solvers.transient import frames, jacobian
         self._model = model
         self._jac = jacobian
+        self._frames = frames
+        self.dilatant = model.opt.frame == "dilatant"
+        self.state_size = model.size
+        self._M = None
 
     def residual(self, x):
         return self._model.residual(x)
 
     def mass(self, x):
+        if self.dilatant:             # the dilatant frame's (sparse) mass, built with its Jacobian
+            if self._M is None:
+                self.jacobian(x)
+            return self._M
         return self._model.mass(x)
 
     def jacobian(self, x):
-        return central_jacobian(self._model.residual, x, self._jac(self._model, x))
+        J = central_jacobian(self._model.residual, x, self._jac(self._model, x))
+        if self.dilatant:             # with the face sums and the fixed wall's position appended
+            J, self._M = self._frames.linearised(self._model, x, J)
+        return J
 
     def run(self, *a, **kw):
         return self._model.run(*a, **kw)
@@ -218,7 +231,7 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
     with np.errstate(all="ignore"):
         res = linear_stability(lin, x, n_eigs=n_eigs, tol=tol)
     res.method, res.drive = "fv", drive
-    res.info.update(info, drive=drive, n_cells=model.n, state=tr,
+    res.info.update(info, drive=drive, n_cells=model.n, state=tr, frame=time_frame(tr.scene),
                     dx_fine=float(tr.info["dx_fine"]), fine_depth=float(tr.info["fine_depth"]))
     if nonlinear and res.growth_rate is not None:
         sigma = res.leading_eigenvalue
@@ -250,7 +263,8 @@ def _summary(res, state: SteadyState, tol: float) -> dict[str, Any]:
              leading_eigenvalue=None if lead is None else [float(lead.real), float(lead.imag)],
              frequency=None if lead is None else abs(float(lead.imag)),
              neutral_eigenvalues=[[float(z.real), float(z.imag)] for z in res.eigenvalues[neutral]],
-             delta=float(state.delta), S=float(state.S), V=float(state.V), tol=float(tol))
+             delta=float(state.delta), S=float(state.S), V=float(state.V), tol=float(tol),
+             frame=time_frame(state.scene))
     if res.method == "sharp":
         d.update(rate_error=_num(res.rate_error), rate_uncertainty=_num(res.rate_error),
                  converged=bool(res.converged), n=list(res.n))
@@ -353,8 +367,11 @@ def point_stability(state, *, method: str = "sharp", drive: str = "velocity",
         ``eigenvalues`` (list of [re, im]), ``leading_eigenvalue`` (that of
         the rate), ``frequency`` (its |Im|), ``neutral_eigenvalues`` (modes
         the model declares neutral, left out), ``delta``, ``S``, ``V`` (of
-        the given state), ``rate_error`` (sharp: the difference between its
-        two degrees; fv: between the two spacings of the check, else None),
+        the given state), ``frame`` (the time-dependent frame of the rate:
+        frame, bed_response, neutral_mode;
+        :func:`granflow.solvers.result.time_frame`), ``rate_error`` (sharp:
+        the difference between its two degrees; fv: between the two spacings
+        of the check, else None),
         ``rate_uncertainty`` (what the verdict weighs |rate| against),
         ``converged``, ``tol``, ``seconds``; "fv" also ``delta_discrete``,
         ``S_discrete``, ``V_discrete``, ``n`` (unknowns), ``dx_fine``,
