@@ -6,10 +6,11 @@ modules import in one direction: ``coefficients`` (J, M, the wall factors and
 the effective restitution from friction, on plain numbers) and ``radial`` (the
 radial distribution functions g0, with ``normal_balance`` that solves Eq. (2)
 for nu under each) <- ``material`` <- ``closures`` <- ``boundary``, ``bed`` and
-``incline`` (the closed forms of the uniform core of a flow down an incline).
+``dilatancy`` (the terms of the dilatant time-dependent frame), and ``incline``
+(the closed forms of the uniform core of a flow down an incline).
 """
 
-from . import bed, boundary, closures, coefficients, incline, normal_balance, radial
+from . import bed, boundary, closures, coefficients, dilatancy, incline, normal_balance, radial
 from .closures import radial_distribution
 from .material import (
                        ANNULAR_PAPER,
@@ -27,4 +28,5 @@ from .material import (
 __all__ = ["Material", "ModelOptions", "PLANAR_PAPER", "ANNULAR_PAPER",
            "B_RICHMAN_LIKELY", "B_RICHMAN_PRINTED", "CITATION", "check_range",
            "G0_NAMES", "EPS_RULE_NAMES", "radial_distribution",
-           "coefficients", "closures", "boundary", "bed", "radial", "normal_balance", "incline"]
+           "coefficients", "closures", "boundary", "bed", "radial", "normal_balance", "dilatancy",
+           "incline"]

@@ -97,13 +97,14 @@ class Inclined(Scene):
         super().__init__(H, None, material, options)
         self.theta = theta
         self.H = self.h
-        for name in ("interface_L", "bed_flux", "shear_rate", "pressure", "bed_energy"):
-            value, printed = getattr(self.options, name), ModelOptions._ALLOWED[name][0]
+        for name, printed in ((k, v[0]) for k, v in ModelOptions._ALLOWED.items()
+                              if k not in INCLINE_OPTIONS):
+            value = getattr(self.options, name)
             if value != printed:
                 raise ValueError(f"option {name} = {value!r} is not allowed for the inclined scene "
-                                 "(it concerns the erodible bed or the annular cell; the incline "
-                                 f"has a rigid base): leave it at {printed!r}; the options of "
-                                 f"the incline are {', '.join(INCLINE_OPTIONS)}")
+                                 "(it concerns the erodible bed, the annular cell or a frame that "
+                                 f"needs a pressure known in advance): leave it at {printed!r}; "
+                                 f"the options of the incline are {', '.join(INCLINE_OPTIONS)}")
         if self.options.correlation_length == "printed" and not self.material.eps > EPS_PRINTED_MIN:
             raise ValueError(f"eps = {self.material.eps:g} is out of range for the inclined scene with "
                              f"the printed Eq. (7): allowed ({EPS_PRINTED_MIN:.4f}, 1), where its "

@@ -23,6 +23,7 @@ from . import (
     convergence,
     crossings,
     external,
+    frames,
     header,
     inclined,
     planar,
@@ -42,6 +43,7 @@ PRODUCERS = [
     ["validation/stress_test.py", "--n", "80", "--fresh", "--methods", "bvp,transient"],
     ["examples/stability_decreasing_branch.py"],
     ["validation/hopf_points.py"],
+    ["validation/frames_study.py"],
     ["validation/inclined.py"],
 ]
 
@@ -113,7 +115,8 @@ def build(out_dir: Path | str = HERE, quick: bool = False, results: Path = RESUL
             run("Grid convergence and work-precision", convergence.section, quick),
             run("Flow down an incline", inclined.section, results),
             run("Sections from validation/results", external.section, results),
-            run("Hopf points and marginal verdicts", crossings.section, results)]
+            run("Hopf points and marginal verdicts", crossings.section, results),
+            run("Time-dependent frames", frames.section, results)]
     pages = [head, claims_page] + [p for p, _, _ in figure_sections] + [p for p, _, _ in rest]
     text = "\n".join(part for page in pages for part in page.parts).replace("\u00a0", " ")
     total = time.perf_counter() - t0

@@ -24,7 +24,8 @@ from ...physics import boundary
 from ...physics.material import check_range
 from ...scenes.boundaries import DRIVES, check_layout
 from ..linalg.modes import declared_neutral_modes, is_converged, leading_index, neutral_mask, rate_verdict
-from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
+from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState, time_frame
+from .frames import dilatant_operators, freeze_bed
 from .grid import build_layout
 from .model import BOTTOM_CONDITIONS, SharpModel
 from .steady import initial_state, newton, wall_values
@@ -135,7 +136,7 @@ class SharpStabilityResult:
                                          for z in self.eigenvalues[self.neutral]]
                     if self.neutral.size == self.eigenvalues.size else [],
                     delta=num(self.delta), V=num(self.V), S=num(self.S), n=list(self.n),
-                    seconds=float(self.seconds))
+                    seconds=float(self.seconds), frame=self.info.get("frame"))
 
 
 def _q_scale(scene, delta) -> float:
@@ -148,11 +149,17 @@ def _q_scale(scene, delta) -> float:
 def linearise(state: SteadyState, n: int, drive: str = "velocity", bottom: str = "bed"):
     """The sharp model of ``state`` at Chebyshev degree ``n``, polished and linearised.
 
+    The scene's frame (``options.frame``, ``options.bed_response``) is that
+    of the linearisation (:mod:`.frames`); the steady state is the same in
+    every frame.
+
     Returns
     -------
     dict with model (the linearised :class:`SharpModel`), x (its steady
-    state), J (Eulerian Jacobian), M (mass diagonal), newton (report),
-    wall (V, S, delta... of the polished state), ok (bool), message.
+    state), J (Eulerian Jacobian), M (mass diagonal; in the dilatant frame J
+    and M are matrices with the fixed wall's position as one more, algebraic
+    unknown), newton (report), wall (V, S, delta... of the polished state),
+    ok (bool), message.
     """
     sc = state.scene
     lay = build_layout(sc.h, float(state.delta), sc.decay_length, n)
@@ -168,9 +175,14 @@ def linearise(state: SteadyState, n: int, drive: str = "velocity", bottom: str =
         x[-1] = lay.yI0
     model = SharpModel(sc, lay, drive=drive, free="y_I", V=wall["V"], S=wall["S"], bottom=bottom,
                        scales=scales)
+    opt = sc.options
+    if opt.bed_response == "frozen" and not opt.bed_is_local:
+        freeze_bed(model, x)
     with np.errstate(all="ignore"):
         J = model.eulerian_jacobian(x)
-    M = model.mass(x)
+        M = model.mass(x)
+        if opt.frame == "dilatant":
+            J, M = dilatant_operators(model, x, J)
     if not (np.all(np.isfinite(J)) and np.all(np.isfinite(M))):
         out.update(ok=False, message="the Jacobian or the mass is not finite at the steady state")
         return out
@@ -291,6 +303,8 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
         msg += ("; left out as neutral (declared by the model): " +
                 ", ".join(f"{z:.3g}" for z in runs[1]["eigenvalues"][neutral]))
     vectors_out = runs[1].pop("vectors", None)
+    if vectors_out is not None:               # the state's unknowns (not the dilatant frame's b)
+        vectors_out = vectors_out[:runs[1]["unknowns"]]
     for r in runs:
         r["neutral"] = [bool(b) for b in r["neutral"]]
         r["eigenvalues"] = [[float(z.real), float(z.imag)] for z in r["eigenvalues"]]
@@ -303,7 +317,8 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
         eigenvalues=np.array([complex(*z) for z in runs[1]["eigenvalues"]]),
         eigenvectors=vectors_out if vectors else None, neutral=np.array(neutral, dtype=bool),
         residual_norm=float(runs[1]["newton"]["residual"]), delta=w["delta"], V=w["V"], S=w["S"],
-        n=(n, n2), seconds=time.perf_counter() - t0, info=dict(runs=runs, bottom=bottom))
+        n=(n, n2), seconds=time.perf_counter() - t0,
+        info=dict(runs=runs, bottom=bottom, frame=time_frame(state.scene)))
     log.info("sharp stability (%s): rate %.6g +- %.2g, %s", drive, g2, err, verdict)
     return res
 

@@ -38,6 +38,9 @@ closures.nu_from_pressure(p(y), T), cancellation-free.
 
 The bed equation is a model of the steady bed, not a physical transient: in
 physical time the bed relaxes towards (15) with the physical mass (3/2) rho nu.
+These are the time derivatives of the isochoric frame (the default); the
+dilatant frame and the frozen kappa_b (``scene.options.frame``,
+``bed_response``) are in :mod:`.frames`.
 
 Discretisation
 --------------
@@ -111,8 +114,8 @@ from ...physics import closures
 from ...scenes.base import Scene
 from ...scenes.boundaries import check_layout, has_free_surface
 from ..options import BOTTOM_CONDITIONS, MODES, TransientOptions
+from . import frames, solved_pressure
 from . import profiles as model_profiles
-from . import solved_pressure
 from . import states as model_states
 from .assembly import NumpyAssembly
 from .discrete import one_sided_weights
@@ -266,14 +269,10 @@ class TransientModel:
             self.p_wall = float(sc.pressure(self.top.position))
             # the fixed wall's Richman conditions (a fast flow reaching it): its pressure
             self.p_wall0 = float(sc.pressure(self.wall0.position))
-            if self.bed is None:          # no bed: the switch is never reached
-                self.phisw_n, self.phisw_0 = np.full(self.n + 1, -np.inf), -np.inf
-                self.sigma_n = np.zeros(self.n)
-            else:
-                self.phisw_n = np.log(np.asarray(sc.switch_temperature(self.yn), dtype=float))
-                self.phisw_0 = float(np.log(sc.switch_temperature(float(yf[0]))))
-                # slope of ln T_switch per segment (zero in the annular scene)
-                self.sigma_n = np.diff(self.phisw_n) / self.dyn
+            self.phisw_n = np.log(np.asarray(sc.switch_temperature(self.yn), dtype=float))
+            self.phisw_0 = float(np.log(sc.switch_temperature(float(yf[0]))))
+            # slope of ln T_switch per segment (zero in the annular scene)
+            self.sigma_n = np.diff(self.phisw_n) / self.dyn
         # the second-order one-sided derivative at y = 0 from (0, y_0, y_1)
         self.beta = one_sided_weights(float(yf[0]), yc[0], yc[1]) if self.n > 1 else (0.0, 0.0, 0.0)
         self.d_lo = np.concatenate(([yc[0] - yf[0]], self.dyc))  # node distance, faces 0 .. n-1
@@ -310,6 +309,11 @@ class TransientModel:
                     self.grad_bottom = kind[2]
         self.numpy_ready = all(t.has_numpy for t in self.momentum + self.energy)
         self.counters = dict(residual_calls=0, fast_cells=0, cells=0)
+        # the time-dependent frame (:mod:`.frames`): kappa_b held, and the fixed wall's displacement
+        self.frozen_kappa = None
+        self.bottom_shift = 0.0
+        self.mesh_bottom = me.bottom
+        frames.check_frame(self)
 
     @property
     def size(self) -> int:
@@ -336,6 +340,14 @@ class TransientModel:
     def switch_temperature_at(self, y) -> float:
         """T at which nu = nu_E under the pressure at y."""
         return float(self.bed.temperature(self.pressure_at(y)))
+
+    def freeze_bed(self, state) -> float | None:
+        """Hold kappa_b at its value in ``state`` (``bed_response="frozen"``, :func:`.frames.freeze_bed`)."""
+        return frames.freeze_bed(self, state)
+
+    def set_bottom(self, b: float) -> None:
+        """Move the fixed wall by b (the dilatant frame, :func:`.frames.set_bottom`)."""
+        frames.set_bottom(self, b)
 
     def require_numpy(self) -> None:
         """Raise a ValueError if a term has no NumPy assembly (the FiPy engine carries it)."""
@@ -417,7 +429,11 @@ class TransientModel:
         return self.evaluate(state).residual
 
     def mass(self, state) -> np.ndarray:
-        """Diagonal of the physical mass matrix: rho nu for u, (3/2) rho nu T for phi = ln T."""
+        """Diagonal of the physical mass matrix: rho nu for u, (3/2) rho nu T for phi = ln T.
+
+        These are the masses of the isochoric frame; the dilatant frame's
+        are in :mod:`.frames` (:func:`.frames.linearised`, :class:`.frames.DilatantStepper`).
+        """
         u, phi = self.split(state)
         T = np.exp(phi)
         if self.solved_pressure:
