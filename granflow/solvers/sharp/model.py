@@ -18,7 +18,7 @@ quasi-static normal balance (2) (``closures.nu_from_pressure``):
   equation reads (3/2) nu phi_t = kappa_b (phi_yy + phi_y^2 - 1/lambda^2).
 
 These are the masses of the isochoric frame (the default); the dilatant
-frame's mass matrix and its extra unknown are added in :mod:`.frames`.
+frame's mass matrix and its extra unknown are added in :mod:`~granflow.solvers.sharp.frames`.
 
 Here the switch is a sharp interface y_I(t), an unknown of the problem, where
 T = T_switch(y_I) from both sides, and u, s and Q are continuous. The moving
@@ -109,7 +109,8 @@ class SharpModel:
         self.sc = sc
         self.n = layout.size
         self.iff = layout.first_fast
-        #: kappa_b held fixed (``bed_response="frozen"``, :func:`.frames.freeze_bed`); None: from the state
+        #: kappa_b held fixed (``bed_response="frozen"``,
+        #: :func:`~granflow.solvers.sharp.frames.freeze_bed`); None: from the state
         self.frozen_kappa: float | None = None
 
     # ------------------------------------------------------------------ residual

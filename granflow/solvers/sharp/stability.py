@@ -150,7 +150,7 @@ def linearise(state: SteadyState, n: int, drive: str = "velocity", bottom: str =
     """The sharp model of ``state`` at Chebyshev degree ``n``, polished and linearised.
 
     The scene's frame (``options.frame``, ``options.bed_response``) is that
-    of the linearisation (:mod:`.frames`); the steady state is the same in
+    of the linearisation (:mod:`~granflow.solvers.sharp.frames`); the steady state is the same in
     every frame.
 
     Returns

@@ -168,7 +168,8 @@ def interface_conductivity(model, yE: float, F) -> tuple[float, float]:
 
     The scene is asked at y_E itself (pressure, radius, switch temperature);
     the stress there comes from the face momentum fluxes F = r^2 s. A model
-    with ``frozen_kappa`` set (``bed_response="frozen"``, :func:`.frames.freeze_bed`)
+    with ``frozen_kappa`` set (``bed_response="frozen"``,
+    :func:`~granflow.solvers.transient.frames.freeze_bed`)
     returns that value as the bed conductivity.
     """
     sc, mat, bed = model.scene, model.mat, model.bed

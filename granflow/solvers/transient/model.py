@@ -40,7 +40,7 @@ The bed equation is a model of the steady bed, not a physical transient: in
 physical time the bed relaxes towards (15) with the physical mass (3/2) rho nu.
 These are the time derivatives of the isochoric frame (the default); the
 dilatant frame and the frozen kappa_b (``scene.options.frame``,
-``bed_response``) are in :mod:`.frames`.
+``bed_response``) are in :mod:`~granflow.solvers.transient.frames`.
 
 Discretisation
 --------------
@@ -292,7 +292,8 @@ class TransientModel:
                     self.grad_bottom = kind[2]
         self.numpy_ready = all(t.has_numpy for t in self.momentum + self.energy)
         self.counters = dict(residual_calls=0, fast_cells=0, cells=0)
-        # the time-dependent frame (:mod:`.frames`): kappa_b held, and the fixed wall's displacement
+        # the time-dependent frame (solvers.transient.frames): kappa_b held, and the fixed
+        # wall's displacement
         self.frozen_kappa = None
         self.bottom_shift = 0.0
         self.mesh_bottom = me.bottom
@@ -324,11 +325,17 @@ class TransientModel:
         return float(self.bed.temperature(self.pressure_at(y)))
 
     def freeze_bed(self, state) -> float | None:
-        """Hold kappa_b at its value in ``state`` (``bed_response="frozen"``, :func:`.frames.freeze_bed`)."""
+        """Hold kappa_b at its value in ``state`` (``bed_response="frozen"``).
+
+        See :func:`~granflow.solvers.transient.frames.freeze_bed`.
+        """
         return frames.freeze_bed(self, state)
 
     def set_bottom(self, b: float) -> None:
-        """Move the fixed wall by b (the dilatant frame, :func:`.frames.set_bottom`)."""
+        """Move the fixed wall by b (the dilatant frame).
+
+        See :func:`~granflow.solvers.transient.frames.set_bottom`.
+        """
         frames.set_bottom(self, b)
 
     def require_numpy(self) -> None:
@@ -425,7 +432,9 @@ class TransientModel:
         """Diagonal of the physical mass matrix: rho nu for u, (3/2) rho nu T for phi = ln T.
 
         These are the masses of the isochoric frame; the dilatant frame's
-        are in :mod:`.frames` (:func:`.frames.linearised`, :class:`.frames.DilatantStepper`).
+        are in :mod:`~granflow.solvers.transient.frames`
+        (:func:`~granflow.solvers.transient.frames.linearised`,
+        :class:`~granflow.solvers.transient.frames.DilatantStepper`).
         """
         u, phi = self.split(state)
         T = np.exp(phi)

@@ -69,7 +69,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         rebuilt around it and the solve continues),
         and for the physical mode ``rtol``, ``physical_until`` and ``t_end``.
         The physical mode steps in the scene's time-dependent frame
-        (``scene.options.frame``, ``bed_response``; :mod:`.frames`): with
+        (``scene.options.frame``, ``bed_response``; :mod:`~granflow.solvers.transient.frames`): with
         ``bed_response="frozen"`` kappa_b is held at its value in ``initial``
         (required then), in the dilatant frame the fixed wall moves with the
         conserved mass (``info["physical_bottom"]``: its displacement when
