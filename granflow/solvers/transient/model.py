@@ -90,10 +90,8 @@ Variants (``scene.options``)
   (no mass in pseudo time); the switch temperature, the walls' and the
   interface's pressure follow the state (:meth:`TransientModel.set_pressure`,
   :mod:`.solved_pressure`).
-* A free surface at y = h above a fixed bumpy base and no bed (the incline):
-  the terms of :mod:`.free_surface_terms`, the pressure solved from the exact
-  normal balance p' = -nu cos(theta) with p(h) = 0, every cell fast, the
-  base's (11)-(12) with their full weight.
+* A free surface above a bumpy base, no bed (the incline): :mod:`.free_surface_terms`,
+  p solved from p' = -nu cos(theta), p(h) = 0; every cell fast.
 * Only fast or partly fast cells (and faces) evaluate the fast closures (L,
   Gamma, k). p(y), r(y), ln T_switch(y), the body force and all geometric
   weights at the nodes and faces are computed once per model; inside a step
@@ -147,8 +145,7 @@ def default_terms(scene: Scene, slope: float, drive: str = "velocity",
     """The terms of the paper's balances for a scene, momentum first.
 
     ``slope`` is d(ln T)/dy at the fixed wall (:meth:`FixedBumpyWall.log_temperature_slope`).
-    A free surface replaces the moving wall's slip and supply; a slope adds its weight.
-    """
+    A free surface replaces the moving wall's slip and supply; a slope adds its weight."""
     free = has_free_surface(scene)
     momentum = [StressFlux(), FreeSurfaceStress() if free else WallSlip(drive, S),
                 FixedWallVelocity(scene.bottom.velocity), FixedWallSlip(scene.bottom)]
@@ -249,12 +246,10 @@ class TransientModel:
         self.r_c2 = np.asarray(sc.radius(yc), dtype=float) ** 2
         self.r_f2 = np.asarray(sc.radius(yf), dtype=float) ** 2
         self.f_c = np.asarray(sc.body_force(yc), dtype=float) if sc.has_body_force else None
-        # the solved pressure (the centrifugal pressure, the incline's normal balance): a third
-        # unknown per cell, with the algebraic rows dp/dy = g from the reference (:meth:`set_pressure`)
+        # the solved pressure (centrifugal, the incline's): a third unknown per cell (set_pressure)
         self.free_surface = has_free_surface(sc)
         self.solved_pressure = not sc.pressure_is_known
-        # the annular cell's centrifugal pressure: the solved pressure that the FiPy engine carries
-        self.centrifugal = self.solved_pressure and not self.free_surface
+        self.centrifugal = self.solved_pressure and not self.free_surface   # the FiPy engine's
         self.nv = 3 if self.solved_pressure else 2
         if self.solved_pressure:
             y_ref, self.p_ref = sc.pressure_reference
@@ -337,7 +332,6 @@ class TransientModel:
             return float(self.scene.pressure(y))
         return solved_pressure.pressure_at(self, y)
 
-
     def switch_temperature_at(self, y) -> float:
         """T at which nu = nu_E under the pressure at y."""
         return float(self.bed.temperature(self.pressure_at(y)))
@@ -369,8 +363,7 @@ class TransientModel:
         return model_states.rest_state(self, T_scale)
 
     def start_state(self) -> np.ndarray:
-        """The start without a warm state: at rest, or under a free surface the uniform core
-        (:func:`.states.start_state`)."""
+        """The start without a warm state: at rest, or the incline's core (:func:`.states.start_state`)."""
         return model_states.start_state(self)
 
     def state_from_profiles(self, y, u, T, p=None) -> np.ndarray:
