@@ -12,7 +12,10 @@ Usage::
 
 Exit codes (every command): 0 success, 1 a solver did not converge (the output
 says why), 2 bad input (one line on stderr that names the parameter; argparse
-errors too), 3 an unexpected internal error (a bug), 130 interrupted.
+errors too), 3 an unexpected internal error (a bug), 4 an output file could
+not be written (a full disk, a file-size limit, a read-only directory: one line
+on stderr says what could not be written and that what was written before is
+intact), 130 interrupted.
 
 How to add a command
 --------------------
@@ -54,7 +57,7 @@ import sys
 from collections.abc import Sequence
 
 from .. import __version__
-from .common import EXIT_INTERNAL, EXIT_USAGE, ArgumentParser, one_line
+from .common import EXIT_INTERNAL, EXIT_USAGE, EXIT_WRITE, ArgumentParser, one_line
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
@@ -103,7 +106,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        0 success, 1 not converged, 2 bad input, 3 internal error, 130 interrupted.
+        0 success, 1 not converged, 2 bad input, 3 internal error, 4 an output file
+        could not be written, 130 interrupted.
     """
     parser, runners = build_parser()
     try:
@@ -121,6 +125,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # an output that could not be written (its message says what is intact)
+        logging.getLogger(__name__).debug("write error", exc_info=True)
+        text = exc.strerror or str(exc)
+        if exc.filename and str(exc.filename) not in text:
+            text = f"{exc.filename}: {text}"
+        print(f"{prog}: error: {one_line(text)}", file=sys.stderr)
+        return EXIT_WRITE
     except Exception as exc:
         logging.getLogger(__name__).debug("internal error", exc_info=True)
         print(f"{prog}: internal error ({type(exc).__name__}: {one_line(exc)}); please "

@@ -26,7 +26,7 @@ from ..scenes import SCENES, Scene
 from ..solvers.result import _num
 
 __all__ = [
-    "EXIT_OK", "EXIT_NOT_CONVERGED", "EXIT_USAGE", "EXIT_INTERNAL",
+    "EXIT_OK", "EXIT_NOT_CONVERGED", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_WRITE",
     "ArgumentParser", "UsageError", "number", "positive_int",
     "add_scene_arguments", "scene_from_args", "add_output_arguments", "check_output_path",
     "one_line", "jsonable", "scalar_items", "print_json",
@@ -41,6 +41,9 @@ EXIT_NOT_CONVERGED = 1
 EXIT_USAGE = 2
 #: An unexpected error inside granflow (a bug: please report it).
 EXIT_INTERNAL = 3
+#: An output file could not be written (a full disk, a file-size limit, a read-only
+#: directory): one line says what, and that what was written before is intact.
+EXIT_WRITE = 4
 
 def _in(name: str) -> str:
     """'in (low, high)' for a material parameter, from the material's table of ranges."""

@@ -25,6 +25,7 @@ from dataclasses import fields
 from .. import __version__, solvers
 from ..solvers.options import DEFAULT_DX_FINE, TransientOptions
 from ..solvers.result import SteadyState
+from ..studies.sweeps.io import replace_file, write_error
 from .common import (
     EXIT_NOT_CONVERGED,
     EXIT_OK,
@@ -170,11 +171,15 @@ def run(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
 
-    written = None
+    written = failed = None
     if args.profile is not None:
         if result.success:
-            result.to_csv(args.profile)
-            written = args.profile
+            try:             # atomic: a file of that name before is intact if this fails
+                replace_file(args.profile, [result.csv_text()])
+                written = args.profile
+            except OSError as exc:
+                failed = write_error(args.profile, "the profile", exc,
+                                     "a file of that name before is as it was")
         else:
             print(f"granflow solve: profile not written to {args.profile!r}: the solver did "
                   "not converge", file=sys.stderr)
@@ -187,6 +192,8 @@ def run(args: argparse.Namespace) -> int:
         print_json(out)
     else:
         print(format_table(result, written))
+    if failed is not None:       # the result is printed; the profile's failure is the exit code
+        raise failed
     return EXIT_OK if result.success else EXIT_NOT_CONVERGED
 
 

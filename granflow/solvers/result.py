@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -180,14 +181,20 @@ class SteadyState:
         return d
 
     def to_csv(self, path) -> None:
-        """Write the profiles y, u, nu, T, Q, one row per point, with a header."""
+        """Write the profiles y, u, nu, T, Q, one row per point, with a header (:meth:`csv_text`)."""
         with open(path, "w", newline="") as fh:
-            fh.write("# granflow steady state: " + ", ".join(
-                f"{k}={v}" for k, v in self.summary().items() if k != "message") + "\n")
-            w = csv.writer(fh)
-            w.writerow(["y", "u", "nu", "T", "Q"])
-            for row in zip(self.y, self.u, self.nu, self.T, self.Q):
-                w.writerow([repr(float(v)) for v in row])
+            fh.write(self.csv_text())
+
+    def csv_text(self) -> str:
+        """The text of :meth:`to_csv`: a ``#`` line with the summary, then y, u, nu, T, Q."""
+        fh = io.StringIO()
+        fh.write("# granflow steady state: " + ", ".join(
+            f"{k}={v}" for k, v in self.summary().items() if k != "message") + "\n")
+        w = csv.writer(fh, lineterminator="\r\n")
+        w.writerow(["y", "u", "nu", "T", "Q"])
+        for row in zip(self.y, self.u, self.nu, self.T, self.Q):
+            w.writerow([repr(float(v)) for v in row])
+        return fh.getvalue()
 
     def __repr__(self) -> str:
         return (f"SteadyState(success={self.success}, method={self.method!r}, "

@@ -39,8 +39,11 @@ CRUDE_TRIALS = ((0.3, 0.6, 10.0), (0.1, 0.3, 10.0), (0.1, 1.0, 3.0), (0.9, 0.6, 
 DELTA_TRIALS = ((0.6, 10.0), (0.3, 10.0), (1.0, 3.0), (0.3, 3.0), (1.0, 30.0), (0.6, 100.0),
                 (2.0, 1000.0))
 #: (S, T / T of a uniform shear, T_h / T(0)) of the crude guesses tried in turn without a bed.
+#: The last two are for a nearly elastic gas (e or eps near 1: annular eps = 0.999 has
+#: S = 0.046), whose small dissipation needs a stress an order of magnitude below the
+#: paper's; from S = 0.5 or more its iteration meets non-finite values.
 NO_BED_TRIALS = ((0.5, 1.0, 2.0), (0.4, 1.0, 1.0), (0.7, 1.0, 3.0), (0.5, 0.3, 2.0),
-                 (1.0, 1.0, 2.0))
+                 (1.0, 1.0, 2.0), (0.1, 1.0, 2.0), (0.03, 1.0, 2.0))
 
 
 def _lines(x, a, b):

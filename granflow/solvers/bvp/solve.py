@@ -147,7 +147,18 @@ def solve_bvp(scene: Scene, *, delta: float | None = None, S: float | None = Non
 # -- warm and cold starts ------------------------------------------------------------------------
 
 def _warm(prob: FastLayerProblem, guess: SteadyState | None):
-    """(delta, x, Y, S) of a previous solution of the same layout, resampled; else None."""
+    """(delta, x, Y, S) of a previous solution of the same layout, resampled; else None.
+
+    A state without bed of another method (the transient's, ``info["regime"]``
+    "no-bed") starts the regime without bed from its profiles.
+    """
+    if (guess is not None and guess.method != "bvp" and guess.success and prob.regime == "no-bed"
+            and guess.info.get("regime") == "no-bed" and np.size(guess.y) >= 2):
+        xn = np.linspace(0.0, 1.0, _WARM_NODES)
+        x = np.asarray(guess.y, dtype=float) / prob.h
+        rows = [guess.log_T, guess.u, guess.Q] + ([guess.p] if prob.fl.centrifugal else [])
+        Y = np.vstack([np.interp(xn, x, np.asarray(row, dtype=float)) for row in rows])
+        return (prob.h, xn, Y, guess.S) if np.all(np.isfinite(Y)) else None
     fl = guess.info.get("fast_layer") if guess is not None else None
     if (not fl or guess.method != "bvp" or not guess.success or guess.delta <= 0
             or fl.get("regime", "bed") != prob.regime or fl["y"].shape[0] != prob.n):
@@ -345,8 +356,10 @@ def _continued_in_V(scene: Scene, V_from: float, regime: str, opts):
 
 
 def _guess_regime(guess):
-    fl = guess.info.get("fast_layer") if isinstance(guess, SteadyState) else None
-    return fl.get("regime", "bed") if fl else None
+    if not isinstance(guess, SteadyState):
+        return None
+    fl = guess.info.get("fast_layer")
+    return fl.get("regime", "bed") if fl else guess.info.get("regime")
 
 
 def _cold(prob: FastLayerProblem, opts):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,8 +45,9 @@ class Evaluation:
     T, P, G, sink : ndarray (n)
         Cell temperature, production s u', dissipation Gamma (fast cells) and
         the bed sink kappa_b T / lambda^2 per unit volume.
-    T0 : float
-        Temperature at the fixed wall.
+    phi0 : float
+        ln T at the fixed wall (or at the mesh's bottom face below a deep bed);
+        finite where T itself underflows (:attr:`T0`).
     u0, u_B0 : float
         Grain velocity at the fixed wall, and its slip (11) when the fast flow reaches it.
     bottom : float
@@ -79,7 +81,7 @@ class Evaluation:
     P: np.ndarray
     G: np.ndarray
     sink: np.ndarray
-    T0: float
+    phi0: float
     u0: float = 0.0
     u_B0: float = 0.0
     bottom: float = 0.0
@@ -88,6 +90,11 @@ class Evaluation:
     scale_p: np.ndarray | None = None
     scale_u: np.ndarray | None = None
     scale_E: np.ndarray | None = None
+
+    @property
+    def T0(self) -> float:
+        """Temperature at the fixed wall (0.0 where it underflows double precision)."""
+        return math.exp(self.phi0)
 
     @property
     def residual(self) -> np.ndarray:

@@ -31,7 +31,6 @@ of whichever suite FiPy loaded (:func:`linear_solver`).
 from __future__ import annotations
 
 import copy
-import math
 
 import numpy as np
 
@@ -429,11 +428,11 @@ class FipyAssembly:
                         Q_B=w.Q_B, L_h=w.L_h, crossings=sw.crossings, kappa=sw.kappa,
                         kappa_wall=sw.kappa_wall, fast_frac=sw.fast_frac,
                         T=np.exp(self.x_phi), P=P, G=G, sink=sink,
-                        T0=float(np.exp(self.phi_face[0])))
+                        phi0=float(self.phi_face[0]))
         b = self.bottom_wall
         if b is not None:          # Richman's conditions at the fixed wall, by their weight
             ev.u0 = (1.0 - b.weight) * self.model.u_0 + b.weight * b.u
-            ev.T0 = math.exp((1.0 - b.weight) * self.phi_face[0] + b.weight * b.phi)
+            ev.phi0 = float((1.0 - b.weight) * self.phi_face[0] + b.weight * b.phi)
             ev.u_B0 = b.u_B
             ev.bottom = b.weight
             ev.y_bottom = bottom_interface(self, b.weight) if b.weight < 1.0 else 0.0

@@ -104,8 +104,6 @@ Variants (``scene.options``)
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ...physics import closures
@@ -366,9 +364,9 @@ class TransientModel:
         """The start without a warm state: at rest, or the incline's core (:func:`.states.start_state`)."""
         return model_states.start_state(self)
 
-    def state_from_profiles(self, y, u, T, p=None) -> np.ndarray:
+    def state_from_profiles(self, y, u, T, p=None, log_T=None) -> np.ndarray:
         """Profiles interpolated onto the cell centres (:func:`.states.state_from_profiles`)."""
-        return model_states.state_from_profiles(self, y, u, T, p)
+        return model_states.state_from_profiles(self, y, u, T, p, log_T)
 
     # ------------------------------------------------------------------ core
     def evaluate(self, state, full: bool = False) -> Evaluation:
@@ -401,7 +399,7 @@ class TransientModel:
                         crossings=sw.crossings, kappa=sw.kappa, kappa_wall=sw.kappa_wall,
                         fast_frac=sw.fast_frac, T=a.T, P=zeros if a.P is None else a.P,
                         G=zeros if a.G is None else a.G, sink=zeros if a.sink is None else a.sink,
-                        T0=math.exp(a.phi_f[0]))
+                        phi0=float(a.phi_f[0]))
         if self.solved_pressure:
             ev.R_p = solved_pressure.pressure_residual(self)
             if full:
@@ -409,7 +407,7 @@ class TransientModel:
         b = a.bottom_wall
         if b is not None:          # Richman's conditions at the fixed wall, by their weight
             ev.u0 = (1.0 - b.weight) * self.u_0 + b.weight * b.u
-            ev.T0 = math.exp((1.0 - b.weight) * a.phi_f[0] + b.weight * b.phi)
+            ev.phi0 = (1.0 - b.weight) * a.phi_f[0] + b.weight * b.phi
             ev.u_B0 = b.u_B
             ev.bottom = b.weight
             ev.y_bottom = bottom_interface(self, b.weight) if b.weight < 1.0 else 0.0

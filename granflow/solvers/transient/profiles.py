@@ -40,7 +40,7 @@ def profiles(model, state, ev=None) -> dict:
     Q = np.concatenate(([ev.Q[0] * decay], Qc, [ev.Q[-1]]))
     yE = ev.interface_height(model.h)
     # ln T from the unknowns: finite where T itself underflows below a deep bed
-    log_T = np.concatenate(([math.log(ev.T0) - y0 * model.slope0], phi, [ev.phi_h]))
+    log_T = np.concatenate(([ev.phi0 - y0 * model.slope0], phi, [ev.phi_h]))
     # with the fast flow reaching the fixed wall its slip (11) there, else 0
     u_slip0 = ev.u_B0 if ev.bottom > 0 else 0.0
     free = has_free_surface(model.scene)

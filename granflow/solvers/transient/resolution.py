@@ -19,7 +19,12 @@ A fine mesh is not reached from rest directly -- the number of pseudo steps
 grows with the resolution (1600 cells exhausted 400 steps) -- but by
 sequencing: the state at a spacing four times coarser (itself reached the
 same way) starts the solve (:func:`coarser_spacing`), with the fine zone
-around the delta it found (:func:`fine_depth_for`).
+around the delta it found (:func:`fine_depth_for`). Nor is a fine zone of
+more than :data:`MAX_FINE_CELLS` cells: the default depth, 4 V + 6 before
+delta is known, is thousands of diameters at a fast wall in a wide gap
+(V = 999, h = 10000: 40000 cells did not converge in 400 steps), so the
+state at a spacing that puts at most that many cells in it finds delta
+first (:func:`sequence_spacing`).
 """
 
 from __future__ import annotations
@@ -31,7 +36,8 @@ import numpy as np
 from ..options import DEFAULT_DX_FINE
 
 __all__ = ["CELLS_PER_PRESSURE_HEIGHT", "CELLS_PER_GAP", "DX_FLOOR", "SEQUENCE_BELOW",
-           "pressure_height", "spacing", "coarser_spacing", "fine_depth_for"]
+           "MAX_FINE_CELLS", "pressure_height", "spacing", "coarser_spacing", "sequence_spacing",
+           "fine_depth_for"]
 
 #: Cells per pressure scale height at the moving wall.
 CELLS_PER_PRESSURE_HEIGHT = 6.0
@@ -41,6 +47,10 @@ CELLS_PER_GAP = 64.0
 DX_FLOOR = 0.0025
 #: Target spacings below this are reached from rest by mesh sequencing.
 SEQUENCE_BELOW = DEFAULT_DX_FINE / 2.0
+#: A fine zone of more cells than this, delta unknown, is reached by sequencing.
+MAX_FINE_CELLS = 2500
+#: The coarsest spacing of a level (the mesh's largest dx_fine).
+_DX_COARSEST = 1.0
 
 
 def pressure_height(scene) -> float:
@@ -61,6 +71,24 @@ def spacing(scene) -> float:
 def coarser_spacing(dx: float) -> float:
     """The spacing of the previous level of a mesh sequence: four times coarser, at most the default."""
     return min(4.0 * dx, DEFAULT_DX_FINE)
+
+
+def sequence_spacing(target: float, fine_depth: float, delta_known: bool = False) -> float | None:
+    """The spacing of the level that starts a solve from rest at ``target``, or None for none.
+
+    A target below :data:`SEQUENCE_BELOW` starts from a level four times
+    coarser (:func:`coarser_spacing`); a fine zone of ``fine_depth`` that
+    would hold more than :data:`MAX_FINE_CELLS` cells while delta is not
+    known (``delta_known`` False) from a level with at most that many, where
+    delta is found. None when no coarser level exists.
+    """
+    levels = []
+    if target < SEQUENCE_BELOW:
+        levels.append(coarser_spacing(target))
+    if not delta_known and fine_depth / target > MAX_FINE_CELLS:
+        levels.append(min(fine_depth / MAX_FINE_CELLS, _DX_COARSEST))
+    coarse = max(levels, default=None)
+    return coarse if coarse is not None and coarse > target * (1 + 1e-9) else None
 
 
 def fine_depth_for(scene, delta: float) -> float:

@@ -11,6 +11,7 @@ import numpy as np
 from ...physics.material import check_range
 from ...scenes.base import Scene
 from ...scenes.boundaries import has_free_surface
+from ..bvp.bed import uniform_counterpart
 from ..options import DEFAULT_DX_FINE, TransientOptions
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 from . import resolution
@@ -24,6 +25,7 @@ log = logging.getLogger(__name__)
 __all__ = ["solve_transient"]
 
 _MAX_REMESH = 2
+_FROM_REST = object()        # initial: from rest, without the centrifugal pressure's second start
 
 
 def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=None, terms=(),
@@ -103,6 +105,11 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
     opts = TransientOptions.from_kwargs(**options)
+    if initial is _FROM_REST:
+        initial = None
+    elif (initial is None and perturbation is None and opts.mode == "pseudo"
+            and scene.options.pressure == "centrifugal" and not has_free_surface(scene)):
+        return _centrifugal_from_rest(scene, t0, callback, terms, options)
     if has_free_surface(scene):
         _check_free_surface(scene, opts)
         why = scene.no_steady_flow()
@@ -137,11 +144,12 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     if initial is None and perturbation is None and mode == "pseudo":
         target = (dx_fine if dx_fine is not None else DEFAULT_DX_FINE if n_cells is None
                   else min(min(fine_depth, scene.h) / n_cells, 1.0))
-        if target < resolution.SEQUENCE_BELOW:
+        level = resolution.sequence_spacing(target, min(fine_depth, scene.h),
+                                            delta_known=opts.fine_depth is not None)
+        if level is not None:
             # mesh sequencing: the state at a coarser spacing (reached the same way) starts this one
             coarse = solve_transient(scene, callback=callback, terms=terms, **dict(
-                options, n_cells=None, dx_fine=resolution.coarser_spacing(target),
-                fine_depth=opts.fine_depth))
+                options, n_cells=None, dx_fine=level, fine_depth=opts.fine_depth))
             own = coarse.info.get("sequence", [])
             sequence = own + [dict(
                 dx_fine=coarse.info["dx_fine"], n_cells=coarse.info["n_cells"],
@@ -152,6 +160,12 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
                 initial = coarse
                 if opts.fine_depth is None and n_cells is None:
                     fine_depth = resolution.fine_depth_for(scene, coarse.delta)
+    if sequence and not sequence[-1]["success"]:
+        # the coarser level used the budget without converging: its result says so
+        coarse.message += f" (at the mesh sequence's level dx_fine = {coarse.info['dx_fine']:.3g})"
+        coarse.info["sequence"] = sequence[:-1]
+        coarse.seconds = time.perf_counter() - t0
+        return coarse
     mesh_kw = dict(n_cells=n_cells, fine_depth=fine_depth, dx_fine=dx_fine)
     if growth is not None:
         mesh_kw["growth"] = growth
@@ -225,7 +239,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
             mesh = default_mesh(scene, **mesh_kw)
             new = TransientModel(scene, mesh, mode=mode, bottom=bottom, drive=drive, S=S_drive,
                                  terms=terms)
-            x0 = new.state_from_profiles(prof["y"], prof["u"], prof["T"], prof["p"])
+            x0 = new.state_from_profiles(prof["y"], prof["u"], prof["T"], prof["p"], prof["log_T"])
             calls += model.counters["residual_calls"]
             model = new
             remeshes += 1
@@ -286,6 +300,30 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
                        seconds=time.perf_counter() - t0, info=info)
 
 
+def _centrifugal_from_rest(scene, t0, callback, terms, options) -> SteadyState:
+    """The centrifugal pressure from the uniform-pressure state, as the BVP starts it; else from rest.
+
+    From rest at a fast wall (annular V = 30 to 50, curvilinear shear rate)
+    the pseudo steps pass through states whose centrifugal pressure
+    collapses at the wall and diverge; the state under the uniform pressure
+    (:func:`~granflow.solvers.bvp.bed.uniform_counterpart`) is a start close
+    to the centrifugal one. Its steps count in the budget (``info["start"]``
+    says which start it was).
+    """
+    opts = TransientOptions.from_kwargs(**options)
+    base = solve_transient(uniform_counterpart(scene), callback=callback, terms=terms, **options)
+    left = dict(options, max_steps=max(opts.max_steps - base.info.get("steps", 0), 1))
+    start = "uniform pressure" if base.success else "rest"
+    res = solve_transient(scene, initial=base if base.success else _FROM_REST, callback=callback,
+                          terms=terms, **left)
+    res.info["steps"] += base.info.get("steps", 0)
+    res.info["start"] = start
+    res.seconds = time.perf_counter() - t0
+    if not base.success:
+        res.message += f" (from rest; the uniform-pressure state to start from: {base.message})"
+    return res
+
+
 def _check_free_surface(scene: Scene, opts: TransientOptions) -> None:
     """Refuse the options a layer with a free surface does not take (ValueError naming them)."""
     if opts.engine == "fipy":
@@ -324,10 +362,13 @@ def _initial_state(model: TransientModel, initial):
         st = initial.info.get("state") if initial.method == "transient" else None
         if st is not None and np.shape(st) == (model.size,) and initial.info.get("n_cells") == model.n:
             return np.array(st, dtype=float)
-        if initial.y.size < 2 or not np.all(np.isfinite(initial.T)) or np.any(initial.T <= 0):
+        # ln T, finite where T underflows below a deep bed
+        log_T = np.asarray(initial.log_T, dtype=float)
+        if (initial.y.size < 2 or log_T.shape != initial.y.shape or not np.all(np.isfinite(log_T))
+                or not np.all(np.isfinite(initial.u))):
             raise ValueError("initial must be a SteadyState with finite, positive profiles "
                              f"(got success={initial.success}, message={initial.message!r})")
-        return model.state_from_profiles(initial.y, initial.u, initial.T, initial.p)
+        return model.state_from_profiles(initial.y, initial.u, initial.T, initial.p, log_T)
     x = np.asarray(initial, dtype=float)
     if x.shape != (model.size,) or not np.all(np.isfinite(x)):
         raise ValueError(f"initial must be a SteadyState or a finite state vector of length "

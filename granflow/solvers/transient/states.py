@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from . import solved_pressure
+from .mesh import BED_DEPTH
 
 __all__ = ["rest_state", "start_state", "start_pressure", "state_from_profiles"]
 
@@ -30,7 +31,11 @@ def rest_state(model, T_scale: float = 0.5) -> np.ndarray:
     u0 = np.full(model.n, model.u_0)
     if model.solved_pressure:
         model.set_pressure(start_pressure(model))
-    phi = (math.log(T_scale) + model.phisw_n[-1] - (model.h - model.yc) / model.lam)
+    # the decay stops BED_DEPTH decay lengths down: deeper, exp(phi) would underflow in a
+    # fine zone thousands of diameters deep (a fast wall in a wide gap) and the residual
+    # of the start would not be finite; the steps take the deep bed to its own profile
+    depth = np.minimum((model.h - model.yc) / model.lam, BED_DEPTH)
+    phi = math.log(T_scale) + model.phisw_n[-1] - depth
     if model.solved_pressure:          # at rest the pressure is uniform
         return np.concatenate((u0, phi, np.ones(model.n)))
     return np.concatenate((u0, phi))
@@ -57,16 +62,19 @@ def start_state(model) -> np.ndarray:
     return np.concatenate((core["u"], np.log(T), p))
 
 
-def state_from_profiles(model, y, u, T, p=None) -> np.ndarray:
+def state_from_profiles(model, y, u, T, p=None, log_T=None) -> np.ndarray:
     """Interpolate profiles (u linearly, ln T linearly, p linearly) onto the cell centres.
 
     ``p`` is used with the solved pressure only (None: that of :func:`start_pressure`).
+    ``log_T`` (ln T on y), if given, is used instead of ln ``T``: it stays
+    finite where T underflows below a deep bed.
     """
     y = np.asarray(y, dtype=float)
     order = np.argsort(y, kind="stable")
-    y, u, T = y[order], np.asarray(u, float)[order], np.asarray(T, float)[order]
+    log_T = np.log(np.asarray(T, float)) if log_T is None or np.size(log_T) != y.size else log_T
+    y, u, log_T = y[order], np.asarray(u, float)[order], np.asarray(log_T, float)[order]
     uc = np.interp(model.yc, y, u)
-    phic = np.interp(model.yc, y, np.log(T))
+    phic = np.interp(model.yc, y, log_T)
     if not model.solved_pressure:
         return np.concatenate((uc, phic))
     pc = (start_pressure(model) if p is None or np.size(p) != y.size

@@ -161,10 +161,13 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
                 continue
             dx = _limit(model, dx)
             xn = x + dx
-            with np.errstate(all="ignore"):
-                evn = model.evaluate(xn, full=True)
-                Rn = evn.residual
-                reln = Rn / model.residual_scale(xn, evn)
+            try:
+                with np.errstate(all="ignore"):
+                    evn = model.evaluate(xn, full=True)
+                    Rn = evn.residual
+                    reln = Rn / model.residual_scale(xn, evn)
+            except ArithmeticError:     # outside the model's domain (a wall pressure of 0)
+                reln = np.array([math.nan])
             if not np.all(np.isfinite(reln)):
                 dt /= 4.0
                 rejected += 1

@@ -41,6 +41,7 @@ from ...solvers.bvp.incline import solve_incline
 from ...solvers.bvp.solve import solve_bvp
 from ...solvers.options import BVPOptions
 from ...solvers.result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, _num
+from ..sweeps.io import write_error
 
 log = logging.getLogger(__name__)
 
@@ -139,21 +140,33 @@ class _Writer:
 
     def __init__(self, path, parameter):
         self.path = os.fspath(path)
-        self.fh = open(self.path, "w", newline="")
-        self.w = csv.writer(self.fh)
-        self.w.writerow([parameter, *COLUMNS])
-        self._sync()
+        self.points = 0
+        try:
+            self.fh = open(self.path, "w", newline="")
+            self.w = csv.writer(self.fh)
+            self.w.writerow([parameter, *COLUMNS])
+            self._sync()
+        except OSError as exc:
+            raise write_error(self.path, "the header", exc, "no point was computed") from exc
 
     def _sync(self):
         self.fh.flush()
         os.fsync(self.fh.fileno())
 
     def add(self, p, out):
-        self.w.writerow([repr(float(p)), *(repr(float(out[c])) for c in COLUMNS)])
-        self._sync()
+        try:
+            self.w.writerow([repr(float(p)), *(repr(float(out[c])) for c in COLUMNS)])
+            self._sync()
+        except OSError as exc:
+            raise write_error(self.path, f"the point {p:g}", exc,
+                              f"the {self.points} points before it are intact") from exc
+        self.points += 1
 
     def close(self):
-        self.fh.close()
+        try:
+            self.fh.close()
+        except OSError:        # the write that failed already said what is intact
+            pass
 
 
 def _outcomes(res) -> dict:

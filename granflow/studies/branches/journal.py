@@ -39,7 +39,7 @@ import logging
 import os
 import re
 
-from ..sweeps.io import crc, replace_file
+from ..sweeps.io import crc, replace_file, write_error
 
 log = logging.getLogger(__name__)
 
@@ -126,7 +126,10 @@ class Journal:
         self._lines: list[str] = []         # every valid log line, old and new
         self._pending: list[str] = []
         fresh = self._read()
-        self._fh = open(self.path, "a", encoding="utf-8", newline="")
+        try:
+            self._fh = open(self.path, "a", encoding="utf-8", newline="")
+        except OSError as exc:
+            raise write_error(self.path, "the branch file", exc, "nothing was changed") from exc
         if fresh:
             self._pending.append(_HEADER)
             self._add_log(_SIGNATURE, self._signature)
@@ -228,18 +231,30 @@ class Journal:
         """Write what is pending, flushed and fsynced."""
         if not self._pending:
             return
-        self._fh.write("".join(self._pending))
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
+        try:
+            self._fh.write("".join(self._pending))
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+        except OSError as exc:
+            raise write_error(self.path, "the next points and log lines", exc,
+                              "what was written before is intact: a rerun with the same "
+                              "arguments resumes from it") from exc
         self._pending.clear()
 
     def finish(self, table: str) -> None:
         """Rewrite the file as the final table followed by the whole log."""
         self.commit()
         self._fh.close()
-        replace_file(self.path, [table, *self._lines])
+        try:
+            replace_file(self.path, [table, *self._lines])
+        except OSError as exc:
+            raise write_error(self.path, "the final table", exc,
+                              "the file as traced (every point and the log) is intact") from exc
 
     def close(self) -> None:
         """Close after an interruption: what is still held back is work under way, not written."""
         if not self._fh.closed:
-            self._fh.close()
+            try:
+                self._fh.close()
+            except OSError:        # the write that failed already said what is intact
+                pass

@@ -22,7 +22,7 @@ from typing import Any
 log = logging.getLogger(__name__)
 
 __all__ = ["plain", "canonical", "identity", "crc", "open_format", "keyed_by_point", "load",
-           "replace_file",
+           "replace_file", "write_error",
            "Writer", "CSV_COLUMNS"]
 
 _KEY, _EXTRA, _ERROR, _CRC = "key", "extra", "error", "crc"
@@ -68,13 +68,24 @@ def crc(text: str) -> str:
 
 
 def replace_file(path: str, lines: list[str]) -> None:
-    """Replace the file by these lines, atomically (a temporary file, fsync, rename)."""
+    """Replace the file by these lines, atomically (a temporary file, fsync, rename).
+
+    If that fails (a full disk, a file-size limit, a read-only directory) the
+    temporary file is removed, the file is as it was, and the OSError is raised.
+    """
     tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w", encoding="utf-8", newline="") as fh:
-        fh.writelines(lines)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            fh.writelines(lines)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError:
+        try:
+            os.remove(tmp)
+        except OSError:
+            pass
+        raise
 
 
 
@@ -213,25 +224,45 @@ class Writer:
     own columns rather than the ``extra`` column.
     """
 
-    def __init__(self, fmt, records: dict[str, dict]):
+    def __init__(self, fmt, records: dict[str, dict], open_now: bool = True):
         self.fmt = fmt
         self.records = records          # every record of the file, by identity
-        os.makedirs(os.path.dirname(os.path.abspath(fmt.path)), exist_ok=True)
-        self.fh = open(fmt.path, "a", encoding="utf-8", newline="")
+        self.fh = None                  # a complete file (open_now False) is not touched
+        if open_now:
+            try:
+                self._open()
+            except OSError as exc:
+                raise write_error(fmt.path, "the sweep file", exc,
+                                  f"the {len(records)} records in it are intact") from exc
+
+    def _open(self) -> None:
+        os.makedirs(os.path.dirname(os.path.abspath(self.fmt.path)), exist_ok=True)
+        self.fh = open(self.fmt.path, "a", encoding="utf-8", newline="")
 
     def write(self, ident: str, rec: dict) -> None:
+        """Append one record (OSError naming the file and what is intact if it cannot be written)."""
+        try:
+            self._write(ident, rec)
+        except OSError as exc:
+            raise write_error(self.fmt.path, f"point {rec['key']}", exc,
+                              f"the {len(self.records)} records before it are intact "
+                              "(a line cut short is dropped and redone by the next run)") from exc
+
+    def _write(self, ident: str, rec: dict) -> None:
         fmt = self.fmt
+        if self.fh is None:
+            self._open()
         point, result = rec["point"], rec["result"]
         if isinstance(fmt, _Csv):
             if fmt.header is None:
                 self.fh.write(fmt.header_line(point, result or {}))
             elif result and not fmt.result_fields:
                 self._full_header(point, result)
-        self.records.pop(ident, None)
-        self.records[ident] = rec
         self.fh.write(fmt.encode(rec["key"], point, result, rec["error"]))
         self.fh.flush()
         os.fsync(self.fh.fileno())
+        self.records.pop(ident, None)
+        self.records[ident] = rec
 
     def _full_header(self, point, result) -> None:
         fmt = self.fmt
@@ -244,20 +275,37 @@ class Writer:
         self.fh = open(fmt.path, "a", encoding="utf-8", newline="")
 
     def close(self) -> None:
-        self.fh.close()
+        if self.fh is not None:
+            try:
+                self.fh.close()
+            except OSError:        # the write that failed already said what is intact
+                pass
+
+
+def write_error(path: str, what: str, exc: OSError, intact: str) -> OSError:
+    """An OSError saying in one line what could not be written to ``path``, why, and what is intact."""
+    why = exc.strerror or type(exc).__name__
+    return OSError(exc.errno, f"could not write {what} to {path} ({why}); {intact}")
 
 
 def load(fmt, ident: Callable[[dict], str]) -> tuple[dict[str, dict], int]:
     """Valid records of an existing file, keyed by ``ident(record)``; broken lines are dropped.
 
-    The file is rewritten without them, so that they are computed again.
+    The file is rewritten without them, so that they are computed again. A
+    file that is not a sweep file (a CSV whose first line is not a sweep
+    header, a JSON-lines file without one valid record) is refused with a
+    ValueError and left as it is.
     """
     path = fmt.path
     if not os.path.exists(path):
         return {}, 0
     with open(path, encoding="utf-8", newline="") as fh:
-        raw = fh.read()
+        try:
+            raw = fh.read()
+        except UnicodeDecodeError:
+            raise _not_a_sweep_file(path, "it is not UTF-8 text") from None
     lines = raw.splitlines(keepends=True)
+    _check_sweep_file(fmt, lines)
     done: dict[str, dict] = {}
     good: list[str] = []
     dropped = 0
@@ -286,13 +334,50 @@ def load(fmt, ident: Callable[[dict], str]) -> tuple[dict[str, dict], int]:
         done.pop(k, None)                   # a later line (a retried point) wins
         done[k] = rec
         good.append(line)
-    if dropped:
-        replace_file(path, good)
-    if isinstance(fmt, _Csv) and not done:
-        # a header without rows (or nothing readable): start the file afresh
-        fmt.header = None
-        if good:
-            with open(path, "w", encoding="utf-8", newline="") as fh:
-                fh.flush()
-                os.fsync(fh.fileno())
+    try:
+        if dropped:
+            replace_file(path, good)
+        if isinstance(fmt, _Csv) and not done:
+            # a header without rows (or nothing readable): start the file afresh
+            fmt.header = None
+            if good:
+                with open(path, "w", encoding="utf-8", newline="") as fh:
+                    fh.flush()
+                    os.fsync(fh.fileno())
+    except OSError as exc:
+        raise write_error(path, f"the file without its {dropped} broken lines", exc,
+                          "the file is as it was") from exc
     return done, dropped
+
+
+def _not_a_sweep_file(path: str, why: str) -> ValueError:
+    return ValueError(f"out = {path!r} is not a sweep file ({why}): a sweep reads, extends and "
+                      "rewrites only a file it wrote; the file is left as it is: give another out, "
+                      "or move the file away")
+
+
+def _check_sweep_file(fmt, lines: list[str]) -> None:
+    """Refuse (ValueError) a non-empty file this module did not write, before anything changes it.
+
+    A CSV sweep file starts with its header line; a JSON-lines one has at
+    least one valid record. A lone line cut short (the first write of a run
+    that was killed) is the sweep's own.
+    """
+    complete = [line[:-1] for line in lines if line.endswith("\n")]
+    if not complete:
+        if not lines or lines[0].startswith(("key,", "{")):
+            return
+        raise _not_a_sweep_file(fmt.path, "it does not start with a sweep header or record")
+    if isinstance(fmt, _Csv):
+        probe = _Csv(fmt.path)
+        if not probe.read_header(complete[0]):
+            raise _not_a_sweep_file(fmt.path, "its first line is not a sweep header "
+                                    "(key, ..., extra, error, crc)")
+        return
+    for body in complete:
+        try:
+            fmt.decode(body)
+            return
+        except Exception:
+            continue
+    raise _not_a_sweep_file(fmt.path, "no line is a sweep record with its checksum")

@@ -367,7 +367,7 @@ def sweep(func: Callable, grid_points: Iterable, out: str = "sweep.csv", *,
     cap = max_inflight or 4 * (max_workers if own else max(getattr(ex, "_max_workers", 2), 1))
     writer = run = None
     try:
-        writer = Writer(fmt, loaded)
+        writer = Writer(fmt, loaded, open_now=bool(todo))
         run = _Run(ex, func, todo, cap, writer, done, res, prog, timeout)
         run.loop()
     except KeyboardInterrupt:
