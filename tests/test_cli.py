@@ -297,7 +297,8 @@ def test_solve_help_defaults_come_from_the_options_classes(capsys):
     assert f"bvp default {BVPOptions().tol:g}" == "bvp default 1e-06"
     assert f"(default {BVPOptions().max_nodes})" in text
     steps = TransientOptions.MAX_STEPS
-    assert f"(default {steps['pseudo']} pseudo, {steps['physical']} physical)" in text
+    assert (f"(default {steps['pseudo']} pseudo, {steps['physical']} physical; "
+            f"{TransientOptions.FIPY_MAX_STEPS} with --engine fipy)") in text
     assert "--mode {pseudo,physical}" in out
 
 

@@ -152,6 +152,7 @@ def test_transient_at_a_fast_wall_in_a_wide_gap_returns_a_result(cls):
     # was ValueError("math domain error"): ln of T underflowed at the mesh's bottom face
     res = granflow.solve(cls(h=10000, V=999), method="transient", max_steps=3)
     assert not res.success and res.status in (1, 2) and "not converged" in res.message
+    assert "after 3 steps" in res.message and "level dx_fine" in res.message   # not "after 0"
     assert np.all(np.isfinite(res.log_T)) and np.all(np.isfinite(res.u))
 
 
@@ -195,3 +196,104 @@ def test_bvp_finds_the_state_without_bed_at_eps_0999():
     warm = granflow.solve(sc, method="bvp", guess=tr)            # warm from the transient
     assert warm.success and abs(warm.S - bv.S) < 1e-6 * bv.S
     assert math.isfinite(warm.S)
+
+
+# -- 12. help and messages -------------------------------------------------------------------
+
+def test_help_states_each_engines_step_budget_and_the_resolution_checks(capsys):
+    from granflow.cli import main
+    from granflow.studies.stability.verdicts import SHARP_N
+    main(["solve", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    opts = granflow.TransientOptions
+    assert (f"default {opts.MAX_STEPS['pseudo']} pseudo, {opts.MAX_STEPS['physical']} physical; "
+            f"{opts.FIPY_MAX_STEPS} with --engine fipy") in text
+    main(["branch", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"default {SHARP_N}; each verdict's rate error compares N with 1.5 N" in text
+    assert "--check-resolution repeats the verdict at 2 N" in text
+    assert "sharp: twice the degree, 2 N with its own check at 3 N" in text
+
+
+def test_sharp_checks_are_what_the_help_says():
+    # each verdict compares n with 1.5 n; --check-resolution repeats it at 2 n
+    from granflow.studies.stability.verdicts import SHARP_N, point_stability
+    state = granflow.solve(granflow.Annular(V=2.5), method="bvp")
+    out = point_stability(state, method="sharp", check_resolution=True)
+    assert out["n"] == [SHARP_N, round(1.5 * SHARP_N)]
+    assert out["resolution_2x"] == 2 * SHARP_N
+
+
+def test_sweep_result_repr_is_short(tmp_path):
+    res = sweep(_square, [{"x": i} for i in range(200)], tmp_path / "s.csv",
+                executor=SerialExecutor())
+    text = repr(res)
+    assert len(text) < 400 and "records" not in text and "computed=200" in text
+
+
+def test_verbose_transient_logs_progress_and_no_fipy_noise(monkeypatch, capsys):
+    from granflow.cli import main
+    from granflow.solvers.transient import solve as transient_solve
+    monkeypatch.setattr(transient_solve._LoggedProgress, "every", 0.0)
+    assert main(["solve", "planar", "--method", "transient", "-v"]) == 0
+    err = capsys.readouterr().err
+    assert "transient: step 1, relative residual" in err
+
+
+def test_very_verbose_shows_granflow_alone():
+    r = subprocess.run([sys.executable, "-m", "granflow", "solve", "planar", "--method",
+                        "transient", "-vv"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert lines and all(" granflow." in ln for ln in lines), lines[:5]
+
+
+# -- 10. the report leaves tracked files as they are and dates results by what they record ---
+
+def _reporting():
+    from pathlib import Path
+    here = Path(__file__).resolve().parents[1] / "validation"
+    if str(here) not in sys.path:
+        sys.path.insert(0, str(here))
+    import importlib
+
+    from reporting import common, external
+    return here, importlib.import_module("reporting.build"), common, external
+
+
+def _in_git(here):
+    r = subprocess.run(["git", "ls-files", "--error-unmatch", "report.md"], cwd=here,
+                       capture_output=True, text=True)
+    return r.returncode == 0
+
+
+def test_report_dates_results_by_what_they_record(tmp_path):
+    here, _, common, _ = _reporting()
+    p = tmp_path / "r.json"
+    p.write_text('{"written_utc": "2026-01-02 03:04 UTC", "x": 1}')
+    os.utime(p, (0, 0))                                      # a file time of 1970
+    assert common.written(p) == "2026-01-02 03:04 UTC"
+    if not _in_git(here):
+        pytest.skip("not a git checkout: no commit dates")
+    stored = here / "results" / "stress_test.json"
+    if subprocess.run(["git", "diff", "--quiet", "HEAD", "--", str(stored)], cwd=here).returncode:
+        pytest.skip("the stored stress test is being rewritten in this checkout")
+    assert common.written(stored).endswith("(commit date)")
+
+
+def test_report_keeps_a_stored_example_figure_it_cannot_draw(tmp_path):
+    here, build, common, external = _reporting()
+    if not _in_git(here):
+        pytest.skip("not a git checkout")
+    stored = here / "figures" / "stability_decreasing_branch.png"
+    before = stored.read_bytes()
+    page = common.Page(tmp_path)
+    external.copy_pngs(page, ("stabil",), (tmp_path / "absent",))   # no examples/output/
+    assert page.figures == ["stability_decreasing_branch.png"]
+    assert (tmp_path / "stability_decreasing_branch.png").read_bytes() == before
+    assert "as stored with the report" in "".join(page.parts)
+    # stale figures go, tracked ones stay
+    (tmp_path / "stale.png").write_bytes(b"x")
+    assert build.remove_stale(tmp_path, {"stability_decreasing_branch.png"}) == ["stale.png"]
+    assert common.tracked(stored) and not common.tracked(tmp_path / "stale.png")
+    assert stored.read_bytes() == before

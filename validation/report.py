@@ -13,7 +13,12 @@ stress test).
 transient and branch benchmarks, the stress test and the stability study), so
 that ``python validation/report.py --all`` regenerates every number of the
 report in one command; ``--quick`` computes coarser sweeps (used by the test
-suite); ``--out-dir`` writes the report and its figures somewhere else.
+suite; it writes to ``validation/_cache/quick/`` unless ``--out-dir`` is
+given, so the stored report stays as it is); ``--out-dir`` writes the report
+and its figures somewhere else. No tracked figure is removed (one this run
+cannot draw again, an example's in a clone, stays and is shown), and each
+results file is dated by the date it records, else by its last commit, else
+by its file time.
 Progress goes to stderr. The sections live in the package ``reporting`` beside
 this file.
 """

@@ -86,13 +86,26 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict]:
     return parser, runners
 
 
-def _configure_logging(verbosity: int) -> None:
+def _configure_logging(verbosity: int):
+    """-v: granflow's INFO messages on stderr, -vv its DEBUG messages; other libraries' stay out.
+
+    The handler is granflow's own (FiPy logs its configuration, conda and nix
+    probes at import; those are not granflow's progress). Returns the function
+    that undoes it (when :func:`main` returns, for a caller in the same process).
+    """
     if verbosity <= 0:
-        return
-    level = logging.INFO if verbosity == 1 else logging.DEBUG
-    logging.basicConfig(level=level, stream=sys.stderr,
-                        format="%(asctime)s %(name)s %(levelname)s: %(message)s")
-    logging.getLogger("granflow").setLevel(level)
+        return lambda: None
+    logger = logging.getLogger("granflow")
+    level = logger.level
+    logger.setLevel(logging.INFO if verbosity == 1 else logging.DEBUG)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s: %(message)s"))
+    logger.addHandler(handler)
+
+    def undo():
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+    return undo
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -115,10 +128,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version and argparse errors
         code = exc.code
         return code if isinstance(code, int) else (0 if code is None else EXIT_USAGE)
-    _configure_logging(getattr(args, "verbose", 0))
+    undo_logging = _configure_logging(getattr(args, "verbose", 0))
     prog = f"{PROG} {args.command}"
     try:
-        return int(runners[args.command](args))
+        return _run(runners[args.command], args, prog)
+    finally:
+        undo_logging()
+
+
+def _run(runner, args, prog: str) -> int:
+    """One command, its errors as exit codes (module docstring)."""
+    try:
+        return int(runner(args))
     except ValueError as exc:  # bad input, from the library or the command line
         print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE

@@ -37,7 +37,9 @@ same arguments is read: its solves are read back, its verdicts computed again.
 
 Exit codes: 0 the branch was traced over the range, 1 the trace stopped early
 (the output says why), 2 bad input (also an ``--out`` that cannot be written,
-found before any solve).
+found before any solve), 4 the ``--out`` file could not be written on the way (a
+full disk, a file-size limit: one line says so; what was written before is
+intact and a rerun resumes from it).
 """
 
 from __future__ import annotations
@@ -79,7 +81,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "state without fast flow (delta = 0) and every fast-flow branch, with a "
                     "parametrisation that passes folds; report folds (where V turns back) "
                     "and the onset of the fast flow. Other parameters default to the paper's.",
-        epilog="Exit codes: 0 traced, 1 the trace stopped early, 2 bad input.")
+        epilog="Exit codes: 0 traced, 1 the trace stopped early, 2 bad input, 4 --out "
+               "could not be written (what was written before is intact).")
     add_scene_arguments(p, with_V=False, scenes=WALL_SCENES)
     rng = p.add_argument_group("range")
     rng.add_argument("--V-min", dest="V_min", type=number, required=True, metavar="A",
@@ -134,7 +137,8 @@ def _add_stability_arguments(parser) -> None:
                         "zone follows delta")
     g.add_argument("--check-resolution", action="store_true",
                    help="repeat each verdict at twice the resolution (fv: half the spacing, "
-                        "sharp: twice the degree) and report whether the rates agree within 10 %%")
+                        "sharp: twice the degree, 2 N with its own check at 3 N) and report "
+                        "whether the rates agree within 10 %%")
     g.add_argument("--dx-fine", dest="dx_fine", type=number, default=None, metavar="DX",
                    help="fv: largest fine-zone spacing, in (0, 1] (default min(0.1, "
                         "max(delta/32, 0.001))); the spacing is fitted so that the interface "
@@ -144,7 +148,8 @@ def _add_stability_arguments(parser) -> None:
                         "spacings)")
     g.add_argument("--n", dest="n", type=positive_int, default=None, metavar="N",
                    help=f"sharp: Chebyshev degree of each subdomain, in [8, 120] (default "
-                        f"{SHARP_N}; the convergence check uses 1.5 N)")
+                        f"{SHARP_N}; each verdict's rate error compares N with 1.5 N, and "
+                        "--check-resolution repeats the verdict at 2 N)")
 
 
 def _stability_options(args) -> dict:

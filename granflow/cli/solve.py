@@ -12,7 +12,10 @@ Examples
     granflow solve inclined --theta 24 --H 20 --json # flow down an incline (theta in degrees)
 
 Exit codes: 0 converged, 1 the solver did not converge (the output says why),
-2 bad input (one line on stderr naming the parameter).
+2 bad input (one line on stderr naming the parameter), 4 the ``--profile``
+could not be written (a full disk, a file-size limit, a read-only directory:
+the result is printed all the same, one line on stderr says so, and a file of
+that name before is as it was).
 """
 
 from __future__ import annotations
@@ -68,7 +71,8 @@ SOLVER_FLAGS = (
 )
 
 #: Default of an option that its class leaves to the solver, in words.
-_SOLVER_CHOICE = {"max_steps": ", ".join(f"{n} {m}" for m, n in TransientOptions.MAX_STEPS.items()),
+_SOLVER_CHOICE = {"max_steps": ", ".join(f"{n} {m}" for m, n in TransientOptions.MAX_STEPS.items())
+                  + f"; {TransientOptions.FIPY_MAX_STEPS} with --engine fipy",
                   "max_seconds": f"none for numpy, {TransientOptions.FIPY_MAX_SECONDS:g} for fipy",
                   "n_cells": f"spacing {DEFAULT_DX_FINE:g}, finer in a thin gap or under strong gravity",
                   "regime": "by the rule"}
@@ -98,7 +102,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="Steady state (profiles u, nu, T, Q; delta; S) of one scene. Every "
                     "parameter defaults to the paper's value for the scene.",
         epilog="Exit codes: 0 converged, 1 not converged (the output says why), "
-               "2 bad input.")
+               "2 bad input, 4 the --profile could not be written (the result is printed).")
     add_scene_arguments(p)
     p.add_argument("--method", choices=tuple(solvers.METHODS), default="bvp",
                    help="; ".join(f"{name}: {m.summary}" for name, m in solvers.METHODS.items())

@@ -32,7 +32,7 @@ from . import (
     thin_gap,
     variants,
 )
-from .common import HERE, RESULTS, Page, TransientRuns
+from .common import HERE, RESULTS, Page, TransientRuns, tracked
 
 #: The scripts whose results the report reads, run first by ``--all`` (each
 #: writes its JSON into validation/results/).
@@ -84,8 +84,6 @@ def build(out_dir: Path | str = HERE, quick: bool = False, results: Path = RESUL
     out_dir = Path(out_dir)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    for old in fig_dir.glob("*.png"):   # no stale figure survives a rebuild
-        old.unlink()
     failures: list[str] = []
     transient = TransientRuns(quick)
 
@@ -118,6 +116,7 @@ def build(out_dir: Path | str = HERE, quick: bool = False, results: Path = RESUL
             run("Hopf points and marginal verdicts", crossings.section, results),
             run("Time-dependent frames", frames.section, results)]
     pages = [head, claims_page] + [p for p, _, _ in figure_sections] + [p for p, _, _ in rest]
+    remove_stale(fig_dir, {name for page in pages for name in page.figures})
     text = "\n".join(part for page in pages for part in page.parts).replace("\u00a0", " ")
     total = time.perf_counter() - t0
     text += (f"\n---\nBuilt in {total:.1f} s"
@@ -128,6 +127,21 @@ def build(out_dir: Path | str = HERE, quick: bool = False, results: Path = RESUL
     sys.stderr.write(f"report written to {path} in {total:.1f} s"
                      + (f"; failed sections: {', '.join(failures)}" if failures else "") + "\n")
     return Built(path, failures, total)
+
+
+def remove_stale(fig_dir: Path, drawn: set[str]) -> list[str]:
+    """Remove the figures of ``fig_dir`` that no section drew, except those git tracks.
+
+    No stale figure survives a rebuild, and a figure stored with the report
+    that this run could not draw again (an example's, in a clone) stays.
+    Returns the names removed.
+    """
+    removed = []
+    for old in sorted(Path(fig_dir).glob("*.png")):
+        if old.name not in drawn and not tracked(old):
+            old.unlink()
+            removed.append(old.name)
+    return removed
 
 
 def run_producers() -> list[str]:
@@ -151,11 +165,14 @@ def main(argv=None) -> int:
     ap.add_argument("--all", action="store_true",
                     help="first rerun the benchmark, stress-test and stability scripts whose "
                          "results the report reads (a few minutes on 2 cores)")
-    ap.add_argument("--out-dir", default=str(HERE), help="where report.md and figures/ go")
+    ap.add_argument("--out-dir", default=None,
+                    help="where report.md and figures/ go (default validation/; with --quick "
+                         "validation/_cache/quick/, so that the stored report stays as it is)")
     args = ap.parse_args(argv)
+    out_dir = args.out_dir or str(HERE / "_cache" / "quick" if args.quick else HERE)
     failed = run_producers() if args.all else []
     with np.errstate(all="ignore"):
-        built = build(args.out_dir, args.quick)
+        built = build(out_dir, args.quick)
     for f in failed:
         print(f"[report --all] {f} failed: its section shows the previous results", file=sys.stderr)
     return 1 if (built.failures or failed) else 0

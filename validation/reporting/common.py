@@ -6,6 +6,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import math
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -95,9 +96,55 @@ def ok(res) -> bool:
 
 
 def written(p: Path) -> str:
-    """When a results file was written (its modification time, UTC)."""
-    return _dt.datetime.fromtimestamp(p.stat().st_mtime, _dt.UTC).strftime(
+    """When a results file was written, by what it records.
+
+    The date the file states (``written_utc`` or ``written``); else, for a file
+    as committed, the date of its last commit; else (written since) its
+    modification time. A clone's file times are those of the clone, not of
+    the results.
+    """
+    data = None
+    try:
+        data = json.loads(Path(p).read_text())
+    except (OSError, ValueError):
+        pass
+    if isinstance(data, dict):
+        for key in ("written_utc", "written"):
+            if isinstance(data.get(key), str) and data[key]:
+                return data[key]
+    committed = _commit_date(Path(p))
+    if committed is not None:
+        return committed
+    return _dt.datetime.fromtimestamp(Path(p).stat().st_mtime, _dt.UTC).strftime(
         "%Y-%m-%d %H:%M UTC")
+
+
+def _git(*args: str) -> subprocess.CompletedProcess | None:
+    try:
+        return subprocess.run(["git", *args], cwd=HERE, capture_output=True, text=True,
+                              timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def tracked(p: Path) -> bool:
+    """Whether git tracks the file (False outside a clone)."""
+    r = _git("ls-files", "--error-unmatch", "--", str(p))
+    return r is not None and r.returncode == 0
+
+
+def _commit_date(p: Path) -> str | None:
+    """The date of the last commit of a tracked file that is as committed, else None."""
+    if not tracked(p):
+        return None
+    same = _git("diff", "--quiet", "HEAD", "--", str(p))
+    if same is None or same.returncode != 0:
+        return None
+    r = _git("log", "-1", "--format=%cI", "--", str(p))
+    if r is None or r.returncode != 0 or not r.stdout.strip():
+        return None
+    when = _dt.datetime.fromisoformat(r.stdout.strip()).astimezone(_dt.UTC)
+    return when.strftime("%Y-%m-%d %H:%M UTC") + " (commit date)"
 
 
 class Page:

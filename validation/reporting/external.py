@@ -49,16 +49,31 @@ def section(page: Page, results: Path = RESULTS) -> None:
 
 
 def copy_pngs(page: Page, keys, dirs) -> None:
-    """Copy the figures whose names contain one of ``keys`` into the report's figures."""
-    pngs = []
+    """Copy the figures whose names contain one of ``keys`` into the report's figures.
+
+    A figure of an example (``examples/NAME.py`` draws ``NAME.png`` into
+    ``examples/output/``, which a clone lacks) that is not found there is the
+    one stored with the report (``validation/figures/``), kept as it is.
+    """
+    found: dict[str, Path] = {}
     for d in dirs:
         if d.exists():
-            pngs += sorted(d.glob("*.png"))
-    for png in pngs:
-        if any(k in png.name for k in keys):
-            shutil.copy(png, page.fig_dir / png.name)
-            page.image(png.name, f"{png.name} (copied from {png.parent.parent.name}/"
-                                 f"{png.parent.name}/)", alt=png.stem)
+            for png in sorted(d.glob("*.png")):
+                found.setdefault(png.name, png)
+    stored = HERE / "figures"
+    for png in sorted(stored.glob("*.png")) if stored.exists() else ():
+        if png.name not in found and (HERE.parent / "examples" / f"{png.stem}.py").exists():
+            found[png.name] = png
+    for name, png in sorted(found.items()):
+        if not any(k in name for k in keys):
+            continue
+        target = page.fig_dir / name
+        if png.resolve() != target.resolve():
+            shutil.copy(png, target)
+        where = ("as stored with the report; examples/" f"{png.stem}.py draws it anew"
+                 if png.parent == stored else
+                 f"copied from {png.parent.parent.name}/{png.parent.name}/")
+        page.image(name, f"{name} ({where})", alt=png.stem)
 
 
 def stress(page: Page, p: Path) -> None:

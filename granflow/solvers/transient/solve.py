@@ -15,7 +15,7 @@ from ..bvp.bed import uniform_counterpart
 from ..options import DEFAULT_DX_FINE, TransientOptions
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState
 from . import resolution
-from .fipy_engine import fipy_pseudo_transient
+from .fipy_engine import PROGRESS_SECONDS, fipy_pseudo_transient
 from .mesh import DEFAULT_GROWTH, default_fine_depth, default_mesh
 from .model import TransientModel
 from .stepping import integrate, pseudo_transient
@@ -105,6 +105,8 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a granflow Scene, got {type(scene).__name__}")
     opts = TransientOptions.from_kwargs(**options)
+    if opts.engine == "numpy":          # the FiPy engine logs its own progress lines
+        callback = _LoggedProgress.around(callback)
     if initial is _FROM_REST:
         initial = None
     elif (initial is None and perturbation is None and opts.mode == "pseudo"
@@ -271,6 +273,10 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         status, message = STATUS_NOT_CONVERGED, out["message"]
     else:
         status, message = STATUS_FAILED, out["message"]
+    if not converged and total_steps != out["steps"]:
+        # the last stepping's count alone would read "after 0 steps" after a sequence or remesh
+        message += (f" ({total_steps} steps in all, with the mesh sequence, the physical "
+                    f"steps and remeshes; {time.perf_counter() - t0:.3g} s)")
     info = dict(engine=engine, steps=total_steps, sweeps=total_sweeps, residual=out["residual"],
                 n_cells=model.n, converged=converged,
                 remeshes=remeshes, mode=mode, bottom=bottom, drive=drive, V=prof["V"],
@@ -318,6 +324,8 @@ def _centrifugal_from_rest(scene, t0, callback, terms, options) -> SteadyState:
                           terms=terms, **left)
     res.info["steps"] += base.info.get("steps", 0)
     res.info["start"] = start
+    if base.success:
+        res.message += f" (from the uniform-pressure state, reached in {base.info['steps']} steps)"
     res.seconds = time.perf_counter() - t0
     if not base.success:
         res.message += f" (from rest; the uniform-pressure state to start from: {base.message})"
@@ -336,6 +344,36 @@ def _check_free_surface(scene: Scene, opts: TransientOptions) -> None:
     if opts.bottom is not None:
         raise ValueError(f"bottom = {opts.bottom!r} is not allowed for the {scene.kind} scene: its "
                          "rigid base takes Richman's conditions (11)-(12), not a bed's")
+
+
+class _LoggedProgress:
+    """The step callback, and a progress line logged at INFO every ``every`` seconds of stepping.
+
+    The NumPy engine's counterpart of the FiPy engine's progress lines, at the same interval.
+    """
+
+    every = PROGRESS_SECONDS
+
+    def __init__(self, callback):
+        self.callback = callback
+        self.last = time.perf_counter()
+
+    @classmethod
+    def around(cls, callback):
+        """The callback wrapped once, when INFO messages are shown (else as given)."""
+        if isinstance(callback, cls) or not log.isEnabledFor(logging.INFO):
+            return callback
+        return cls(callback)
+
+    def __call__(self, report):
+        if self.callback is not None:
+            self.callback(report)
+        now = time.perf_counter()
+        if now - self.last >= self.every:
+            self.last = now
+            log.info("transient: step %s, relative residual %.3g, delta %.4g, S %.4g",
+                     report.get("step"), report.get("residual", math.nan),
+                     report.get("delta", math.nan), report.get("S", math.nan))
 
 
 def _first_step(dt0, mode, warm):

@@ -126,7 +126,7 @@ class SweepResult:
     """
 
     path: str
-    records: list[dict] = field(default_factory=list)
+    records: list[dict] = field(default_factory=list, repr=False)   # repr: counts, not records
     resumed: int = 0
     computed: int = 0
     failed: int = 0
