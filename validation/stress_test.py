@@ -11,6 +11,19 @@ Each row records the regime of the state (``info["regime"]`` of the BVP: a bed,
 no bed in a thin gap, or no fast flow).
 
     python validation/stress_test.py [--n 200] [--methods bvp,transient] [--seed 1]
+
+``--cases`` runs instead the accepted inputs that crashed or that the BVP
+missed in issue 22 (a fast wall in a wide gap, strong gravity in a wide gap,
+the centrifugal pressure at a fast wall with each variant flag, a nearly
+elastic gas), each with a box of neighbouring cases (other h, V, g, e, eps,
+the other scene, other variant flags), by both methods, into
+``stress_cases_points.jsonl`` and ``stress_cases.json``. Its outcomes are
+converged, failed (with the solver's reason), invalid (a success whose
+invariants fail) and crash (an exception from the solver: a ValueError from
+a scene that was accepted counts as a crash too); the target is 0 crashes and
+0 invalid.
+
+    python validation/stress_test.py --cases [--methods bvp,transient]
 """
 
 from __future__ import annotations
@@ -53,6 +66,124 @@ def make_scene(p):
     if p["scene"] == "planar":
         return granflow.Planar(h=p["h"], V=p["V"], g=p["g"], material=mat)
     return granflow.Annular(h=p["h"], V=p["V"], material=mat)
+
+
+def issue22_cases() -> list[dict]:
+    """The crash cases of issue 22 and a box of neighbours around each (module docstring)."""
+    cases = []
+
+    def add(group, scene, **kw):
+        cases.append(dict(index=len(cases), group=group, scene=scene, **kw))
+    for scene in ("planar", "annular"):                 # 2: a fast wall in a wide gap
+        for h in (3000.0, 10000.0):
+            for V in (300.0, 999.0):
+                add("fast wall, wide gap", scene, h=h, V=V)
+    for g in (30.0, 100.0):                             # 3: strong gravity in a wide gap
+        for h in (1000.0, 10000.0):
+            for V in (1.0, 2.0, 10.0):
+                add("strong gravity, wide gap", "planar", h=h, V=V, g=g)
+    for flags in ({}, {"bed_energy": "kinetic"}, {"correlation_prefactor": "2J"},
+                  {"correlation_length": "floor"}):      # 4: centrifugal pressure, fast wall
+        for shear in ("curvilinear", "planar"):
+            for V in (10.0, 30.0, 50.0, 200.0):
+                add("centrifugal, fast wall", "annular", V=V,
+                    options=dict(flags, shear_rate=shear, pressure="centrifugal"))
+    for scene in ("planar", "annular"):                  # 8: a nearly elastic gas
+        for e, eps in ((None, 0.999), (0.999, 0.999), (None, 0.995), (0.99, 0.99)):
+            for V in (2.5, 50.0):
+                add("nearly elastic", scene, V=V, e=e, eps=eps)
+    for flags in ({"shear_rate": "curvilinear"}, {"bed_energy": "kinetic"},
+                  {"correlation_prefactor": "2J"}, {"pressure": "centrifugal"},
+                  {"correlation_length": "floor"}, {"interface_L": "bed"},
+                  {"bed_flux": "continuous"}):            # 8: eps = 0.999 with each flag
+        add("nearly elastic, variant", "annular", eps=0.999, options=flags)
+    return cases
+
+
+def make_case_scene(p):
+    base = granflow.Planar() if p["scene"] == "planar" else granflow.Annular()
+    mat = base.material.replace(**{k: p[k] for k in ("e", "eps") if p.get(k) is not None})
+    kw = {k: p[k] for k in ("h", "V", "g") if p.get(k) is not None}
+    if p.get("options"):
+        kw["options"] = granflow.ModelOptions(**p["options"])
+    return base.replace(material=mat, **kw)
+
+
+def run_case(p, method):
+    """One case of :func:`issue22_cases`: converged, failed, invalid or crash (never raises)."""
+    t0 = time.perf_counter()
+    try:
+        sc = make_case_scene(p)
+    except ValueError as exc:
+        return dict(p, method=method, outcome="rejected", message=str(exc), seconds=0.0)
+    try:
+        with np.errstate(all="ignore"):
+            res = granflow.solve(sc, method=method)
+    except Exception as exc:                 # accepted input: any exception is a crash
+        return dict(p, method=method, outcome="crash", seconds=time.perf_counter() - t0,
+                    message=f"{type(exc).__name__}: {exc}")
+    out = dict(p, method=method, seconds=time.perf_counter() - t0, message=res.message,
+               delta=res.delta if res.success else None, S=res.S if res.success else None,
+               regime=res.info.get("regime") if res.success else None, status=res.status)
+    if res.success:
+        finite = all(np.all(np.isfinite(a)) for a in (res.y, res.u, res.nu, res.log_T, res.Q))
+        bad = [] if res.delta >= sc.h - 1e-6 else check_invariants(res)
+        if not finite:
+            bad = bad + ["non-finite profiles"]
+        out["outcome"] = "converged" if not bad else "invalid"
+        out["violations"] = bad
+    else:
+        out["outcome"] = "failed" if res.message else "invalid"
+    return out
+
+
+def run_cases(methods, results: Path, fresh: bool) -> dict:
+    """Run :func:`issue22_cases` by each method, one JSON line per finished case, then the summary."""
+    pts_file = results / "stress_cases_points.jsonl"
+    done = {}
+    if pts_file.exists() and not fresh:
+        for line in pts_file.read_text().splitlines():
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # a truncated last line is recomputed
+            done[(r["index"], r["method"])] = r
+    rows = []
+    cases = issue22_cases()
+    t0 = time.perf_counter()
+    with open(pts_file, "w" if fresh else "a") as fh:
+        for k, p in enumerate(cases):
+            for method in methods:
+                r = done.get((p["index"], method))
+                if r is None:
+                    r = run_case(p, method)
+                    fh.write(json.dumps(r) + "\n")
+                    fh.flush()
+                    os.fsync(fh.fileno())
+                rows.append(r)
+            print(f"\r{k + 1}/{len(cases)} cases", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    counts = {}
+    for method in methods:
+        for group in dict.fromkeys(c["group"] for c in cases):
+            sel = [r for r in rows if r["method"] == method and r["group"] == group]
+            counts.setdefault(method, {})[group] = {
+                o: sum(r["outcome"] == o for r in sel)
+                for o in ("converged", "failed", "invalid", "crash", "rejected")}
+            counts[method][group]["max_seconds"] = max((r["seconds"] for r in sel), default=0.0)
+    summary = dict(cases=len(cases), methods=list(methods), counts=counts,
+                   written_utc=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                   load_average=list(os.getloadavg()), seconds=time.perf_counter() - t0,
+                   not_converged=[{k: r.get(k) for k in ("index", "group", "scene", "method", "h",
+                                                         "V", "g", "e", "eps", "options",
+                                                         "outcome", "message", "seconds")}
+                                  for r in rows if r["outcome"] != "converged"])
+    (results / "stress_cases.json").write_text(json.dumps(summary, indent=1))
+    for method, by in counts.items():
+        for group, c in by.items():
+            print(f"{method:10s} {group:26s} converged={c['converged']:3d} failed={c['failed']:3d} "
+                  f"invalid={c['invalid']:3d} crash={c['crash']:3d} max_s={c['max_seconds']:.1f}")
+    return summary
 
 
 def run_point(p, method):
@@ -103,11 +234,16 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--methods", default="bvp")
     ap.add_argument("--fresh", action="store_true", help="ignore points already computed")
+    ap.add_argument("--cases", action="store_true",
+                    help="the crash cases of issue 22 and their neighbours instead of random points")
     ap.add_argument("--results", type=Path, default=RESULTS,
                     help="directory of the output files (default validation/results)")
     args = ap.parse_args(argv)
     results = args.results
     results.mkdir(parents=True, exist_ok=True)
+    if args.cases:
+        run_cases(args.methods.split(","), results, args.fresh)
+        return
     pts_file = results / "stress_points.jsonl"
     done = {}
     if pts_file.exists() and not args.fresh:
