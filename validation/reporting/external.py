@@ -46,6 +46,9 @@ def section(page: Page, results: Path = RESULTS) -> None:
         stress(page, p)
     else:
         page.add("Not yet available: `validation/results/stress_test.json` not found.\n")
+    p = results / "stress_cases.json"
+    if p.exists():
+        stress_cases(page, p)
 
 
 def copy_pngs(page: Page, keys, dirs) -> None:
@@ -74,6 +77,25 @@ def copy_pngs(page: Page, keys, dirs) -> None:
                  if png.parent == stored else
                  f"copied from {png.parent.parent.name}/{png.parent.name}/")
         page.image(name, f"{name} ({where})", alt=png.stem)
+
+
+def stress_cases(page: Page, p: Path) -> None:
+    """The crash cases of issue 22 and their neighbours (validation/stress_test.py --cases)."""
+    data = page.read_json(p)
+    if data is None:
+        return
+    load = data.get("load_average") or []
+    page.add(f"### Crash cases and their neighbours\n\nFrom `validation/results/{p.name}` (written "
+             f"{written(p)}; {data.get('cases', '?')} cases by each of "
+             f"{', '.join(data.get('methods', []))}; {fmt(data.get('seconds'), 3)} s at load "
+             f"{fmt(load[0] if load else None, 2)}): the accepted inputs that crashed or that the "
+             "BVP missed, each with a box of neighbouring cases. Counts per outcome: 'failed' "
+             "ended with success=False and the solver's reason, 'crash' raised.\n")
+    counts = data.get("counts") or {}
+    page.table(["method", "cases", "converged", "failed", "invalid", "crash", "max s"],
+               [[method, group, c.get("converged"), c.get("failed"), c.get("invalid"),
+                 c.get("crash"), fmt(c.get("max_seconds"), 3)]
+                for method, by in counts.items() for group, c in by.items()])
 
 
 def stress(page: Page, p: Path) -> None:

@@ -82,10 +82,15 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
 
     Notes
     -----
-    From rest, a fine zone finer than half the default spacing is reached by
-    mesh sequencing: the steady state on a mesh four times coarser (reached
-    the same way) starts the solve; ``info["sequence"]`` lists those levels,
-    whose steps count in ``info["steps"]`` and in the budget.
+    From rest, a fine zone finer than half the default spacing, or one of more
+    than :data:`~.resolution.MAX_FINE_CELLS` cells before delta is known, is
+    reached by mesh sequencing (:func:`~.resolution.sequence_spacing`): the
+    steady state on a coarser mesh (reached the same way) starts the solve;
+    ``info["sequence"]`` lists those levels, whose steps count in
+    ``info["steps"]`` and in the budget. A level that does not converge is
+    the result, its message naming the level. With the centrifugal pressure
+    a solve from rest (pseudo mode) starts from the state under the uniform
+    pressure, as the BVP does (``info["start"]``).
 
     A warm start from a transient result of the same gap reuses its mesh
     (``info["fine_depth"]``, ``info["dx_fine"]``) and its state vector, so the
