@@ -12,7 +12,10 @@ Usage::
 
 Exit codes (every command): 0 success, 1 a solver did not converge (the output
 says why), 2 bad input (one line on stderr that names the parameter; argparse
-errors too), 3 an unexpected internal error (a bug), 130 interrupted.
+errors too), 3 an unexpected internal error (a bug), 4 an output file could
+not be written (a full disk, a file-size limit, a read-only directory: one line
+on stderr says what could not be written and that what was written before is
+intact), 130 interrupted.
 
 How to add a command
 --------------------
@@ -54,7 +57,7 @@ import sys
 from collections.abc import Sequence
 
 from .. import __version__
-from .common import EXIT_INTERNAL, EXIT_USAGE, ArgumentParser, one_line
+from .common import EXIT_INTERNAL, EXIT_USAGE, EXIT_WRITE, ArgumentParser, one_line
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
@@ -83,13 +86,26 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict]:
     return parser, runners
 
 
-def _configure_logging(verbosity: int) -> None:
+def _configure_logging(verbosity: int):
+    """-v: granflow's INFO messages on stderr, -vv its DEBUG messages; other libraries' stay out.
+
+    The handler is granflow's own (FiPy logs its configuration, conda and nix
+    probes at import; those are not granflow's progress). Returns the function
+    that undoes it (when :func:`main` returns, for a caller in the same process).
+    """
     if verbosity <= 0:
-        return
-    level = logging.INFO if verbosity == 1 else logging.DEBUG
-    logging.basicConfig(level=level, stream=sys.stderr,
-                        format="%(asctime)s %(name)s %(levelname)s: %(message)s")
-    logging.getLogger("granflow").setLevel(level)
+        return lambda: None
+    logger = logging.getLogger("granflow")
+    level = logger.level
+    logger.setLevel(logging.INFO if verbosity == 1 else logging.DEBUG)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s: %(message)s"))
+    logger.addHandler(handler)
+
+    def undo():
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+    return undo
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -103,7 +119,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        0 success, 1 not converged, 2 bad input, 3 internal error, 130 interrupted.
+        0 success, 1 not converged, 2 bad input, 3 internal error, 4 an output file
+        could not be written, 130 interrupted.
     """
     parser, runners = build_parser()
     try:
@@ -111,16 +128,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version and argparse errors
         code = exc.code
         return code if isinstance(code, int) else (0 if code is None else EXIT_USAGE)
-    _configure_logging(getattr(args, "verbose", 0))
+    undo_logging = _configure_logging(getattr(args, "verbose", 0))
     prog = f"{PROG} {args.command}"
     try:
-        return int(runners[args.command](args))
+        return _run(runners[args.command], args, prog)
+    finally:
+        undo_logging()
+
+
+def _run(runner, args, prog: str) -> int:
+    """One command, its errors as exit codes (module docstring)."""
+    try:
+        return int(runner(args))
     except ValueError as exc:  # bad input, from the library or the command line
         print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # an output that could not be written (its message says what is intact)
+        logging.getLogger(__name__).debug("write error", exc_info=True)
+        text = exc.strerror or str(exc)
+        if exc.filename and str(exc.filename) not in text:
+            text = f"{exc.filename}: {text}"
+        print(f"{prog}: error: {one_line(text)}", file=sys.stderr)
+        return EXIT_WRITE
     except Exception as exc:
         logging.getLogger(__name__).debug("internal error", exc_info=True)
         print(f"{prog}: internal error ({type(exc).__name__}: {one_line(exc)}); please "

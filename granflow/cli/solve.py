@@ -12,7 +12,10 @@ Examples
     granflow solve inclined --theta 24 --H 20 --json # flow down an incline (theta in degrees)
 
 Exit codes: 0 converged, 1 the solver did not converge (the output says why),
-2 bad input (one line on stderr naming the parameter).
+2 bad input (one line on stderr naming the parameter), 4 the ``--profile``
+could not be written (a full disk, a file-size limit, a read-only directory:
+the result is printed all the same, one line on stderr says so, and a file of
+that name before is as it was).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from dataclasses import fields
 from .. import __version__, solvers
 from ..solvers.options import DEFAULT_DX_FINE, TransientOptions
 from ..solvers.result import SteadyState
+from ..studies.sweeps.io import replace_file, write_error
 from .common import (
     EXIT_NOT_CONVERGED,
     EXIT_OK,
@@ -67,7 +71,8 @@ SOLVER_FLAGS = (
 )
 
 #: Default of an option that its class leaves to the solver, in words.
-_SOLVER_CHOICE = {"max_steps": ", ".join(f"{n} {m}" for m, n in TransientOptions.MAX_STEPS.items()),
+_SOLVER_CHOICE = {"max_steps": ", ".join(f"{n} {m}" for m, n in TransientOptions.MAX_STEPS.items())
+                  + f"; {TransientOptions.FIPY_MAX_STEPS} with --engine fipy",
                   "max_seconds": f"none for numpy, {TransientOptions.FIPY_MAX_SECONDS:g} for fipy",
                   "n_cells": f"spacing {DEFAULT_DX_FINE:g}, finer in a thin gap or under strong gravity",
                   "regime": "by the rule"}
@@ -97,7 +102,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="Steady state (profiles u, nu, T, Q; delta; S) of one scene. Every "
                     "parameter defaults to the paper's value for the scene.",
         epilog="Exit codes: 0 converged, 1 not converged (the output says why), "
-               "2 bad input.")
+               "2 bad input, 4 the --profile could not be written (the result is printed).")
     add_scene_arguments(p)
     p.add_argument("--method", choices=tuple(solvers.METHODS), default="bvp",
                    help="; ".join(f"{name}: {m.summary}" for name, m in solvers.METHODS.items())
@@ -170,11 +175,15 @@ def run(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
 
-    written = None
+    written = failed = None
     if args.profile is not None:
         if result.success:
-            result.to_csv(args.profile)
-            written = args.profile
+            try:             # atomic: a file of that name before is intact if this fails
+                replace_file(args.profile, [result.csv_text()])
+                written = args.profile
+            except OSError as exc:
+                failed = write_error(args.profile, "the profile", exc,
+                                     "a file of that name before is as it was")
         else:
             print(f"granflow solve: profile not written to {args.profile!r}: the solver did "
                   "not converge", file=sys.stderr)
@@ -187,6 +196,8 @@ def run(args: argparse.Namespace) -> int:
         print_json(out)
     else:
         print(format_table(result, written))
+    if failed is not None:       # the result is printed; the profile's failure is the exit code
+        raise failed
     return EXIT_OK if result.success else EXIT_NOT_CONVERGED
 
 
