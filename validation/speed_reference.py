@@ -1,0 +1,121 @@
+"""Results unchanged by the speed work: stored reference values, and a check against them.
+
+Run::
+
+    python validation/speed_reference.py            # check the current code
+    python validation/speed_reference.py --record   # store the current values
+
+Stored in ``validation/results/speed_reference.json``:
+
+* delta, S and the pseudo steps of the transient solver (NumPy engine,
+  default resolution, from rest) for every case of the accuracy sweep of
+  ``bench_transient.py`` (:func:`transient_cases.sweep_cases`);
+* the finite-volume growth rates (``point_stability``, method "fv", default
+  settings) at the acceptance points of the stability study (planar
+  V = 0.42249, 0.42774, 0.43689; annular V = 0.37803, 0.38101), velocity-
+  and stress-driven.
+
+The check passes when delta and S agree to 1e-8 relative (delta absolutely
+to 1e-8 max(delta, 1), as delta can be 0) and every rate to 1e-8 relative;
+the steps are reported (a faster schedule may change them), not checked.
+Exit status 1 when a value moved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.dirname(HERE))
+
+from transient_cases import ACCEPTANCE, acceptance_state, sweep_cases  # noqa: E402
+
+from granflow.solvers.transient import solve_transient  # noqa: E402
+from granflow.studies.stability.verdicts import point_stability  # noqa: E402
+
+RESULTS = os.path.join(HERE, "results", "speed_reference.json")
+#: Relative agreement asked of delta, S and the rates.
+RTOL = 1e-8
+
+
+def transient_values():
+    rows = []
+    for label, sc in sweep_cases(False):
+        r = solve_transient(sc)
+        rows.append(dict(set=label, scene=sc.kind, h=sc.h, V=sc.V, g=getattr(sc, "g", 0.0),
+                         success=bool(r.success), delta=float(r.delta), S=float(r.S),
+                         steps=int(r.info["steps"])))
+        print(f"  transient {label:17s} {sc.kind:8s} h={sc.h:<7g} V={sc.V:<6g} delta={r.delta:.10g} "
+              f"S={r.S:.10g} steps={r.info['steps']}", flush=True)
+    return rows
+
+
+def rate_values():
+    rows = []
+    for kind, Vs in ACCEPTANCE.items():
+        for V in Vs:
+            st = acceptance_state(kind, V)
+            for drive in ("velocity", "stress"):
+                v = point_stability(st, method="fv", drive=drive)
+                rows.append(dict(scene=kind, V=V, drive=drive, delta_bvp=float(st.delta),
+                                 growth_rate=v["growth_rate"], verdict=v["verdict"]))
+                print(f"  fv rate {kind:8s} V={V:<8g} {drive:8s} {v['growth_rate']:.12g}", flush=True)
+    return rows
+
+
+def _rel(a, b, floor=0.0):
+    if a is None or b is None:
+        return 0.0 if a is b else math.inf
+    return abs(a - b) / max(abs(b), floor, 1e-300)
+
+
+def compare(old, new):
+    """Rows that moved, as messages (empty: unchanged)."""
+    bad = []
+    for o, n in zip(old["transient"], new["transient"]):
+        dd = _rel(n["delta"], o["delta"], 1.0)
+        dS = _rel(n["S"], o["S"])
+        if n["success"] != o["success"] or dd > RTOL or dS > RTOL:
+            bad.append(f"transient {o['set']} {o['scene']} h={o['h']:g} V={o['V']:g}: delta "
+                       f"{o['delta']!r} -> {n['delta']!r}, S {o['S']!r} -> {n['S']!r}, "
+                       f"success {o['success']} -> {n['success']}")
+    for o, n in zip(old["rates"], new["rates"]):
+        if _rel(n["growth_rate"], o["growth_rate"]) > RTOL:
+            bad.append(f"fv rate {o['scene']} V={o['V']:g} {o['drive']}: {o['growth_rate']!r} -> "
+                       f"{n['growth_rate']!r}")
+    return bad
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--record", action="store_true", help="store the current values")
+    args = ap.parse_args(argv)
+    new = dict(transient=transient_values(), rates=rate_values())
+    if args.record:
+        with open(RESULTS, "w") as fh:
+            json.dump(new, fh, indent=1)
+        print(f"stored {len(new['transient'])} transient cases and {len(new['rates'])} rates")
+        return 0
+    with open(RESULTS) as fh:
+        old = json.load(fh)
+    bad = compare(old, new)
+    worst_d = max(_rel(n["delta"], o["delta"], 1.0) for o, n in zip(old["transient"], new["transient"]))
+    worst_S = max(_rel(n["S"], o["S"]) for o, n in zip(old["transient"], new["transient"]))
+    worst_r = max(_rel(n["growth_rate"], o["growth_rate"]) for o, n in zip(old["rates"], new["rates"]))
+    steps_old = sum(o["steps"] for o in old["transient"])
+    steps_new = sum(n["steps"] for n in new["transient"])
+    print(f"largest relative change: delta {worst_d:.1e}, S {worst_S:.1e}, fv rates {worst_r:.1e} "
+          f"(allowed {RTOL:g}); pseudo steps {steps_old} -> {steps_new} over "
+          f"{len(old['transient'])} cases")
+    for b in bad:
+        print("  MOVED: " + b)
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
