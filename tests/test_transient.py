@@ -155,6 +155,18 @@ def test_perturbed_steady_state_relaxes_back(solutions):
     assert back.S == pytest.approx(res.S, rel=1e-7)
 
 
+@pytest.mark.parametrize("bottom", [0.0, 9000.0])
+def test_mesh_geometry_is_fipys(bottom):
+    """The NumPy geometry of a mesh is FiPy's Grid1D's, to the last bit (the grid is built lazily)."""
+    from granflow.solvers.transient.mesh import build_mesh
+    m = build_mesh(1e4 if bottom else 70.0, 10.0, 0.0076, bottom=bottom)
+    assert m._fipy_mesh is None
+    g = m.fipy_mesh
+    assert np.array_equal(m.dx, np.asarray(g.cellVolumes))
+    assert np.array_equal(m.yc, np.asarray(g.cellCenters.value[0]))
+    assert np.array_equal(m.yf, np.asarray(g.faceCenters.value[0]))
+
+
 def test_model_api_residual_mass_and_run():
     sc = Annular(h=15.0, V=1.0)
     m = TransientModel(sc, 60, mode="physical")

@@ -147,16 +147,28 @@ def jacobian(model, x, R0=None, ev0=None):
 
 
 def _columns_one_by_one(model, x, R0, hstep, J, special):
-    """Replace the columns of the cells ``special`` by one-sided differences, one column each."""
+    """Replace the columns of the cells ``special`` by one-sided differences, one column each.
+
+    The new columns keep their nonzero entries only; every other stored entry
+    (explicit zeros included) stays.
+    """
     n = model.n
-    J = J.tolil()
-    for c in special:
-        for var in range(model.nv):
-            j = c + var * n
-            xp = x.copy()
-            xp[j] += hstep[j]
-            J[:, j] = ((model.residual(xp) - R0) / hstep[j])[:, None]
-    return J.tocsc()
+    J = sp.csc_matrix(J)
+    J.sum_duplicates()
+    cols = np.array([c + var * n for c in special for var in range(model.nv)], dtype=int)
+    col_of = np.repeat(np.arange(J.shape[1]), np.diff(J.indptr))
+    keep = ~np.isin(col_of, cols)
+    rows, cc, vals = [J.indices[keep]], [col_of[keep]], [J.data[keep]]
+    for j in cols:
+        xp = x.copy()
+        xp[j] += hstep[j]
+        col = (model.residual(xp) - R0) / hstep[j]
+        nz = np.flatnonzero(col)
+        rows.append(nz)
+        cc.append(np.full(nz.size, j))
+        vals.append(col[nz])
+    return sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cc))),
+                         shape=J.shape)
 
 
 def kappa_windows(model, ev) -> list[tuple[np.ndarray, int | None]]:

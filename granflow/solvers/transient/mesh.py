@@ -56,15 +56,27 @@ class TransientMesh:
     """
 
     def __init__(self, dx, fine_depth: float, dx_fine: float, bottom: float = 0.0):
-        dx = np.asarray(dx, dtype=float)
-        self.fipy_mesh = Grid1D(dx=dx) if bottom == 0.0 else Grid1D(dx=dx) + [[float(bottom)]]
+        self._dx_given = np.asarray(dx, dtype=float).copy()
+        self._fipy_mesh = None
         self.bottom = float(bottom)
-        self.dx = np.asarray(self.fipy_mesh.cellVolumes, dtype=float).copy()
-        self.yc = np.asarray(self.fipy_mesh.cellCenters.value[0], dtype=float).copy()
-        self.yf = np.asarray(self.fipy_mesh.faceCenters.value[0], dtype=float).copy()
+        # the geometry of FiPy's Grid1D, computed as FiPy does (faces the running sum of the
+        # cell sizes, centres their midpoints, volumes their differences: the same doubles),
+        # so that the NumPy engine never builds the FiPy mesh
+        self.yf = np.concatenate(([0.0], np.cumsum(self._dx_given))) + self.bottom
+        self.yc = 0.5 * (self.yf[:-1] + self.yf[1:])
+        self.dx = np.diff(self.yf)
         self.h = float(self.yf[-1])
         self.fine_depth = float(fine_depth)
         self.dx_fine = float(dx_fine)
+
+    @property
+    def fipy_mesh(self) -> Grid1D:
+        """The FiPy mesh, built when first asked for (by the FiPy engine)."""
+        if self._fipy_mesh is None:
+            dx = self._dx_given
+            self._fipy_mesh = (Grid1D(dx=dx) if self.bottom == 0.0
+                               else Grid1D(dx=dx) + [[self.bottom]])
+        return self._fipy_mesh
 
     @property
     def n_cells(self) -> int:

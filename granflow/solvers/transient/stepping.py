@@ -4,7 +4,8 @@ Every step solves ``M (x_new - x_old)/dt = R(x_new)`` linearised about the
 current state (one Newton iteration per step in pseudo time; Newton iterations
 to convergence in physical time), with the Jacobian of the discrete residual
 assembled by finite differences with coloured columns (:mod:`.coloured_jacobian`).
-The linear systems are solved by sparse LU, equilibrated by rows and columns.
+The linear systems are solved by a banded LU with a low-rank correction for the
+bed's far couplings, equilibrated by rows and columns (:mod:`.step_matrix`).
 
 Pseudo-transient continuation: dt_{k+1} = dt_k ||F_{k-1}|| / ||F_k|| (switched
 evolution relaxation, capped), a step whose residual grows too much or turns
@@ -24,12 +25,11 @@ import math
 import time
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.linalg import splu
 
 from ..options import TransientOptions
 from .coloured_jacobian import jacobian
 from .frames import stepper_for
+from .step_matrix import StepMatrix
 
 log = logging.getLogger(__name__)
 
@@ -45,37 +45,6 @@ _MAX_KICKS = 3
 
 class StepReport(dict):
     """Information handed to a progress callback (step, t, dt, residual, delta, S)."""
-
-
-class _StepMatrix:
-    """LU factors of (M/dt - J), equilibrated by rows and columns, for repeated solves.
-
-    The scalings are applied to the arrays of the CSC matrix in place.
-    """
-
-    def __init__(self, J, mass, dt):
-        N = J.shape[0]
-        A = J.tocsc(copy=True)
-        A.sum_duplicates()
-        A.data *= -1.0
-        if np.isfinite(dt):
-            A = A + sp.diags(mass / dt, format="csc")   # the diagonal is in the pattern already
-            A.sum_duplicates()
-        absd = np.abs(A.data)
-        rmax = np.zeros(N)
-        np.maximum.at(rmax, A.indices, absd)
-        self.rs = 1.0 / np.maximum(rmax, 1e-300)
-        A.data *= self.rs[A.indices]
-        cmax = np.zeros(N)
-        counts = np.diff(A.indptr)
-        nz = counts > 0
-        cmax[nz] = np.maximum.reduceat(np.abs(A.data), A.indptr[:-1][nz])
-        self.cs = 1.0 / np.maximum(cmax, 1e-300)
-        A.data *= np.repeat(self.cs, counts)
-        self.lu = splu(A, permc_spec="COLAMD", diag_pivot_thresh=0.1)
-
-    def solve(self, R):
-        return self.cs * self.lu.solve(self.rs * R)
 
 
 def _limit(model, dx):
@@ -149,7 +118,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
         accepted = False
         for _ in range(max_retries):
             try:
-                dx = _StepMatrix(J, mass, dt).solve(R)
+                dx = StepMatrix(J, mass, dt, model.nv).solve(R)
             except (RuntimeError, ValueError) as exc:    # singular matrix
                 log.debug("linear solve failed (%s); dt %g -> %g", exc, dt, dt / 4)
                 dt /= 4.0
@@ -224,7 +193,7 @@ def _newton_implicit_euler(model, x_old, M, dt, x_guess, tol_newton, max_iter, J
     refreshed = J is None
     if J is None:
         J = jacobian(model, x)
-    mat = _StepMatrix(J, M, dt)
+    mat = StepMatrix(J, M, dt, model.nv)
     last = math.inf
     for it in range(1, max_iter + 1):
         R = model.residual(x)
@@ -242,7 +211,7 @@ def _newton_implicit_euler(model, x_old, M, dt, x_guess, tol_newton, max_iter, J
             if refreshed:
                 return x, False, it, J
             J = jacobian(model, x)
-            mat = _StepMatrix(J, M, dt)
+            mat = StepMatrix(J, M, dt, model.nv)
             refreshed = True
         last = err
     return x, False, max_iter, J
