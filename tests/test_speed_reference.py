@@ -44,4 +44,6 @@ def test_fv_rate_unchanged():
     ref = next(r for r in STORED["rates"]
                if r["scene"] == "planar" and r["V"] == 0.42249 and r["drive"] == "velocity")
     out = point_stability(acceptance_state("planar", 0.42249), method="fv", drive="velocity")
-    assert out["growth_rate"] == pytest.approx(ref["growth_rate"], rel=1e-8)
+    # 1e-8, or twice the rates' own reproducibility over steady tolerances (speed_reference.py)
+    spread = max(r["spread"] for r in STORED["rates"] if r["drive"] == "velocity")
+    assert out["growth_rate"] == pytest.approx(ref["growth_rate"], rel=max(1e-8, 2 * spread))

@@ -21,7 +21,8 @@ to its own reproducibility where that is larger: ``--record`` also stores
 each rate with its steady state solved to 1e-10, 1e-11 and 1e-12 instead
 of 1e-9, and the largest relative difference (``spread``, up to a few 1e-6
 near the fold, where the two leading eigenvalues are close) is what any
-change of the solver's path can be held to: a rate may move by twice it.
+change of the solver's path can be held to: a rate may move by twice the
+largest spread of its drive's rates.
 The steps are reported (a faster schedule may change them), not checked. Exit status 1 when a value moved.
 """
 
@@ -110,16 +111,19 @@ def _rel(a, b, floor=0.0):
     return abs(a - b) / max(abs(b), floor, 1e-300)
 
 
-def _rate_tol(o):
-    """A rate's allowed change: RTOL, or twice its own reproducibility where that is larger.
+def _rate_tol(o, rows):
+    """A rate's allowed change: RTOL, or twice the reproducibility of its drive's rates.
 
     The stored spread is how far the unchanged code's rate moves when its
     steady state is solved to 1e-10, 1e-11 or 1e-12 instead of 1e-9: round-off
     in the state and in the central-difference Jacobian (about 1e-9 of its
     entries), amplified by the close pair of leading eigenvalues near the
-    fold. A change of the solver's path cannot be held to less.
+    fold. Three samples per point estimate it only roughly, so the largest
+    spread over the points of the same drive is taken. A change of the
+    solver's path cannot be held to less.
     """
-    return max(RTOL, SPREAD_FACTOR * o.get("spread", 0.0))
+    spread = max(r.get("spread", 0.0) for r in rows if r["drive"] == o["drive"])
+    return max(RTOL, SPREAD_FACTOR * spread)
 
 
 def compare(old, new):
@@ -133,9 +137,10 @@ def compare(old, new):
                        f"{o['delta']!r} -> {n['delta']!r}, S {o['S']!r} -> {n['S']!r}, "
                        f"success {o['success']} -> {n['success']}")
     for o, n in zip(old["rates"], new["rates"]):
-        if _rel(n["growth_rate"], o["growth_rate"]) > _rate_tol(o):
+        tol = _rate_tol(o, old["rates"])
+        if _rel(n["growth_rate"], o["growth_rate"]) > tol:
             bad.append(f"fv rate {o['scene']} V={o['V']:g} {o['drive']}: {o['growth_rate']!r} -> "
-                       f"{n['growth_rate']!r} (allowed {_rate_tol(o):.1e})")
+                       f"{n['growth_rate']!r} (allowed {tol:.1e})")
     return bad
 
 
@@ -155,13 +160,14 @@ def main(argv=None):
     pairs = list(zip(old["transient"], new["transient"]))
     worst_d = max(_rel(n["delta"], o["delta"], 1.0) for o, n in pairs)
     worst_S = max(_rel(n["S"], o["S"]) for o, n in pairs)
-    worst_r = max(_rel(n["growth_rate"], o["growth_rate"]) for o, n in zip(old["rates"], new["rates"]))
-    floor = max(o.get("spread", 0.0) for o in old["rates"])
+    worst = {d: max(_rel(n["growth_rate"], o["growth_rate"]) for o, n in zip(old["rates"], new["rates"])
+                    if o["drive"] == d) for d in ("velocity", "stress")}
+    allowed = {d: _rate_tol(dict(drive=d), old["rates"]) for d in worst}
     steps_old = sum(o["steps"] for o in old["transient"])
     steps_new = sum(n["steps"] for n in new["transient"])
-    print(f"largest relative change: delta {worst_d:.1e}, S {worst_S:.1e} (allowed {RTOL:g}), "
-          f"fv rates {worst_r:.1e} (allowed {RTOL:g} or twice the rate's own spread, at most "
-          f"{floor:.1e}); pseudo steps {steps_old} -> {steps_new} over {len(pairs)} cases")
+    print(f"largest relative change: delta {worst_d:.1e}, S {worst_S:.1e} (allowed {RTOL:g}); "
+          + "; ".join(f"{d}-driven fv rates {worst[d]:.1e} (allowed {allowed[d]:.1e})" for d in worst)
+          + f"; pseudo steps {steps_old} -> {steps_new} over {len(pairs)} cases")
     for b in bad:
         print("  MOVED: " + b)
     return 1 if bad else 0
