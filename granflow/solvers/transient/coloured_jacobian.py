@@ -104,10 +104,15 @@ def jacobian(model, x, R0=None, ev0=None):
                 alone.update(cs)
             else:
                 far.append((row, cs.pop()))
-        groups.append((sel, owner, far))
+        # the band of the group's columns: rows of the cells next to each, every variable
+        ci = sel[None, :] + np.array([-1, 0, 1])[:, None]
+        ok = (ci >= 0) & (ci < n)
+        rc, cc = ci[ok], np.broadcast_to(sel, ci.shape)[ok]
+        band_rows = np.concatenate([rc + rvar * n for rvar in range(nv)])
+        groups.append((sel, owner, far, band_rows, np.tile(cc, nv)))
     rows, cols, vals = [], [], []
     for var in range(nv):
-        for sel, owner, far in groups:
+        for sel, owner, far, band_rows, band_cells in groups:
             j = sel + var * n
             xp = x.copy()
             xp[j] += hstep[j]
@@ -132,14 +137,10 @@ def jacobian(model, x, R0=None, ev0=None):
                 rows.append(np.array([n + row]))
                 cols.append(np.array([c + var * n]))
                 vals.append(np.array([dR[n + row] / hstep[c + var * n]]))
-            for di in (-1, 0, 1):
-                ci = sel + di
-                ok = (ci >= 0) & (ci < n)
-                for rvar in range(nv):
-                    r = ci[ok] + rvar * n
-                    rows.append(r)
-                    cols.append(j[ok])
-                    vals.append(dR[r] / hstep[j[ok]])
+            bc = band_cells + var * n
+            rows.append(band_rows)
+            cols.append(bc)
+            vals.append(dR[band_rows] / hstep[bc])
     J = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(N, N))
     if alone:
         J = _columns_one_by_one(model, x, R0, hstep, J, sorted(alone))

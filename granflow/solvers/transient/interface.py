@@ -115,7 +115,7 @@ def locate_switch(geom, phi, phi_h: float, F, wall) -> Switch:
     seg_cross = np.nonzero(fastn[:-1] != fastn[1:])[0]       # segment k: nodes k, k + 1
     crossings = [locate_crossing(geom, int(k), Dn, F, up=bool(fastn[k + 1])) for k in seg_cross]
     kappa, kappa_wall = bed_conductivities(geom.yf[:-1], crossings,
-                                           lambda: wall_conductivity(geom, wall))
+                                           lambda: wall_conductivity(geom, wall), bool(fastn[-1]))
     bottom, D_wall = bottom_fast_part(geom, phi)
     if 0.0 < bottom < 1.0 and not crossings and Dn[0] > 0:
         # the interface lies in the lower half of the first cell: its bed part draws (13)/(25) there
@@ -277,12 +277,15 @@ def bed_regions(y_lower, crossings) -> np.ndarray:
     return region
 
 
-def bed_conductivities(y_lower, crossings, wall_kappa):
+def bed_conductivities(y_lower, crossings, wall_kappa, wall_fast: bool = False):
     """Bed conductivity of each cell and the one of a bed that reaches the moving wall.
 
     Each cell takes the conductivity of its bed region (:func:`bed_regions`);
     cells above every up-crossing belong to a bed that reaches the moving
-    wall, whose conductivity ``wall_kappa()`` gives (called only then).
+    wall, whose conductivity ``wall_kappa()`` gives (called only then). When
+    the wall itself is fast (``wall_fast``) above an up-crossing, those cells
+    are all fast and no bed reaches the wall: they take the top up-crossing's
+    conductivity (which no term reads there) and the wall's is None.
     Returns (kappa per cell, the wall's kappa or None).
     """
     region = bed_regions(y_lower, crossings)
@@ -290,9 +293,14 @@ def bed_conductivities(y_lower, crossings, wall_kappa):
     for i, c in enumerate(crossings):
         kappa_c[region == i] = c.kappa
     kappa_wall = None
-    if np.any(region == WALL_REGION):
-        kappa_wall = wall_kappa()
-        kappa_c[region == WALL_REGION] = kappa_wall
+    top = region == WALL_REGION
+    if np.any(top):
+        ups = [c for c in crossings if c.up]
+        if wall_fast and ups:
+            kappa_c[top] = max(ups, key=lambda c: c.yE).kappa
+        else:
+            kappa_wall = wall_kappa()
+            kappa_c[top] = kappa_wall
     return kappa_c, kappa_wall
 
 

@@ -9,7 +9,7 @@ eliminates the unknowns of the far columns by their Schur complement (a
 bordered band: one extra banded solve per far column). For a few hundred cells this is several times
 cheaper than a general sparse LU, whose set-up dominates at that size. A
 matrix with more far columns than :data:`MAX_FAR_COLUMNS`, a singular band
-or a Schur complement that is not well conditioned falls back to SuperLU
+or a Schur complement with a tiny pivot falls back to SuperLU
 (``splu``), and so does every solve whose residual is not small
 (componentwise, :data:`SOLVE_RTOL`): the banded path is a faster way to the same solution,
 never a different one.
@@ -31,7 +31,7 @@ __all__ = ["StepMatrix", "MAX_FAR_COLUMNS", "SOLVE_RTOL"]
 MAX_FAR_COLUMNS = 40
 #: A banded solve is kept when |A x - r| <= SOLVE_RTOL (|A| |x| + |r|) in every row; else SuperLU's.
 SOLVE_RTOL = 1e-12
-_RCOND_MIN = 1e-12            # smallest reciprocal condition of the Schur complement
+_RCOND_MIN = 1e-12            # smallest pivot of the Schur complement, relative to the largest
 
 
 _ORDERS: dict = {}
@@ -151,11 +151,11 @@ class StepMatrix:
             Z, info = dgbtrs(lu, b, b, A_bf, piv)
             if info != 0 or not np.all(np.isfinite(Z)):
                 return False
-            Sc = A_ff - A_fb @ Z
-            rcond = 1.0 / max(np.linalg.cond(Sc, 1), 1.0)
-            if not np.isfinite(rcond) or rcond < _RCOND_MIN:
+            S = lu_factor(A_ff - A_fb @ Z, check_finite=False)
+            d = np.abs(np.diag(S[0]))                # pivots of the Schur complement
+            if not np.all(np.isfinite(S[0])) or d.min() < _RCOND_MIN * max(d.max(), 1e-300):
                 return False
-            self._A_bf, self._A_fb, self._Z, self._S = A_bf, A_fb, Z, lu_factor(Sc)
+            self._A_bf, self._A_fb, self._Z, self._S = A_bf, A_fb, Z, S
         return True
 
     # ------------------------------------------------------------------ solves
@@ -168,7 +168,7 @@ class StepMatrix:
             y, info = dgbtrs(lu, b, b, r_b, piv)
             if info != 0:
                 return None
-            x_f = lu_solve(self._S, rp[self._far] - self._A_fb @ y)
+            x_f = lu_solve(self._S, rp[self._far] - self._A_fb @ y, check_finite=False)
             r_b = r_b - self._A_bf @ x_f
             x[self._far] = x_f
         x_b, info = dgbtrs(lu, b, b, r_b, piv)
@@ -185,7 +185,8 @@ class StepMatrix:
             if x is not None and np.all(np.isfinite(x)):
                 # componentwise backward error |A x - r| / (|A| |x| + |r|) (Oettli-Prager)
                 if self._absA is None:
-                    self._absA = abs(self.A)
+                    A = self.A
+                    self._absA = sp.csc_matrix((np.abs(A.data), A.indices, A.indptr), shape=A.shape)
                 err = np.abs(self.A @ x - r) / (self._absA @ np.abs(x) + np.abs(r) + 1e-300)
                 if not err.size or float(np.max(err)) <= SOLVE_RTOL:
                     return self.cs * x
