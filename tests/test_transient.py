@@ -365,3 +365,11 @@ def test_thin_gaps_satisfy_the_invariants(kind, g, h, V, e, eps, psi):
 def test_initial_and_perturbation_of_the_wrong_type_are_named(kw, name):
     with pytest.raises(TypeError, match=f"^{name} must be"):
         granflow.solve(Planar(), method="transient", **kw)
+
+
+def test_info_says_where_the_time_went():
+    res = solve_transient(Planar(h=70.0, V=2.0, g=0.05))
+    info, t = res.info, res.info["timing"]
+    assert info["steps"] > 0 and info["seconds_per_step"] * info["steps"] <= res.seconds
+    assert t["jacobians"] >= 1 and min(t["jacobian"], t["linear"], t["residual"]) > 0
+    assert t["jacobian"] + t["linear"] + t["residual"] <= t["seconds"] <= res.seconds

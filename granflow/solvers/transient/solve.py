@@ -95,9 +95,15 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     -------
     SteadyState
         method "transient"; ``info`` holds engine, steps, sweeps (FiPy sweeps,
-        0 for the NumPy engine), residual, n_cells, converged, remeshes,
-        history and the final state vector ``state`` (and ``fipy_suite``, the
-        FiPy solver suite, for the FiPy engine).
+        0 for the NumPy engine), ``seconds_per_step`` (the solve's wall time
+        over its steps), residual, n_cells, converged, remeshes, history and
+        the final state vector ``state`` (and ``fipy_suite``, the FiPy solver
+        suite, for the FiPy engine). The NumPy engine's ``info["timing"]``
+        says where the pseudo steps' time went: ``jacobian``, ``linear`` (the
+        factorisations and solves of the step matrix) and ``residual`` (the
+        steps' own evaluations), in seconds, ``jacobians`` (how many) and
+        ``seconds`` (the whole solve's, mesh sequencing and set-up included;
+        physical-time steps are in neither part).
     """
     t0 = time.perf_counter()
     if not isinstance(scene, Scene):
@@ -134,6 +140,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     if fine_depth is None:
         fine_depth = default_fine_depth(scene) if known is None else resolution.fine_depth_for(scene, known)
     sequence = []
+    carried = {}                       # the coarser levels' time by part (mesh sequencing)
     if initial is None and perturbation is None and mode == "pseudo":
         target = (dx_fine if dx_fine is not None else DEFAULT_DX_FINE if n_cells is None
                   else min(min(fine_depth, scene.h) / n_cells, 1.0))
@@ -148,6 +155,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
                 steps=coarse.info["steps"] - sum(level["steps"] for level in own),
                 sweeps=coarse.info["sweeps"] - sum(level["sweeps"] for level in own),
                 success=bool(coarse.success))]
+            carried = coarse.info.get("timing", {})
             if coarse.success:
                 initial = coarse
                 if opts.fine_depth is None and n_cells is None:
@@ -173,6 +181,7 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
     total_steps = sum(level["steps"] for level in sequence)
     total_sweeps = sum(level["sweeps"] for level in sequence)
     total_segregated = 0
+    timing = {k: carried.get(k, 0) for k in ("jacobian", "linear", "residual", "jacobians")}
     calls = 0
     remeshes = 0
     history = []
@@ -211,6 +220,8 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
             total_steps += out["steps"]
             total_sweeps += out.get("sweeps", 0)
             total_segregated += out.get("segregated_steps", 0)
+            for key, value in out.get("timing", {}).items():
+                timing[key] += value
             history.extend(out["history"])
             if not out["converged"] or not remesh or attempt == _MAX_REMESH:
                 break
@@ -269,6 +280,10 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
                 regime=("no-bed" if prof["bottom"] >= 1.0 else "bed" if prof["delta"] > 0
                         else "no-fast-flow"),
                 bottom_weight=float(prof["bottom"]))
+    seconds = time.perf_counter() - t0
+    info["seconds_per_step"] = seconds / total_steps if total_steps else math.nan
+    if engine == "numpy":
+        info["timing"] = dict(timing, seconds=seconds)
     if engine == "fipy":
         info["fipy_suite"] = out.get("suite")
         info["segregated_steps"] = total_segregated

@@ -88,7 +88,9 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     Returns
     -------
     dict with x, converged, steps, residual (max relative), history, message,
-    budget (True when a budget ran out).
+    budget (True when a budget ran out) and timing (seconds spent in the
+    Jacobians, the linear solves and the residuals of the steps, and the
+    number of Jacobians).
     """
     t_start = time.perf_counter()
     x = np.asarray(x0, dtype=float).copy()
@@ -110,6 +112,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     J, age, improving = None, 0, True
     budget = False
     best, stalled, kicks = fnorm, 0, 0
+    clock = dict(jacobian=0.0, linear=0.0, residual=0.0, jacobians=0)
     for steps in range(1, max_steps + 1):
         stop = stop_reason(rmax, tol, t_start, max_seconds)
         if stop is not None:
@@ -117,12 +120,13 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
             budget, message = stop
             break
         if J is None or age >= jac_age or (not improving and age >= jac_min_age):
-            J = jacobian(model, x, R, ev)
+            J = _timed_jacobian(clock, model, x, R, ev)
             age = 0
         age += 1
         mass = model.time_mass(x, ev)
         accepted = False
         for _ in range(max_retries):
+            t_lin = time.perf_counter()
             try:
                 dx = StepMatrix(J, mass, dt, model.nv).solve(R)
             except (RuntimeError, ValueError) as exc:    # singular matrix
@@ -130,16 +134,20 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
                 dt /= 4.0
                 rejected += 1
                 continue
+            finally:
+                clock["linear"] += time.perf_counter() - t_lin
             if not np.all(np.isfinite(dx)):
                 dt /= 4.0
                 rejected += 1
                 continue
             dx = _limit(model, dx)
             xn = x + dx
+            t_res = time.perf_counter()
             with np.errstate(all="ignore"):
                 evn = model.evaluate(xn, full=True)
                 Rn = evn.residual
                 reln = Rn / model.residual_scale(xn, evn)
+            clock["residual"] += time.perf_counter() - t_res
             if not np.all(np.isfinite(reln)):
                 dt /= 4.0
                 rejected += 1
@@ -147,7 +155,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
             fn = _norm(reln)
             if fn > 50.0 * fnorm and fnorm > tol and age > 1:
                 # a lagged Jacobian may be to blame: refresh it before shrinking dt
-                J = jacobian(model, x, R, ev)
+                J = _timed_jacobian(clock, model, x, R, ev)
                 age = 1
                 continue
             if fn > 50.0 * fnorm and fnorm > tol:
@@ -185,7 +193,17 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
         budget = True
         message = f"not converged: relative residual {rmax:.2e} after {steps} steps (max_steps)"
     return dict(x=x, converged=converged, steps=steps, residual=rmax, history=history,
-                message=message, rejected=rejected, ev=ev, budget=budget and not converged)
+                message=message, rejected=rejected, ev=ev, budget=budget and not converged,
+                timing=clock)
+
+
+def _timed_jacobian(clock, model, x, R, ev):
+    """The Jacobian at x, its time and count added to ``clock``."""
+    t0 = time.perf_counter()
+    J = jacobian(model, x, R, ev)
+    clock["jacobian"] += time.perf_counter() - t0
+    clock["jacobians"] += 1
+    return J
 
 
 def _newton_implicit_euler(model, x_old, M, dt, x_guess, tol_newton, max_iter, J=None):
