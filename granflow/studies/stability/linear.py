@@ -134,7 +134,7 @@ def finite_difference_jacobian(residual, x, *, rel_step=1e-7, abs_step=1e-10, f0
 
 def linear_stability(model, x_star, *, n_eigs: int = 6, tol: float = 1e-8,
                      rel_step: float = 1e-7, eigen_method: str = "auto",
-                     dense_limit: int = DENSE_LIMIT) -> StabilityResult:
+                     dense_limit: int = DENSE_LIMIT, vectors: bool = True) -> StabilityResult:
     """Leading eigenvalues of the model linearised about ``x_star``.
 
     Parameters
@@ -154,6 +154,10 @@ def linear_stability(model, x_star, *, n_eigs: int = 6, tol: float = 1e-8,
         ("auto": dense up to ``dense_limit`` unknowns, sparse beyond).
     dense_limit : int
         Size limit of the dense eigen-solver under "auto".
+    vectors : bool
+        Also compute the eigenvectors (``eigenvectors`` is None without them;
+        the dense eigenvalues alone cost about a third). A model declaring
+        neutral modes always gets them: they tell which eigenvalues are neutral.
 
     Returns
     -------
@@ -186,7 +190,8 @@ def linear_stability(model, x_star, *, n_eigs: int = 6, tol: float = 1e-8,
     extra = 0 if directions is None else directions.shape[1]
     k = min(int(n_eigs) + extra, n if (eigen_method == "dense" or
                                        (eigen_method == "auto" and n <= dense_limit)) else n - 2)
-    eig = rightmost_eigenvalues(J, m, k=k, method=eigen_method, dense_limit=dense_limit)
+    eig = rightmost_eigenvalues(J, m, k=k, method=eigen_method, dense_limit=dense_limit,
+                                vectors=bool(vectors or directions is not None))
     info = dict(eigen_method=eig.method, n=n, eigen=dict(eig.info, message=eig.message))
     if eig.eigenvalues.size == 0:
         return failed_result(f"no eigenvalue: {eig.message}", res_norm, "model", **info)

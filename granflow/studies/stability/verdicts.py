@@ -152,7 +152,7 @@ def _choose(method, state: SteadyState) -> str:
 def state_stability(result, *, method: str | None = None, drive: str = "velocity",
                     n_eigs: int = 6, tol: float = 1e-8, nonlinear: bool = False,
                     amplitude: float = 1e-4, n: int = SHARP_N, dx_fine: float | None = None,
-                    fine_depth: float | None = None):
+                    fine_depth: float | None = None, vectors: bool = True):
     """Linear stability of a steady state under velocity or stress driving.
 
     Parameters
@@ -182,6 +182,10 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
     dx_fine, fine_depth : float, optional
         "fv": fine-zone spacing (upper bound, fitted to the interface) and
         depth; a transient state is analysed on its own mesh unless one is given.
+    vectors : bool
+        "fv": also compute the eigenvectors (``eigenvectors`` None without them,
+        unless the frame declares neutral modes or ``nonlinear`` asks for the
+        leading one).
 
     Returns
     -------
@@ -229,7 +233,7 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
     model, x = model_of(tr, drive)
     lin = _Linearised(model)
     with np.errstate(all="ignore"):
-        res = linear_stability(lin, x, n_eigs=n_eigs, tol=tol)
+        res = linear_stability(lin, x, n_eigs=n_eigs, tol=tol, vectors=vectors or nonlinear)
     res.method, res.drive = "fv", drive
     res.info.update(info, drive=drive, n_cells=model.n, state=tr, frame=time_frame(tr.scene),
                     dx_fine=float(tr.info["dx_fine"]), fine_depth=float(tr.info["fine_depth"]))
@@ -388,6 +392,8 @@ def point_stability(state, *, method: str = "sharp", drive: str = "velocity",
         raise ValueError(f"method = {method!r} is not allowed: choose one of {METHODS}")
     kw = dict(method=method, drive=drive, n_eigs=n_eigs, tol=tol, n=n, dx_fine=dx_fine,
               fine_depth=fine_depth)
+    if method == "fv":             # the verdict needs the eigenvalues alone
+        kw["vectors"] = False
     with np.errstate(all="ignore"):
         res = state_stability(state, **kw)
         out = _summary(res, state, tol)
