@@ -1,6 +1,6 @@
 """Accuracy, grid convergence, work-precision and speed of the transient solver against the BVP.
 
-Run:  python validation/bench_transient.py [--quick]
+Run:  python validation/bench_transient.py [--quick] [--ratios]
 
 Everything is measured in this one run and written to
 validation/results/transient_benchmark.json; a table is printed.
@@ -34,6 +34,11 @@ validation/results/transient_benchmark.json; a table is printed.
 6. Where the FiPy engine's time goes: one solve of the paper's planar case
    from rest with its parts timed (the terms' refresh, the switch's
    derivatives, the build of the matrix, FiPy's LU solve, the residual).
+7. The ratios to the cold BVP in one run (``--ratios`` measures these
+   alone): the transient solve from rest of the paper's two cases (steps,
+   time per step, time in Jacobians, linear solves and residuals) and the
+   finite-volume verdicts at the acceptance points of the stability study,
+   with the load average before and after.
 
 Timings are single-threaded when run as below (OPENBLAS_NUM_THREADS=1);
 the load average of the machine is recorded before and after.
@@ -50,17 +55,25 @@ import time
 from functools import partial
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.dirname(HERE))
+
+from transient_bench_report import report, report_ratios  # noqa: E402
+from transient_cases import (  # noqa: E402
+    ACCEPTANCE,
+    SPEED_CASES,
+    acceptance_state,
+    errors,
+    passed,
+    sweep_cases,
+)
 
 import granflow  # noqa: E402
 from granflow.scenes import Annular, Planar  # noqa: E402
-from granflow.solvers.bvp.bed_profiles import bed_profiles, no_fast_flow_state  # noqa: E402
-from granflow.solvers.bvp.fast_layer import FastLayer  # noqa: E402
 from granflow.solvers.bvp.solve import solve_bvp  # noqa: E402
-from granflow.solvers.transient import (  # noqa: E402  # noqa: E402
+from granflow.solvers.transient import (  # noqa: E402
     TransientModel,
     coloured_jacobian,
     default_mesh,
@@ -71,44 +84,6 @@ from granflow.solvers.transient.fipy_terms import FipyAssembly  # noqa: E402
 RESULTS = os.path.join(HERE, "results", "transient_benchmark.json")
 
 
-def reference_profiles(ref, y):
-    """u and ln T of a BVP solution at heights y, without interpolating the bed.
-
-    The bed is evaluated from its analytic profile (17)-(19)/(27)-(29) with the
-    BVP's delta and S, the fast layer by cubic interpolation of the BVP nodes.
-    """
-    sc = ref.scene
-    y = np.asarray(y, dtype=float)
-    if ref.delta <= 0 or "fast_layer" not in ref.info:
-        st = no_fast_flow_state(sc, y)
-        return st["u"], np.log(st["T"])
-    fl = ref.info["fast_layer"]
-    yE = sc.h - ref.delta
-    T_E, _, Q_E = FastLayer(sc).interface_values(ref.delta, ref.S)
-    u = np.empty_like(y)
-    lnT = np.empty_like(y)
-    bed = y < yE
-    ub, _, Tb, _ = bed_profiles(sc, y[bed], ref.delta, ref.S, T_E, Q_E)
-    u[bed], lnT[bed] = ub, np.log(Tb)
-    yf = sc.h - ref.delta * (1.0 - fl["x"])
-    u[~bed] = CubicSpline(yf, fl["y"][1])(y[~bed])
-    lnT[~bed] = CubicSpline(yf, fl["y"][0])(y[~bed])
-    return u, lnT
-
-
-def errors(res, ref):
-    sc = res.scene
-    V = sc.V
-    u_ref, lnT_ref = reference_profiles(ref, res.y)
-    fast = res.y >= sc.h - ref.delta
-    e_fast = float(np.max(np.abs(res.u[fast] - u_ref[fast])) / V) if fast.any() else 0.0
-    bed = ~fast & (u_ref > 1e-6 * V)
-    e_bed = float(np.max(np.abs(res.u[bed] / u_ref[bed] - 1.0))) if bed.any() else 0.0
-    e_T = float(np.max(np.abs(np.log(res.T[fast]) - lnT_ref[fast]))) if fast.any() else 0.0
-    return dict(delta=abs(res.delta - ref.delta), S=abs(res.S / ref.S - 1.0), u_fast=e_fast,
-                u_bed=e_bed, lnT_fast=e_T)
-
-
 def timed(fn, repeat=1):
     best, out = math.inf, None
     for _ in range(repeat):
@@ -116,40 +91,6 @@ def timed(fn, repeat=1):
         out = fn()
         best = min(best, time.perf_counter() - t0)
     return out, best
-
-
-def sweep_cases(quick):
-    cases = []
-    Vs = (0.7, 2.0, 5.0) if quick else (0.7, 1.0, 2.0, 3.0, 5.0)
-    for V in Vs:
-        cases.append(("planar", Planar(h=70, V=V, g=0.05)))
-    for g in ((0.5,) if quick else (0.1, 0.2, 0.5)):
-        for V in ((2.0,) if quick else (0.7, 2.0, 5.0)):
-            cases.append(("planar", Planar(h=70, V=V, g=g)))
-    for h in ((30, 200) if quick else (30, 50, 100, 200)):
-        cases.append(("planar", Planar(h=h, V=2.0, g=0.05)))
-    for V in ((0.7, 2.5, 5.0) if quick else (0.7, 1.0, 2.5, 3.5, 5.0)):
-        cases.append(("annular", Annular(h=50, V=V)))
-    for h in ((30, 200) if quick else (30, 100, 200)):
-        cases.append(("annular", Annular(h=h, V=2.5)))
-    if not quick:
-        cases.append(("annular", Annular(h=200, V=5.0)))
-        cases.append(("planar", Planar(h=200, V=5.0, g=0.05)))
-    for g in ((50.0,) if quick else (5.0, 20.0, 50.0, 100.0)):
-        cases.append(("high g", Planar(h=70, V=2.0, g=g)))
-    for h in ((2000.0,) if quick else (1000.0, 1300.0, 2000.0, 1.0e4)):
-        cases.append(("deep gap", Planar(h=h, V=2.0, g=0.05)))
-        cases.append(("deep gap", Annular(h=h, V=2.5)))
-    cases.append(("delta=0", Planar(h=70, V=0.2, g=0.05)))
-    for h in (4, 7, 10):
-        cases.append(("delta=0 (Fig. 7)", Planar(h=h, V=0.0015, g=0.24)))
-    return cases
-
-
-def _passed(res, ref, e):
-    tol_d = max(1e-3 * ref.delta, 0.01)
-    return bool(res.success and e and e["delta"] <= tol_d and e["S"] <= 1e-3
-                and e["u_fast"] <= 1e-3 and e["u_bed"] <= 1e-2)
 
 
 def reference(sc):
@@ -187,12 +128,12 @@ def run_sweep(quick):
                          n_cells=res.info.get("n_cells"), remeshes=res.info.get("remeshes"),
                          t_transient=t_fv, t_bvp=t_bvp, bvp_start=ref_start, errors=e,
                          dx_fine=res.info.get("dx_fine"),
-                         delta_tol=max(1e-3 * ref.delta, 0.01), passed=_passed(res, ref, e),
+                         delta_tol=max(1e-3 * ref.delta, 0.01), passed=passed(res, ref, e),
                          fipy=dict(success=bool(fp.success), delta=fp.delta, S=fp.S, seconds=t_fp,
                                    steps=fp.info.get("steps"), sweeps=fp.info.get("sweeps"),
                                    segregated_steps=fp.info.get("segregated_steps"),
                                    over_numpy=t_fp / t_fv, over_bvp=t_fp / t_bvp if t_bvp else None,
-                                   errors=ef, passed=_passed(fp, ref, ef), same_as_numpy=same,
+                                   errors=ef, passed=passed(fp, ref, ef), same_as_numpy=same,
                                    delta_diff=abs(fp.delta - res.delta),
                                    S_rel_diff=abs(fp.S / res.S - 1.0), message=fp.message)))
     return rows
@@ -278,7 +219,7 @@ def _time_at(pts, target):
 def run_speed(repeat):
     """From rest at the default resolution: NumPy engine, FiPy engine and BVP, alternated."""
     out = []
-    for sc, V_near in ((Planar(h=70, V=2.0, g=0.05), 1.9), (Annular(h=50, V=2.5), 2.4)):
+    for sc, V_near in SPEED_CASES:
         best = dict(numpy=math.inf, fipy=math.inf, bvp=math.inf)
         cold = fp = None
         for _ in range(repeat):           # alternated, so that the load hits all three alike
@@ -353,15 +294,16 @@ def run_skips():
     _, t_fipy = timed(fipy_residual, repeat=20)
     Jc = coloured_jacobian.jacobian(m, x).toarray()
     jac_diff = float(np.max(np.abs(Jc - Jd)) / np.max(np.abs(Jd)))
-    # Jacobian reuse in the pseudo-time steps (default: refreshed every 3 steps or when
+    # Jacobian reuse in the pseudo-time steps (default: refreshed every 5 steps, or at 3 when
     # the residual stops falling) against a fresh Jacobian every step
     import functools
 
     import granflow.solvers.transient.solve as solve_mod
     orig = solve_mod.pseudo_transient
     lag = {}
-    for age in (1, 3):
-        solve_mod.pseudo_transient = functools.partial(orig, jac_age=age)
+    for age in (1, 3):                  # 3: the defaults
+        solve_mod.pseudo_transient = (functools.partial(orig, jac_age=1, jac_min_age=1)
+                                      if age == 1 else orig)
         try:
             r, t = timed(partial(solve_transient, sc), repeat=3)
         finally:
@@ -450,10 +392,54 @@ def timed_call(fn):
     return out, time.perf_counter() - t0
 
 
+def run_ratios(repeat):
+    """The issue's ratios in one run: the transient solve from rest and the fv verdicts, over the BVP.
+
+    From rest: the paper's two cases at the default resolution, the NumPy
+    engine alternated with the cold BVP (best of ``repeat`` each), with the
+    steps and where the transient's time went (``info["timing"]``). Verdicts:
+    ``point_stability(method="fv")`` at the acceptance points of the stability
+    study, both drivings, against the cold BVP of the same scene and V in the
+    same run (as in ``bench_branch.py``), and the median against the paper's
+    planar BVP. The 1-minute load average before and after.
+    """
+    from granflow.studies.stability.verdicts import point_stability
+    out = dict(repeat=repeat, cpu_count=os.cpu_count(), load_before=os.getloadavg(),
+               transient=[], verdicts=[])
+    for sc, _ in SPEED_CASES:
+        solve_transient(sc)                                 # imports and caches warmed
+        best_t = best_b = math.inf
+        for _ in range(repeat):
+            res, t = timed(partial(solve_transient, sc))
+            best_t = min(best_t, t)
+            _, t = timed(partial(solve_bvp, sc))
+            best_b = min(best_b, t)
+        out["transient"].append(dict(scene=sc.kind, V=sc.V, transient_s=best_t, bvp_s=best_b,
+                                     ratio=best_t / best_b, steps=res.info["steps"],
+                                     seconds_per_step=res.info["seconds_per_step"],
+                                     timing=res.info["timing"], delta=res.delta, S=res.S))
+    out["paper_bvp_s"] = out["transient"][0]["bvp_s"]
+    for kind, Vs in ACCEPTANCE.items():
+        for V in Vs:
+            st = acceptance_state(kind, V)
+            _, t_bvp = timed(partial(solve_bvp, st.scene), repeat=repeat)
+            for drive in ("velocity", "stress"):
+                v, t = timed(partial(point_stability, st, method="fv", drive=drive), repeat=repeat)
+                out["verdicts"].append(dict(scene=kind, V=V, drive=drive, seconds=t, bvp_s=t_bvp,
+                                            ratio=t / t_bvp, growth_rate=v["growth_rate"],
+                                            verdict=v["verdict"], n=v.get("n")))
+    out["load_after"] = os.getloadavg()
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer sweep cases and repeats")
+    ap.add_argument("--ratios", action="store_true",
+                    help="only the ratios to the BVP (stored under 'ratios' in the results)")
     args = ap.parse_args(argv)
+    if args.ratios:
+        return ratios_only(1 if args.quick else 5)
     t0 = time.perf_counter()
     out = dict(granflow=granflow.__version__, quick=args.quick,
                environment=dict(cpu_count=os.cpu_count(), load_average_before=os.getloadavg(),
@@ -465,94 +451,29 @@ def main(argv=None):
     out["skips"] = run_skips()
     out["physical"] = run_physical()
     out["fipy_profile"] = run_profile(1 if args.quick else 3)
+    out["ratios"] = run_ratios(1 if args.quick else 5)
     out["total_seconds"] = time.perf_counter() - t0
     out["environment"]["load_average_after"] = os.getloadavg()
     os.makedirs(os.path.dirname(RESULTS), exist_ok=True)
     with open(RESULTS, "w") as fh:
         json.dump(out, fh, indent=1, default=float)
     report(out)
+    report_ratios(out["ratios"])
     return 0 if all(r["passed"] and r["fipy"]["passed"] and r["fipy"]["same_as_numpy"]
                     for r in out["sweep"]) else 1
 
 
-def report(out):
-    print("Accuracy sweep (default resolution, from rest): NumPy engine | FiPy engine")
-    print(f"{'set':17s} {'h':>5s} {'V':>6s} {'g':>5s} {'delta_bvp':>9s} {'d_err':>8s} {'S_err':>8s} "
-          f"{'u_fast':>8s} {'u_bed':>8s} {'t_fv':>6s} {'t_bvp':>6s} ok | {'d_err':>8s} {'S_err':>8s} "
-          f"{'dS_np':>8s} {'t_fipy':>6s} {'sweeps':>6s} {'seg':>4s} {'/np':>5s} ok")
-    for r in out["sweep"]:
-        e = r["errors"] or {}
-        f = r["fipy"]
-        ef = f["errors"] or {}
-        print(f"{r['set']:17s} {r['h']:5.0f} {r['V']:6.4g} {r['g']:5.3g} {r['delta_bvp']:9.4f} "
-              f"{e.get('delta', math.nan):8.1e} {e.get('S', math.nan):8.1e} {e.get('u_fast', math.nan):8.1e} "
-              f"{e.get('u_bed', math.nan):8.1e} {r['t_transient']:6.2f} {r['t_bvp']:6.2f} "
-              f"{'yes' if r['passed'] else 'NO'} | {ef.get('delta', math.nan):8.1e} "
-              f"{ef.get('S', math.nan):8.1e} {f['S_rel_diff']:8.1e} {f['seconds']:6.2f} {f['sweeps']:6d} "
-              f"{f.get('segregated_steps') or 0:4d} {f.get('over_numpy', math.nan):5.2f} "
-              f"{'yes' if f['passed'] and f['same_as_numpy'] else 'NO'}")
-    print("\nGrid convergence against a tight BVP")
-    for c in out["convergence"]:
-        print(f"{c['scene']} h={c['h']:g} V={c['V']:g}")
-        print(f"  {'dx_fine':>8s} {'cells':>6s} {'d_err':>9s} {'S_err':>9s} {'u_fast':>9s} {'u_bed':>9s} "
-              f"{'lnT':>9s} {'sec':>6s} {'fipy sec':>8s} {'sweeps':>6s} {'fipy S_err':>10s}")
-        for p, q in zip(c["points"], c["fipy_points"]):
-            print(f"  {p['dx_fine']:8.4f} {p['n_cells']:6d} {p['err_delta']:9.2e} {p['err_S']:9.2e} "
-                  f"{p['err_u_fast']:9.2e} {p['err_u_bed']:9.2e} {p['err_lnT_fast']:9.2e} "
-                  f"{p['seconds']:6.2f} "
-                  f"{q['seconds']:8.2f} {q['sweeps']:6d} {q['err_S']:10.2e}")
-        print("  fitted orders: " + ", ".join(f"{k} {v:.2f}" for k, v in c["orders"].items()))
-    print("\nWork-precision (error in S): time at equal error")
-    for w in out["work_precision"]:
-        print(f"{w['scene']}: BVP " + ", ".join(f"tol {p['tol']:.0e}: {p['err_S']:.1e} in {p['seconds']:.3f}s"
-                                               for p in w["bvp"]))
-        for a in w["at_equal_error"]:
-            fmt = lambda v: "n/a" if v is None else f"{v:.3f}s"      # noqa: E731
-            print(f"   err_S <= {a['err_S']:.0e}: BVP {fmt(a['bvp_s'])}, NumPy engine {fmt(a['numpy_s'])}, "
-                  f"FiPy engine {fmt(a['fipy_s'])} ({a['fipy_sweeps']} sweeps)")
-    print("\nSpeed at the default resolution (best of the alternated repeats)")
-    for s in out["speed"]:
-        print(f"{s['scene']} V={s['V']:g}: from rest NumPy {s['from_rest_s']:.3f}s "
-              f"({s['steps_from_rest']} steps, "
-              f"{s['n_cells']} cells), FiPy {s['fipy_from_rest_s']:.2f}s ({s['fipy_steps']} steps, "
-              f"{s['fipy_sweeps']} sweeps, {s['fipy_ms_per_sweep']:.1f} ms per sweep), "
-              f"BVP {s['bvp_s']:.3f}s; "
-              f"FiPy/NumPy {s['fipy_over_numpy']:.0f}x, FiPy/BVP {s['fipy_over_bvp']:.0f}x, "
-              f"NumPy/BVP {s['numpy_over_bvp']:.2f}x; "
-              f"warm from V-0.1: NumPy {s['warm_from_transient_s']:.3f}s "
-              f"({s['steps_warm']} steps), FiPy {s['fipy_warm_from_transient_s']:.2f}s "
-              f"({s['fipy_sweeps_warm']} sweeps); warm from BVP {s['warm_from_bvp_s']:.3f}s "
-              f"({s['steps_warm_bvp']} steps)")
-    k = out["skips"]
-    print(f"\nSkips: residual {k['residual_fast_cells_only_ms']:.3f} ms with fast closures only in "
-          f"fast cells ({100 * k['fast_cell_fraction']:.0f}% of {k['n_cells']}); Jacobian coloured "
-          f"{k['jacobian_coloured_ms']:.1f} ms vs column by column "
-          f"{k['jacobian_column_by_column_ms']:.0f} ms "
-          f"(max rel. difference {k['jacobian_max_relative_difference']:.1e}); the same residual by the FiPy "
-          f"assembly {k['fipy_assembly_residual_ms']:.1f} ms, with the derivatives of a coupled sweep "
-          f"{k.get('fipy_assembly_refresh_with_derivatives_ms', math.nan):.1f} ms")
-    print(f"Jacobian reuse: from rest {k['jacobian_lagged_s']:.3f}s ({k['jacobian_lagged_steps']} steps, "
-          f"{k['jacobian_lagged_residual_calls']} residuals) vs fresh every step "
-          f"{k['jacobian_every_step_s']:.3f}s ({k['jacobian_every_step_steps']} steps, "
-          f"{k['jacobian_every_step_residual_calls']} residuals); same S to {k['jacobian_lag_same_S']:.1e}")
-    for s in out["physical"]:
-        print(f"Physical mode {s['scene']}: {s['seconds']:.2f}s to steady state from rest "
-              f"({s['physical_steps']} time-accurate steps to t = {s['physical_time']:.1f}, then "
-              f"{s['steps'] - s['physical_steps']} continuation steps); |delta - delta_pseudo| = "
-              f"{s['delta_diff']:.1e}, |S/S_pseudo - 1| = {s['S_diff']:.1e}")
-    prof = out.get("fipy_profile")
-    if prof:
-        print(f"\nFiPy engine, {prof['scene']} V={prof['V']:g} from rest: {prof['total_s']:.3f}s, "
-              f"{prof['steps']} steps, {prof['sweeps']} sweeps, {prof['ms_per_step']:.1f} ms per step")
-        for k, v in prof["parts"].items():
-            print(f"  {k:45s} {v['seconds']:7.3f}s {100 * v['share']:5.1f}%")
-    n_ok = sum(r["passed"] for r in out["sweep"])
-    n_fp = sum(r["fipy"]["passed"] and r["fipy"]["same_as_numpy"] for r in out["sweep"])
-    env = out.get("environment", {})
-    print(f"\n{n_ok}/{len(out['sweep'])} sweep cases within the issue-3 tolerances (NumPy engine), "
-          f"{n_fp}/{len(out['sweep'])} for the FiPy engine (and agreeing with the NumPy engine); "
-          f"total {out['total_seconds']:.0f}s; load average before {env.get('load_average_before')}, "
-          f"after {env.get('load_average_after')}")
+def ratios_only(repeat):
+    """Measure the ratios alone and store them under "ratios" in the results (the rest kept)."""
+    out = {}
+    if os.path.exists(RESULTS):
+        with open(RESULTS) as fh:
+            out = json.load(fh)
+    out["ratios"] = run_ratios(repeat)
+    with open(RESULTS, "w") as fh:
+        json.dump(out, fh, indent=1, default=float)
+    report_ratios(out["ratios"])
+    return 0
 
 
 if __name__ == "__main__":

@@ -6,14 +6,22 @@ paper sets, large gravity, deep gaps, the delta = 0 states);
 planar and annular flows at the default resolution, with the neighbouring
 V of the warm start); :data:`ACCEPTANCE` the lower-segment states of the
 stability study whose finite-volume verdicts the speed work must leave
-unchanged, and :func:`acceptance_state` the BVP state at each.
+unchanged, and :func:`acceptance_state` the BVP state at each;
+:func:`errors` and :func:`passed` compare a transient result with the BVP
+(the sweep's criteria).
 """
 
 from __future__ import annotations
 
-from granflow.scenes import Annular, Planar
+import numpy as np
+from scipy.interpolate import CubicSpline
 
-__all__ = ["sweep_cases", "SPEED_CASES", "ACCEPTANCE", "STABILITY_SCENES", "acceptance_state"]
+from granflow.scenes import Annular, Planar
+from granflow.solvers.bvp.bed_profiles import bed_profiles, no_fast_flow_state
+from granflow.solvers.bvp.fast_layer import FastLayer
+
+__all__ = ["sweep_cases", "SPEED_CASES", "ACCEPTANCE", "STABILITY_SCENES", "acceptance_state",
+           "reference_profiles", "errors", "passed"]
 
 #: The paper's two cases at the default resolution, and the V of the warm start.
 SPEED_CASES = ((Planar(h=70, V=2.0, g=0.05), 1.9), (Annular(h=50, V=2.5), 2.4))
@@ -59,3 +67,49 @@ def sweep_cases(quick: bool):
     for h in (4, 7, 10):
         cases.append(("delta=0 (Fig. 7)", Planar(h=h, V=0.0015, g=0.24)))
     return cases
+
+
+def reference_profiles(ref, y):
+    """u and ln T of a BVP solution at heights y, without interpolating the bed.
+
+    The bed is evaluated from its analytic profile (17)-(19)/(27)-(29) with the
+    BVP's delta and S, the fast layer by cubic interpolation of the BVP nodes.
+    """
+    sc = ref.scene
+    y = np.asarray(y, dtype=float)
+    if ref.delta <= 0 or "fast_layer" not in ref.info:
+        st = no_fast_flow_state(sc, y)
+        return st["u"], np.log(st["T"])
+    fl = ref.info["fast_layer"]
+    yE = sc.h - ref.delta
+    T_E, _, Q_E = FastLayer(sc).interface_values(ref.delta, ref.S)
+    u = np.empty_like(y)
+    lnT = np.empty_like(y)
+    bed = y < yE
+    ub, _, Tb, _ = bed_profiles(sc, y[bed], ref.delta, ref.S, T_E, Q_E)
+    u[bed], lnT[bed] = ub, np.log(Tb)
+    yf = sc.h - ref.delta * (1.0 - fl["x"])
+    u[~bed] = CubicSpline(yf, fl["y"][1])(y[~bed])
+    lnT[~bed] = CubicSpline(yf, fl["y"][0])(y[~bed])
+    return u, lnT
+
+
+def errors(res, ref):
+    """Errors of a transient result against a BVP state: delta, S, u (fast, bed), ln T (fast)."""
+    sc = res.scene
+    V = sc.V
+    u_ref, lnT_ref = reference_profiles(ref, res.y)
+    fast = res.y >= sc.h - ref.delta
+    e_fast = float(np.max(np.abs(res.u[fast] - u_ref[fast])) / V) if fast.any() else 0.0
+    bed = ~fast & (u_ref > 1e-6 * V)
+    e_bed = float(np.max(np.abs(res.u[bed] / u_ref[bed] - 1.0))) if bed.any() else 0.0
+    e_T = float(np.max(np.abs(np.log(res.T[fast]) - lnT_ref[fast]))) if fast.any() else 0.0
+    return dict(delta=abs(res.delta - ref.delta), S=abs(res.S / ref.S - 1.0), u_fast=e_fast,
+                u_bed=e_bed, lnT_fast=e_T)
+
+
+def passed(res, ref, e):
+    """Whether a transient result meets the sweep's criteria against the BVP state ``ref``."""
+    tol_d = max(1e-3 * ref.delta, 0.01)
+    return bool(res.success and e and e["delta"] <= tol_d and e["S"] <= 1e-3
+                and e["u_fast"] <= 1e-3 and e["u_bed"] <= 1e-2)
