@@ -37,7 +37,7 @@ def _superlu(M, R):
 def test_banded_solve_equals_superlu(name, dt):
     m, J, mass, R = _system(SCENES[name], dt)
     M = sm.StepMatrix(J, mass, dt, m.nv)
-    assert M.banded and M._far.size > 0          # the bed's far couplings are there
+    assert M.banded and M._pat.far.size > 0          # the bed's far couplings are there
     x, y = M.solve(R), _superlu(M, R)
     assert np.all(np.abs(x - y) <= 1e-9 * np.abs(y) + 1e-13 * np.max(np.abs(y)))
 

@@ -25,7 +25,7 @@ from scipy.linalg import lu_factor, lu_solve
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 from scipy.sparse.linalg import splu
 
-__all__ = ["StepMatrix", "MAX_FAR_COLUMNS", "SOLVE_RTOL"]
+__all__ = ["StepMatrix", "StepPattern", "MAX_FAR_COLUMNS", "SOLVE_RTOL"]
 
 #: Columns with entries beyond the band that the low-rank correction takes (more: SuperLU).
 MAX_FAR_COLUMNS = 40
@@ -51,72 +51,40 @@ def _orders(N: int, blocks: int):
     return _ORDERS[key]
 
 
-class StepMatrix:
-    """LU factors of (M/dt - J), equilibrated by rows and columns, for repeated solves.
+class StepPattern:
+    """The structure of a Jacobian, analysed once for the step matrices built on it.
 
-    Parameters
-    ----------
-    J : sparse matrix
-        The Jacobian dR/dx (N x N).
-    mass : ndarray (N)
-        The diagonal mass M.
-    dt : float
-        The step (``inf``: the Newton matrix -J).
-    blocks : int
-        Unknowns per cell (the state is ``[var 0 of every cell, var 1 ..., ...]``):
-        the band is that of the cell-by-cell ordering.
-
-    Attributes
-    ----------
-    banded : bool
-        Whether the banded factorisation is used (False: SuperLU).
+    The canonical CSC arrays with the diagonal stored, and for the banded
+    factorisation the cell-by-cell order, the band's half width, the far
+    columns and where each stored entry goes (band storage, or one of the
+    blocks of the bordered system). A Jacobian kept over several steps is
+    analysed once (:class:`StepMatrix` accepts either).
     """
 
-    def __init__(self, J, mass, dt, blocks: int = 1):
-        N = J.shape[0]
-        A = J.tocsc(copy=True)
+    def __init__(self, J, blocks: int = 1):
+        A = sp.csc_matrix(J, copy=True)
         A.sum_duplicates()
-        A.data *= -1.0
-        if np.isfinite(dt):
-            counts = np.diff(A.indptr)
-            diag = np.flatnonzero(A.indices == np.repeat(np.arange(N), counts))
-            if diag.size == N:                       # the diagonal is in the pattern
-                A.data[diag] += mass / dt
-            else:
-                A = (A + sp.diags(mass / dt, format="csc")).tocsc()
-                A.sum_duplicates()
-        absd = np.abs(A.data)
-        rmax = np.zeros(N)
-        np.maximum.at(rmax, A.indices, absd)
-        self.rs = 1.0 / np.maximum(rmax, 1e-300)
-        A.data *= self.rs[A.indices]
-        counts = np.diff(A.indptr)
-        cmax = np.zeros(N)
-        nz = counts > 0
-        cmax[nz] = np.maximum.reduceat(np.abs(A.data), A.indptr[:-1][nz])
-        self.cs = 1.0 / np.maximum(cmax, 1e-300)
-        A.data *= np.repeat(self.cs, counts)
-        self.A = A
-        self._lu = None
-        self._absA = None
-        self.banded = N > 0 and self._factor_banded(A, max(int(blocks), 1))
-        if not self.banded:
-            self._superlu()
-
-    # ------------------------------------------------------------------ factorisations
-    def _superlu(self):
-        if self._lu is None:
-            self._lu = splu(self.A, permc_spec="COLAMD", diag_pivot_thresh=0.1)
-        return self._lu
-
-    def _factor_banded(self, A, blocks: int) -> bool:
         N = A.shape[0]
+        col_of = np.repeat(np.arange(N), np.diff(A.indptr))
+        diag = np.flatnonzero(A.indices == col_of)
+        if diag.size != N:                           # store the diagonal (explicit zeros)
+            A = sp.csc_matrix((np.concatenate((A.data, np.zeros(N))),
+                               (np.concatenate((A.indices, np.arange(N))),
+                                np.concatenate((col_of, np.arange(N))))), shape=A.shape)
+            A.sum_duplicates()
+            col_of = np.repeat(np.arange(N), np.diff(A.indptr))
+            diag = np.flatnonzero(A.indices == col_of)
+        self.N, self.J_data = N, A.data
+        self.indices, self.indptr, self.col_of, self.diag = A.indices, A.indptr, col_of, diag
+        self.counts = np.diff(A.indptr)
+        self.banded = N > 0 and self._analyse(max(int(blocks), 1))
+
+    def _analyse(self, blocks: int) -> bool:
+        N = self.N
         if N % blocks:
             return False
         old, new = _orders(N, blocks)
-        r = new[A.indices]
-        c = new[np.repeat(np.arange(N), np.diff(A.indptr))]
-        v = A.data
+        r, c = new[self.indices], new[self.col_of]
         b = 3 * blocks - 1                           # a cell, its neighbours and one more
         far = np.unique(c[np.abs(r - c) > b])        # the columns reaching beyond the band
         if far.size > MAX_FAR_COLUMNS:
@@ -127,55 +95,118 @@ class StepMatrix:
         keep[far] = False
         idx = np.cumsum(keep) - 1                    # position among the kept unknowns
         in_r, in_c = keep[r], keep[c]
-        bb = in_r & in_c
         Nb = N - far.size
-        rb, cb = idx[r[bb]], idx[c[bb]]
-        ab = np.zeros((3 * b + 1, Nb))
-        ab[2 * b + rb - cb, cb] = v[bb]
-        lu, piv, info = dgbtrf(ab, b, b, overwrite_ab=True)
+        self.b, self.Nb, self.old, self.new, self.keep, self.far = b, Nb, old, new, keep, far
+        self.sel_bb = np.flatnonzero(in_r & in_c)
+        self.pos_bb = (2 * b + idx[r[self.sel_bb]] - idx[c[self.sel_bb]]) * Nb + idx[c[self.sel_bb]]
+        m = far.size
+        pos_c, pos_r = np.searchsorted(far, c), np.searchsorted(far, r)
+        self.sel_bf = np.flatnonzero(in_r & ~in_c)
+        self.pos_bf = idx[r[self.sel_bf]] * m + pos_c[self.sel_bf]
+        self.sel_fb = np.flatnonzero(~in_r & in_c)
+        self.pos_fb = pos_r[self.sel_fb] * Nb + idx[c[self.sel_fb]]
+        self.sel_ff = np.flatnonzero(~in_r & ~in_c)
+        self.pos_ff = pos_r[self.sel_ff] * m + pos_c[self.sel_ff]
+        return True
+
+
+class StepMatrix:
+    """LU factors of (M/dt - J), equilibrated by rows and columns, for repeated solves.
+
+    Parameters
+    ----------
+    J : sparse matrix or StepPattern
+        The Jacobian dR/dx (N x N), or its analysed pattern.
+    mass : ndarray (N)
+        The diagonal mass M.
+    dt : float
+        The step (``inf``: the Newton matrix -J).
+    blocks : int
+        Unknowns per cell (the state is ``[var 0 of every cell, var 1 ..., ...]``):
+        the band is that of the cell-by-cell ordering (with a sparse ``J``).
+
+    Attributes
+    ----------
+    banded : bool
+        Whether the banded factorisation is used (False: SuperLU).
+    """
+
+    def __init__(self, J, mass, dt, blocks: int = 1):
+        pat = J if isinstance(J, StepPattern) else StepPattern(J, blocks)
+        N = pat.N
+        data = -pat.J_data
+        if np.isfinite(dt):
+            data[pat.diag] += mass / dt
+        rmax = np.zeros(N)
+        np.maximum.at(rmax, pat.indices, np.abs(data))
+        self.rs = 1.0 / np.maximum(rmax, 1e-300)
+        data *= self.rs[pat.indices]
+        cmax = np.zeros(N)
+        nz = pat.counts > 0
+        cmax[nz] = np.maximum.reduceat(np.abs(data), pat.indptr[:-1][nz])
+        self.cs = 1.0 / np.maximum(cmax, 1e-300)
+        data *= self.cs[pat.col_of]
+        self.A = sp.csc_matrix((data, pat.indices, pat.indptr), shape=(N, N))
+        self._pat = pat
+        self._lu = None
+        self._absA = None
+        self.banded = pat.banded and self._factor_banded(data)
+        if not self.banded:
+            self._superlu()
+
+    # ------------------------------------------------------------------ factorisations
+    def _superlu(self):
+        if self._lu is None:
+            self._lu = splu(self.A, permc_spec="COLAMD", diag_pivot_thresh=0.1)
+        return self._lu
+
+    def _factor_banded(self, v) -> bool:
+        p = self._pat
+        b, Nb, m = p.b, p.Nb, p.far.size
+        ab = np.zeros((3 * b + 1) * Nb)
+        ab[p.pos_bb] = v[p.sel_bb]
+        lu, piv, info = dgbtrf(ab.reshape(3 * b + 1, Nb), b, b, overwrite_ab=True)
         if info != 0:
             return False
-        self._band = (lu, piv, b)
-        self._new, self._old, self._keep, self._far = new, old, keep, far
-        if far.size:
-            pos = np.searchsorted(far, c)
-            A_bf = np.zeros((Nb, far.size))
-            sel = in_r & ~in_c
-            A_bf[idx[r[sel]], pos[sel]] = v[sel]
-            A_fb = np.zeros((far.size, Nb))
-            sel = ~in_r & in_c
-            A_fb[np.searchsorted(far, r[sel]), idx[c[sel]]] = v[sel]
-            A_ff = np.zeros((far.size, far.size))
-            sel = ~in_r & ~in_c
-            A_ff[np.searchsorted(far, r[sel]), pos[sel]] = v[sel]
+        self._band = (lu, piv)
+        if m:
+            A_bf = np.zeros(Nb * m)
+            A_bf[p.pos_bf] = v[p.sel_bf]
+            A_bf = A_bf.reshape(Nb, m)
+            A_fb = np.zeros(m * Nb)
+            A_fb[p.pos_fb] = v[p.sel_fb]
+            A_fb = A_fb.reshape(m, Nb)
+            A_ff = np.zeros(m * m)
+            A_ff[p.pos_ff] = v[p.sel_ff]
             Z, info = dgbtrs(lu, b, b, A_bf, piv)
             if info != 0 or not np.all(np.isfinite(Z)):
                 return False
-            S = lu_factor(A_ff - A_fb @ Z, check_finite=False)
+            S = lu_factor(A_ff.reshape(m, m) - A_fb @ Z, check_finite=False)
             d = np.abs(np.diag(S[0]))                # pivots of the Schur complement
             if not np.all(np.isfinite(S[0])) or d.min() < _RCOND_MIN * max(d.max(), 1e-300):
                 return False
-            self._A_bf, self._A_fb, self._Z, self._S = A_bf, A_fb, Z, S
+            self._A_bf, self._A_fb, self._S = A_bf, A_fb, S
         return True
 
     # ------------------------------------------------------------------ solves
     def _solve_banded(self, r):
-        lu, piv, b = self._band
-        rp = r[self._old]
-        r_b = rp[self._keep]
+        p = self._pat
+        lu, piv = self._band
+        rp = r[p.old]
+        r_b = rp[p.keep]
         x = np.empty_like(rp)
-        if self._far.size:
-            y, info = dgbtrs(lu, b, b, r_b, piv)
+        if p.far.size:
+            y, info = dgbtrs(lu, p.b, p.b, r_b, piv)
             if info != 0:
                 return None
-            x_f = lu_solve(self._S, rp[self._far] - self._A_fb @ y, check_finite=False)
+            x_f = lu_solve(self._S, rp[p.far] - self._A_fb @ y, check_finite=False)
             r_b = r_b - self._A_bf @ x_f
-            x[self._far] = x_f
-        x_b, info = dgbtrs(lu, b, b, r_b, piv)
+            x[p.far] = x_f
+        x_b, info = dgbtrs(lu, p.b, p.b, r_b, piv)
         if info != 0:
             return None
-        x[self._keep] = x_b
-        return x[self._new]
+        x[p.keep] = x_b
+        return x[p.new]
 
     def solve(self, R):
         """x with (M/dt - J) x = R."""

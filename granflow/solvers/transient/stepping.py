@@ -29,7 +29,7 @@ import numpy as np
 from ..options import TransientOptions
 from .coloured_jacobian import jacobian
 from .frames import stepper_for
-from .step_matrix import StepMatrix
+from .step_matrix import StepMatrix, StepPattern
 
 log = logging.getLogger(__name__)
 
@@ -113,6 +113,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     budget = False
     best, stalled, kicks = fnorm, 0, 0
     clock = dict(jacobian=0.0, linear=0.0, residual=0.0, jacobians=0)
+    pattern = None                     # J's structure, analysed once per Jacobian
     for steps in range(1, max_steps + 1):
         stop = stop_reason(rmax, tol, t_start, max_seconds)
         if stop is not None:
@@ -128,7 +129,9 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
         for _ in range(max_retries):
             t_lin = time.perf_counter()
             try:
-                dx = StepMatrix(J, mass, dt, model.nv).solve(R)
+                if pattern is None or pattern[0] is not J:
+                    pattern = (J, StepPattern(J, model.nv))
+                dx = StepMatrix(pattern[1], mass, dt).solve(R)
             except (RuntimeError, ValueError) as exc:    # singular matrix
                 log.debug("linear solve failed (%s); dt %g -> %g", exc, dt, dt / 4)
                 dt /= 4.0
