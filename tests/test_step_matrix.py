@@ -54,5 +54,7 @@ def test_an_inaccurate_banded_solve_falls_back(monkeypatch):
     """A banded solution that fails the componentwise check is replaced by SuperLU's."""
     m, J, mass, R = _system(SCENES["planar"], 10.0)
     M = sm.StepMatrix(J, mass, 10.0, m.nv)
+    assert not M.fell_back
     monkeypatch.setattr(M, "_solve_banded", lambda r: 1.001 * _superlu(M, r / M.rs) / M.cs)
     np.testing.assert_array_equal(M.solve(R), _superlu(M, R))
+    assert M.fell_back

@@ -416,8 +416,8 @@ def run_ratios(repeat):
             best_b = min(best_b, t)
         out["transient"].append(dict(scene=sc.kind, V=sc.V, transient_s=best_t, bvp_s=best_b,
                                      ratio=best_t / best_b, steps=res.info["steps"],
-                                     seconds_per_step=res.info["seconds_per_step"],
-                                     timing=res.info["timing"], delta=res.delta, S=res.S))
+                                     seconds_per_step=res.info.get("seconds_per_step", math.nan),
+                                     timing=res.info.get("timing"), delta=res.delta, S=res.S))
     out["paper_bvp_s"] = out["transient"][0]["bvp_s"]
     for kind, Vs in ACCEPTANCE.items():
         for V in Vs:

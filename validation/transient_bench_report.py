@@ -22,11 +22,11 @@ def report_ratios(r):
           f"{r['cpu_count']} CPUs)")
     for s in r["transient"]:
         t = s["timing"]
+        parts = ("" if not t else f"; Jacobians {1e3 * t['jacobian']:.1f} ms ({t['jacobians']}), "
+                 f"linear {1e3 * t['linear']:.1f} ms, residuals {1e3 * t['residual']:.1f} ms")
         print(f"  {s['scene']:8s} V={s['V']:<4g} from rest {1e3 * s['transient_s']:6.1f} ms "
-              f"({s['steps']} steps, {1e3 * s['seconds_per_step']:.2f} ms per step; Jacobians "
-              f"{1e3 * t['jacobian']:.1f} ms ({t['jacobians']}), linear {1e3 * t['linear']:.1f} ms, "
-              f"residuals {1e3 * t['residual']:.1f} ms), BVP {1e3 * s['bvp_s']:5.1f} ms: "
-              f"{s['ratio']:.2f}x")
+              f"({s['steps']} steps, {1e3 * s['seconds_per_step']:.2f} ms per step{parts}), "
+              f"BVP {1e3 * s['bvp_s']:5.1f} ms: {s['ratio']:.2f}x")
     for v in r["verdicts"]:
         print(f"  fv verdict {v['scene']:8s} V={v['V']:<8g} {v['drive']:8s} {1e3 * v['seconds']:6.1f} ms "
               f"(BVP at this V {1e3 * v['bvp_s']:5.1f} ms: {v['ratio']:.2f}x; rate {v['growth_rate']:.6g})")

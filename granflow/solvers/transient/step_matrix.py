@@ -124,14 +124,20 @@ class StepMatrix:
     blocks : int
         Unknowns per cell (the state is ``[var 0 of every cell, var 1 ..., ...]``):
         the band is that of the cell-by-cell ordering (with a sparse ``J``).
+    banded : bool
+        Try the banded factorisation (False: SuperLU only).
 
     Attributes
     ----------
     banded : bool
         Whether the banded factorisation is used (False: SuperLU).
+    fell_back : bool
+        Whether a banded solve failed its check and SuperLU's was returned
+        (a caller may then skip the banded path for the matrices that follow:
+        in a bed hundreds of decay lengths deep every banded solve can fail it).
     """
 
-    def __init__(self, J, mass, dt, blocks: int = 1):
+    def __init__(self, J, mass, dt, blocks: int = 1, banded: bool = True):
         pat = J if isinstance(J, StepPattern) else StepPattern(J, blocks)
         N = pat.N
         data = -pat.J_data
@@ -150,7 +156,8 @@ class StepMatrix:
         self._pat = pat
         self._lu = None
         self._absA = None
-        self.banded = pat.banded and self._factor_banded(data)
+        self.fell_back = False
+        self.banded = banded and pat.banded and self._factor_banded(data)
         if not self.banded:
             self._superlu()
 
@@ -221,4 +228,5 @@ class StepMatrix:
                 err = np.abs(self.A @ x - r) / (self._absA @ np.abs(x) + np.abs(r) + 1e-300)
                 if not err.size or float(np.max(err)) <= SOLVE_RTOL:
                     return self.cs * x
+            self.fell_back = True
         return self.cs * self._superlu().solve(r)

@@ -114,6 +114,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     best, stalled, kicks = fnorm, 0, 0
     clock = dict(jacobian=0.0, linear=0.0, residual=0.0, jacobians=0)
     pattern = None                     # J's structure, analysed once per Jacobian
+    banded = True                      # until a banded solve fails its check
     for steps in range(1, max_steps + 1):
         stop = stop_reason(rmax, tol, t_start, max_seconds)
         if stop is not None:
@@ -131,7 +132,9 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
             try:
                 if pattern is None or pattern[0] is not J:
                     pattern = (J, StepPattern(J, model.nv))
-                dx = StepMatrix(pattern[1], mass, dt).solve(R)
+                mat = StepMatrix(pattern[1], mass, dt, banded=banded)
+                dx = mat.solve(R)
+                banded = banded and not mat.fell_back
             except (RuntimeError, ValueError) as exc:    # singular matrix
                 log.debug("linear solve failed (%s); dt %g -> %g", exc, dt, dt / 4)
                 dt /= 4.0
