@@ -195,7 +195,9 @@ def solve_transient(scene: Scene, *, initial=None, perturbation=None, callback=N
         if engine == "fipy":
             return fipy_pseudo_transient(model, x0, sweeps=opts.sweeps, budget=opts.max_seconds,
                                          **budget)
-        return pseudo_transient(model, x0, **budget)
+        # from rest the Jacobian is kept three steps when the residual stops falling; a warm
+        # start refreshes it at once (near a fold a kept Jacobian stalls the last steps)
+        return pseudo_transient(model, x0, jac_min_age=1 if warm else 3, **budget)
 
     with np.errstate(all="ignore"):
         if mode == "physical":

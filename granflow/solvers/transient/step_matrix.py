@@ -6,17 +6,16 @@ conductivity, the bed's energy rows to the few cells around each interface
 (a handful of columns reaching far from the diagonal). :class:`StepMatrix`
 factorises the band by LAPACK's banded LU (``gbtrf``, partial pivoting) and
 eliminates the unknowns of the far columns by their Schur complement (a
-bordered band: one extra banded solve per far column). For a few hundred cells this is several times
-cheaper than a general sparse LU, whose set-up dominates at that size. A
-matrix with more far columns than :data:`MAX_FAR_COLUMNS`, a singular band
-or a Schur complement with a tiny pivot falls back to SuperLU
-(``splu``), and so does every solve whose residual is not small
-(componentwise, :data:`SOLVE_RTOL`): the banded path is a faster way to the same solution,
-never a different one.
+bordered band: one extra banded solve per far column). For a few hundred
+cells this costs about half of a general sparse LU, whose set-up dominates
+at that size. A matrix with more far columns than :data:`MAX_FAR_COLUMNS`, a
+singular band or a Schur complement with a tiny pivot falls back to SuperLU
+(``splu``), and so does every solve whose componentwise backward error
+exceeds :data:`SOLVE_RTOL`: the banded path is a faster way to the same
+solution, never a different one.
 
 Both paths equilibrate the matrix by rows and then by columns first.
 """
-
 from __future__ import annotations
 
 import numpy as np
@@ -27,7 +26,7 @@ from scipy.sparse.linalg import splu
 
 __all__ = ["StepMatrix", "StepPattern", "MAX_FAR_COLUMNS", "SOLVE_RTOL"]
 
-#: Columns with entries beyond the band that the low-rank correction takes (more: SuperLU).
+#: Columns with entries beyond the band that the bordered system takes (more: SuperLU).
 MAX_FAR_COLUMNS = 40
 #: A banded solve is kept when |A x - r| <= SOLVE_RTOL (|A| |x| + |r|) in every row; else SuperLU's.
 SOLVE_RTOL = 1e-12

@@ -83,7 +83,9 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     ``jac_min_age`` steps old when the residual stopped falling (by 10 %) or is
     within 1e3 tol of converged (over the cases of the transient benchmark, a
     fresh Jacobian at every such step cost 66 % more residual evaluations
-    from rest, for 7 % fewer steps).
+    from rest, for 7 % fewer steps). ``solve_transient`` passes
+    ``jac_min_age=1`` for a warm start: close to a fold, where the Jacobian is
+    nearly singular, a kept one can stall the last steps of a warm start.
 
     Returns
     -------
