@@ -155,6 +155,18 @@ def test_perturbed_steady_state_relaxes_back(solutions):
     assert back.S == pytest.approx(res.S, rel=1e-7)
 
 
+@pytest.mark.parametrize("bottom", [0.0, 9000.0])
+def test_mesh_geometry_is_fipys(bottom):
+    """The NumPy geometry of a mesh is FiPy's Grid1D's, to the last bit (the grid is built lazily)."""
+    from granflow.solvers.transient.mesh import build_mesh
+    m = build_mesh(1e4 if bottom else 70.0, 10.0, 0.0076, bottom=bottom)
+    assert m._fipy_mesh is None
+    g = m.fipy_mesh
+    assert np.array_equal(m.dx, np.asarray(g.cellVolumes))
+    assert np.array_equal(m.yc, np.asarray(g.cellCenters.value[0]))
+    assert np.array_equal(m.yf, np.asarray(g.faceCenters.value[0]))
+
+
 def test_model_api_residual_mass_and_run():
     sc = Annular(h=15.0, V=1.0)
     m = TransientModel(sc, 60, mode="physical")
@@ -353,3 +365,11 @@ def test_thin_gaps_satisfy_the_invariants(kind, g, h, V, e, eps, psi):
 def test_initial_and_perturbation_of_the_wrong_type_are_named(kw, name):
     with pytest.raises(TypeError, match=f"^{name} must be"):
         granflow.solve(Planar(), method="transient", **kw)
+
+
+def test_info_says_where_the_time_went():
+    res = solve_transient(Planar(h=70.0, V=2.0, g=0.05))
+    info, t = res.info, res.info["timing"]
+    assert info["steps"] > 0 and info["seconds_per_step"] * info["steps"] <= res.seconds
+    assert t["jacobians"] >= 1 and min(t["jacobian"], t["linear"], t["residual"]) > 0
+    assert t["jacobian"] + t["linear"] + t["residual"] <= t["seconds"] <= res.seconds

@@ -4,7 +4,8 @@ Every step solves ``M (x_new - x_old)/dt = R(x_new)`` linearised about the
 current state (one Newton iteration per step in pseudo time; Newton iterations
 to convergence in physical time), with the Jacobian of the discrete residual
 assembled by finite differences with coloured columns (:mod:`.coloured_jacobian`).
-The linear systems are solved by sparse LU, equilibrated by rows and columns.
+The linear systems are solved by a banded LU with a low-rank correction for the
+bed's far couplings, equilibrated by rows and columns (:mod:`.step_matrix`).
 
 Pseudo-transient continuation: dt_{k+1} = dt_k ||F_{k-1}|| / ||F_k|| (switched
 evolution relaxation, capped), a step whose residual grows too much or turns
@@ -24,12 +25,11 @@ import math
 import time
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.linalg import splu
 
 from ..options import TransientOptions
 from .coloured_jacobian import jacobian
 from .frames import stepper_for
+from .step_matrix import StepMatrix, StepPattern
 
 log = logging.getLogger(__name__)
 
@@ -45,37 +45,6 @@ _MAX_KICKS = 3
 
 class StepReport(dict):
     """Information handed to a progress callback (step, t, dt, residual, delta, S)."""
-
-
-class _StepMatrix:
-    """LU factors of (M/dt - J), equilibrated by rows and columns, for repeated solves.
-
-    The scalings are applied to the arrays of the CSC matrix in place.
-    """
-
-    def __init__(self, J, mass, dt):
-        N = J.shape[0]
-        A = J.tocsc(copy=True)
-        A.sum_duplicates()
-        A.data *= -1.0
-        if np.isfinite(dt):
-            A = A + sp.diags(mass / dt, format="csc")   # the diagonal is in the pattern already
-            A.sum_duplicates()
-        absd = np.abs(A.data)
-        rmax = np.zeros(N)
-        np.maximum.at(rmax, A.indices, absd)
-        self.rs = 1.0 / np.maximum(rmax, 1e-300)
-        A.data *= self.rs[A.indices]
-        cmax = np.zeros(N)
-        counts = np.diff(A.indptr)
-        nz = counts > 0
-        cmax[nz] = np.maximum.reduceat(np.abs(A.data), A.indptr[:-1][nz])
-        self.cs = 1.0 / np.maximum(cmax, 1e-300)
-        A.data *= np.repeat(self.cs, counts)
-        self.lu = splu(A, permc_spec="COLAMD", diag_pivot_thresh=0.1)
-
-    def solve(self, R):
-        return self.cs * self.lu.solve(self.rs * R)
 
 
 def _limit(model, dx):
@@ -105,15 +74,25 @@ def _norm(rel):
 
 
 def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e12,
-                     ser_cap=4.0, callback=None, max_retries=12, jac_age=5, max_seconds=math.inf):
+                     ser_cap=4.0, callback=None, max_retries=12, jac_age=5, jac_min_age=3,
+                     max_seconds=math.inf):
     """Pseudo-transient continuation to the steady state of ``model`` from x0.
 
-    Bounded by ``max_steps`` steps and ``max_seconds`` of wall time.
+    Bounded by ``max_steps`` steps and ``max_seconds`` of wall time. The
+    Jacobian is refreshed every ``jac_age`` steps, and once it is
+    ``jac_min_age`` steps old when the residual stopped falling (by 10 %) or is
+    within 1e3 tol of converged (over the cases of the transient benchmark, a
+    fresh Jacobian at every such step cost 66 % more residual evaluations
+    from rest, for 7 % fewer steps). ``solve_transient`` passes
+    ``jac_min_age=1`` for a warm start: close to a fold, where the Jacobian is
+    nearly singular, a kept one can stall the last steps of a warm start.
 
     Returns
     -------
     dict with x, converged, steps, residual (max relative), history, message,
-    budget (True when a budget ran out).
+    budget (True when a budget ran out) and timing (seconds spent in the
+    Jacobians, the linear solves and the residuals of the steps, and the
+    number of Jacobians).
     """
     t_start = time.perf_counter()
     x = np.asarray(x0, dtype=float).copy()
@@ -135,32 +114,43 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     J, age, improving = None, 0, True
     budget = False
     best, stalled, kicks = fnorm, 0, 0
+    clock = dict(jacobian=0.0, linear=0.0, residual=0.0, jacobians=0)
+    pattern = None                     # J's structure, analysed once per Jacobian
+    banded = True                      # until a banded solve fails its check
     for steps in range(1, max_steps + 1):
         stop = stop_reason(rmax, tol, t_start, max_seconds)
         if stop is not None:
             steps -= 1
             budget, message = stop
             break
-        if J is None or age >= jac_age or not improving:
-            J = jacobian(model, x, R, ev)
+        if J is None or age >= jac_age or (not improving and age >= jac_min_age):
+            J = _timed_jacobian(clock, model, x, R, ev)
             age = 0
         age += 1
         mass = model.time_mass(x, ev)
         accepted = False
         for _ in range(max_retries):
+            t_lin = time.perf_counter()
             try:
-                dx = _StepMatrix(J, mass, dt).solve(R)
+                if pattern is None or pattern[0] is not J:
+                    pattern = (J, StepPattern(J, model.nv))
+                mat = StepMatrix(pattern[1], mass, dt, banded=banded)
+                dx = mat.solve(R)
+                banded = banded and not mat.fell_back
             except (RuntimeError, ValueError) as exc:    # singular matrix
                 log.debug("linear solve failed (%s); dt %g -> %g", exc, dt, dt / 4)
                 dt /= 4.0
                 rejected += 1
                 continue
+            finally:
+                clock["linear"] += time.perf_counter() - t_lin
             if not np.all(np.isfinite(dx)):
                 dt /= 4.0
                 rejected += 1
                 continue
             dx = _limit(model, dx)
             xn = x + dx
+            t_res = time.perf_counter()
             try:
                 with np.errstate(all="ignore"):
                     evn = model.evaluate(xn, full=True)
@@ -168,6 +158,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
                     reln = Rn / model.residual_scale(xn, evn)
             except ArithmeticError:     # outside the model's domain (a wall pressure of 0)
                 reln = np.array([math.nan])
+            clock["residual"] += time.perf_counter() - t_res
             if not np.all(np.isfinite(reln)):
                 dt /= 4.0
                 rejected += 1
@@ -175,7 +166,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
             fn = _norm(reln)
             if fn > 50.0 * fnorm and fnorm > tol and age > 1:
                 # a lagged Jacobian may be to blame: refresh it before shrinking dt
-                J = jacobian(model, x, R, ev)
+                J = _timed_jacobian(clock, model, x, R, ev)
                 age = 1
                 continue
             if fn > 50.0 * fnorm and fnorm > tol:
@@ -213,7 +204,17 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
         budget = True
         message = f"not converged: relative residual {rmax:.2e} after {steps} steps (max_steps)"
     return dict(x=x, converged=converged, steps=steps, residual=rmax, history=history,
-                message=message, rejected=rejected, ev=ev, budget=budget and not converged)
+                message=message, rejected=rejected, ev=ev, budget=budget and not converged,
+                timing=clock)
+
+
+def _timed_jacobian(clock, model, x, R, ev):
+    """The Jacobian at x, its time and count added to ``clock``."""
+    t0 = time.perf_counter()
+    J = jacobian(model, x, R, ev)
+    clock["jacobian"] += time.perf_counter() - t0
+    clock["jacobians"] += 1
+    return J
 
 
 def _newton_implicit_euler(model, x_old, M, dt, x_guess, tol_newton, max_iter, J=None):
@@ -227,7 +228,7 @@ def _newton_implicit_euler(model, x_old, M, dt, x_guess, tol_newton, max_iter, J
     refreshed = J is None
     if J is None:
         J = jacobian(model, x)
-    mat = _StepMatrix(J, M, dt)
+    mat = StepMatrix(J, M, dt, model.nv)
     last = math.inf
     for it in range(1, max_iter + 1):
         R = model.residual(x)
@@ -245,7 +246,7 @@ def _newton_implicit_euler(model, x_old, M, dt, x_guess, tol_newton, max_iter, J
             if refreshed:
                 return x, False, it, J
             J = jacobian(model, x)
-            mat = _StepMatrix(J, M, dt)
+            mat = StepMatrix(J, M, dt, model.nv)
             refreshed = True
         last = err
     return x, False, max_iter, J
