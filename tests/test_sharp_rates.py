@@ -1,0 +1,32 @@
+"""The sharp method's rates against the stored ones (validation/sharp_rates.py has the full table)."""
+
+import json
+import pathlib
+
+import pytest
+
+import granflow
+from granflow.physics.material import ModelOptions
+from granflow.solvers.sharp import sharp_stability
+from granflow.studies.stability.verdicts import SHARP_N
+
+STORED = pathlib.Path(__file__).resolve().parents[1] / "validation" / "results" / "sharp_rates.json"
+
+
+def _stored(scene, point, frame, drive):
+    rows = json.loads(STORED.read_text())["rows"]
+    (row,) = [r for r in rows if (r["scene"], r["point"], r["frame"], r["drive"]) ==
+              (scene, point, frame, drive)]
+    return row
+
+
+@pytest.mark.parametrize("frame, drive", [("default", "velocity"), ("dilatant", "stress"),
+                                          ("frozen", "velocity")])
+def test_rates_equal_the_stored_ones(frame, drive):
+    row = _stored("planar", "lower V=0.42249", frame, drive)
+    sc = granflow.Planar(h=70, g=0.05, options=ModelOptions(**row["options"]))
+    st = granflow.solve_bvp(sc, delta=row["delta"], tol=1e-10)
+    r = sharp_stability(st, drive=drive, n=SHARP_N, k=4, vectors=False)
+    assert r.success
+    for key in ("growth_rate", "growth_rate_coarse"):
+        assert abs(r.__dict__[key] - row[key]) <= 1e-8 * abs(row[key])
