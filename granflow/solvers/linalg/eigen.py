@@ -40,6 +40,7 @@ compared and the agreement reported. The sparse path is in
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import math
 from dataclasses import dataclass, field
@@ -68,15 +69,27 @@ _STATUS_OK, _STATUS_NOT_CONVERGED, _STATUS_FAILED = 0, 1, 2
 def blas_threads(n: int = 1):
     """Limit the BLAS/OpenMP thread pools to ``n`` threads inside the block.
 
-    Uses threadpoolctl when it is installed; otherwise does nothing.
+    Uses threadpoolctl when it is installed; otherwise does nothing. The
+    thread pools are found once (the first call, after NumPy and SciPy have
+    loaded their BLAS), not at every call: looking them up costs about 2 ms,
+    as much as a small eigenproblem.
     """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:          # optional: the solve is only slower without it
+    controller = _controller()
+    if controller is None:       # optional: the solve is only slower without it
         yield
         return
-    with threadpool_limits(limits=int(n)):
+    with controller.limit(limits=int(n)):
         yield
+
+
+@functools.lru_cache(maxsize=1)
+def _controller():
+    """threadpoolctl's controller of the loaded BLAS/OpenMP pools (None without threadpoolctl)."""
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:
+        return None
+    return ThreadpoolController()
 
 
 @dataclass
