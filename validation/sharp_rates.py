@@ -23,9 +23,17 @@ trace; the deltas are stored with the rates.
 
 A change to the linearisation or the eigen-solver of the sharp method
 (faster Jacobians, eigenvalues reused between the two degrees) must leave
-every rate unchanged to 1e-8 relative (absolute 1e-10 for rates near zero):
-the script exits with status 1 and lists the cases that moved more.
-Writes (``--record``) or reads ``validation/results/sharp_rates.json``.
+every rate unchanged to 1e-8 relative (absolute 1e-10 for rates near zero),
+or, where the rate itself is not determined that well, within three times
+its round-off floor: the largest change of the rate at n = 24 when every
+entry of the Jacobian is multiplied by (1 + 1e-12 z), z standard normal
+(four draws; 1e-12 is the entry-wise difference between two evaluation
+orders of the same finite differences, measured). The floor is large where
+the eigenproblem is ill-conditioned: the states without fast flow (entries
+spanning twelve decades) and rates that cross zero. The script exits with
+status 1 and lists the cases that moved more.
+Writes (``--record``; ``--floors`` adds the floors to the stored rates) or
+reads ``validation/results/sharp_rates.json``.
 """
 
 from __future__ import annotations
@@ -37,6 +45,8 @@ import os
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 import granflow as gf
 from granflow.physics.material import ModelOptions
@@ -106,6 +116,25 @@ def rate(kind, label, delta, options, drive):
                 seconds=r.seconds)
 
 
+def roundoff_floor(kind, label, delta, options, drive, draws=4, size=1e-12):
+    """Largest change of the leading rate (n = 24) under relative noise ``size`` on the Jacobian."""
+    from granflow.solvers.linalg.eigen import rightmost_eigenvalues
+    from granflow.solvers.sharp.stability import linearise
+
+    lin = linearise(_state(kind, label, delta, options), int(round(1.5 * SHARP_N)), drive)
+    if not lin["ok"]:
+        return None
+    rng = np.random.default_rng(0)
+    J, M = lin["J"], lin["M"]
+
+    def lead(A):
+        e = rightmost_eigenvalues(A, M, k=1, method="dense", vectors=False)
+        return float(e.eigenvalues[0].real)
+
+    g0 = lead(J)
+    return max(abs(lead(J * (1 + size * rng.standard_normal(J.shape))) - g0) for _ in range(draws))
+
+
 def cases():
     pts = points()
     out = []
@@ -124,16 +153,26 @@ def cases():
     return out
 
 
-def _close(a, b):
-    return a is not None and b is not None and abs(a - b) <= max(RTOL * abs(b), ATOL)
+def _allowed(row):
+    return max(RTOL * abs(row["growth_rate"]), ATOL, 3.0 * (row.get("roundoff_floor") or 0.0))
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--record", action="store_true", help="write the stored rates")
+    ap.add_argument("--floors", action="store_true", help="add the round-off floors to them")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     load0 = os.getloadavg()[0]
+    if args.floors:
+        stored = json.loads(OUT.read_text())
+        for c in stored["rows"]:
+            c["roundoff_floor"] = roundoff_floor(c["scene"], c["point"], c["delta"], c["options"],
+                                                 c["drive"])
+        stored["floor_seconds"] = time.perf_counter() - t0
+        OUT.write_text(json.dumps(stored, indent=1))
+        print(f"round-off floors added in {stored['floor_seconds']:.1f} s")
+        return 0
     if args.record:
         rows = []
         for c in cases():
@@ -149,20 +188,30 @@ def main(argv=None):
         print(f"{len(rows)} rates written to {OUT.name} in {out['seconds']:.1f} s")
         return 0
     stored = json.loads(OUT.read_text())
-    bad, worst = [], 0.0
+    bad, worst, beyond = [], 0.0, []
     for c in stored["rows"]:
-        if not c.get("success", True) and c.get("growth_rate") is None:
+        if c.get("growth_rate") is None:
             continue
         now = rate(c["scene"], c["point"], c["delta"], c["options"], c["drive"])
         for key in ("growth_rate", "growth_rate_coarse"):
             a, b = now.get(key), c.get(key)
-            if b is not None and a is not None:
-                worst = max(worst, abs(a - b) / max(abs(b), ATOL / RTOL))
-            if not _close(a, b):
+            if a is None or b is None:
                 bad.append((c["scene"], c["point"], c["frame"], c["drive"], key, a, b))
-    print(f"{len(stored['rows'])} cases, largest relative change {worst:.2g} "
-          f"(allowed {RTOL:g}); {time.perf_counter() - t0:.1f} s, load {load0:.2f} to "
-          f"{os.getloadavg()[0]:.2f}")
+                continue
+            change = abs(a - b)
+            if change <= max(RTOL * abs(b), ATOL):
+                worst = max(worst, change / max(abs(b), ATOL / RTOL))
+            elif change <= _allowed(c):
+                beyond.append((c["scene"], c["point"], c["frame"], c["drive"], key,
+                               change / abs(b), c["roundoff_floor"] / abs(b)))
+            else:
+                bad.append((c["scene"], c["point"], c["frame"], c["drive"], key, a, b))
+    print(f"{len(stored['rows'])} cases: {2 * len(stored['rows']) - len(bad) - len(beyond)} rates "
+          f"within {RTOL:g} relative (largest change {worst:.2g}), {len(beyond)} beyond it but "
+          f"within three times their round-off floor, {len(bad)} moved more; "
+          f"{time.perf_counter() - t0:.1f} s, load {load0:.2f} to {os.getloadavg()[0]:.2f}")
+    for b in beyond:
+        print("  within the floor: {} {} {} {} {}: change {:.2g}, floor {:.2g} (relative)".format(*b))
     for b in bad:
         print("  moved:", *b)
     return 1 if bad else 0

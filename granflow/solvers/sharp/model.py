@@ -35,16 +35,20 @@ conditions instead (algebraic rows, no mass). Energy rows are divided by T
 (so their mass is (3/2) nu), which keeps rows O(1) where T spans fifteen
 decades. :meth:`SharpModel.residual` takes a batch of states (columns) at
 once, so that the Jacobian is two-sided fourth-order finite differences of
-the residual evaluated in one call.
+the residual evaluated in four batched calls, the unknowns that share no row
+(:meth:`SharpModel.pattern`) stepped together.
 """
 
 from __future__ import annotations
+
+from functools import lru_cache
 
 import numpy as np
 
 from ...physics import boundary, closures
 from ...scenes.base import Scene
 from ...scenes.boundaries import DRIVES, THERMAL_CONDITIONS, check_layout
+from ..linalg.fd_jacobian import column_colours
 from .grid import Layout
 
 __all__ = ["SharpModel", "BOTTOM_CONDITIONS", "FREE"]
@@ -282,16 +286,53 @@ class SharpModel:
                 h[-1] = _FD_REL * max(abs(x[-1]), 1e-8)
         return h
 
-    def jacobian(self, x) -> np.ndarray:
-        """dR/dx by fourth-order central differences, all columns in one batched call."""
+    def pattern(self) -> np.ndarray:
+        """Which rows depend on which unknowns (bool, n x n): the Jacobian's nonzero structure.
+
+        A domain's rows depend on its own unknowns; its last two rows (the
+        junction's continuity of u and of phi) on the next domain's, the
+        first two of the next domain (continuity of s and Q, or phi') on its
+        own. kappa_b couples every bed row to the state it is evaluated in:
+        the lowest fast domain (T_E, L_E at the interface) or, without fast
+        flow, the top domain (the wall). The extra unknown (y_I moves every
+        node; V enters the wall's row) reaches every row; the extra row,
+        T(y_I) = T_switch(y_I) from above, reads the lowest fast domain.
+        """
+        key = (tuple((d.kind, d.N) for d in self.layout.domains), self.layout.has_interface)
+        return _pattern(key).copy()
+
+    def jacobian(self, x, *, coloured: bool = True) -> np.ndarray:
+        """dR/dx by fourth-order central differences, all columns in one batched call.
+
+        With ``coloured`` (default) the unknowns that share no row
+        (:meth:`pattern`, greedy colouring) are stepped together, so the
+        batch has one column per colour (about a third of the unknowns)
+        instead of one per unknown; the entries are the same differences of
+        the same residuals (the rows see one stepped unknown each).
+        ``coloured=False`` steps every unknown on its own (the check of the
+        pattern).
+        """
         x = np.asarray(x, dtype=float)
         h = self.steps(x)
-        H = np.diag(h)
         xc = x[:, None]
+        if coloured:
+            key = (tuple((d.kind, d.N) for d in self.layout.domains), self.layout.has_interface)
+            P = _pattern(key)
+            colour = _colours(key)
+            H = np.zeros((self.n, int(colour.max()) + 1))
+            H[np.arange(self.n), colour] = h
+        else:
+            H = np.diag(h)
         with np.errstate(all="ignore"):
             R1 = self.residual(xc + H) - self.residual(xc - H)
             R2 = self.residual(xc + 2 * H) - self.residual(xc - 2 * H)
-        return (8.0 * R1 - R2) / (12.0 * h[None, :])
+        D = (8.0 * R1 - R2) / 12.0
+        if not coloured:
+            return D / h[None, :]
+        rows, cols = np.nonzero(P)
+        J = np.zeros((self.n, self.n))
+        J[rows, cols] = D[rows, colour[cols]] / h[cols]
+        return J
 
     def node_slopes(self, x) -> np.ndarray:
         """d(u, phi)/dy at every node (the base-state slopes, one-sided at subdomain ends)."""
@@ -317,3 +358,44 @@ class SharpModel:
             c = self.layout.dy_dyI() * self.node_slopes(x)
             J[:, -1] += J[:, :self.layout.n_nodes] @ c
         return J
+
+
+def _blocks(key):
+    """The unknowns of each domain (u then phi) for a layout's (kinds, degrees), has_interface."""
+    kinds, has_interface = key
+    out, o = [], 0
+    for _, N in kinds:
+        out.append(np.arange(o, o + 2 * (N + 1)))
+        o += 2 * (N + 1)
+    return out, o + (1 if has_interface else 0)
+
+
+@lru_cache(maxsize=64)
+def _pattern(key) -> np.ndarray:
+    """:meth:`SharpModel.pattern` of a layout given by its (kinds, degrees) and has_interface."""
+    kinds, has_interface = key
+    idx, n = _blocks(key)
+    P = np.zeros((n, n), dtype=bool)
+    for i, cols in enumerate(idx):
+        P[np.ix_(cols, cols)] = True
+        if i + 1 < len(idx):
+            m = cols.size // 2
+            last = cols[[m - 1, 2 * m - 1]]              # u and phi continuous: read the next domain
+            first = idx[i + 1][[0, idx[i + 1].size // 2]]  # s and Q (or phi') continuous: read this one
+            P[np.ix_(last, idx[i + 1])] = True
+            P[np.ix_(first, cols)] = True
+    fast = [i for i, (kind, _) in enumerate(kinds) if kind == "fast"]
+    src = fast[0] if has_interface else len(idx) - 1   # where kappa_b is evaluated
+    for i, (kind, _) in enumerate(kinds):
+        if kind == "bed":
+            P[np.ix_(idx[i], idx[src])] = True
+    if has_interface:
+        P[:, -1] = True
+        P[-1, idx[src]] = True
+    return P
+
+
+@lru_cache(maxsize=64)
+def _colours(key) -> np.ndarray:
+    """Colour of each unknown: unknowns of one colour share no row of :func:`_pattern`."""
+    return column_colours(_pattern(key))
