@@ -152,7 +152,7 @@ def _choose(method, state: SteadyState) -> str:
 def state_stability(result, *, method: str | None = None, drive: str = "velocity",
                     n_eigs: int = 6, tol: float = 1e-8, nonlinear: bool = False,
                     amplitude: float = 1e-4, n: int = SHARP_N, dx_fine: float | None = None,
-                    fine_depth: float | None = None):
+                    fine_depth: float | None = None, vectors: bool = True):
     """Linear stability of a steady state under velocity or stress driving.
 
     Parameters
@@ -182,6 +182,10 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
     dx_fine, fine_depth : float, optional
         "fv": fine-zone spacing (upper bound, fitted to the interface) and
         depth; a transient state is analysed on its own mesh unless one is given.
+    vectors : bool
+        "sharp": also compute the eigenvectors (a verdict does without them:
+        at the finer degree they cost as much as the eigenvalues). "fv"
+        always has them.
 
     Returns
     -------
@@ -216,7 +220,7 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
             return SharpStabilityResult(success=False, status=STATUS_FAILED, message=why,
                                         drive=drive, delta=float(result.delta),
                                         V=float(result.V), S=float(result.S))
-        return sharp_stability(state, drive=drive, n=n, k=n_eigs, tol=tol)
+        return sharp_stability(state, drive=drive, n=n, k=n_eigs, tol=tol, vectors=vectors)
     check_layout(result.scene, "fv")
     tr, info = result, {}
     if result.method != "transient" or dx_fine is not None or fine_depth is not None:
@@ -387,7 +391,7 @@ def point_stability(state, *, method: str = "sharp", drive: str = "velocity",
     if method not in METHODS:
         raise ValueError(f"method = {method!r} is not allowed: choose one of {METHODS}")
     kw = dict(method=method, drive=drive, n_eigs=n_eigs, tol=tol, n=n, dx_fine=dx_fine,
-              fine_depth=fine_depth)
+              fine_depth=fine_depth, vectors=False)
     with np.errstate(all="ignore"):
         res = state_stability(state, **kw)
         out = _summary(res, state, tol)
