@@ -41,6 +41,7 @@ the residual evaluated in four batched calls, the unknowns that share no row
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -113,6 +114,7 @@ class SharpModel:
         self.sc = sc
         self.n = layout.size
         self.iff = layout.first_fast
+        self._groups = _runs(layout)
         #: kappa_b held fixed (``bed_response="frozen"``,
         #: :func:`~granflow.solvers.sharp.frames.freeze_bed`); None: from the state
         self.frozen_kappa: float | None = None
@@ -127,25 +129,33 @@ class SharpModel:
             return X[-1], np.full(m, self.V)
         return np.full(m, self.layout.yI0), X[-1]
 
-    def _domain_fields(self, X, yI):
+    def _group_fields(self, X, yI):
+        """The fields of each run of like subdomains (same kind and degree), stacked: (g, N + 1, m).
+
+        Every operation is that of one subdomain, applied to the run at once
+        (the per-call overhead of a few dozen array operations, not of each
+        subdomain, is what a residual of a few hundred unknowns costs).
+        """
         sc, mat = self.scene, self.mat
+        m = X.shape[1]
         out = []
-        for i, d in enumerate(self.layout.domains):
-            u = X[self.layout.u_slice(i)]
-            ph = X[self.layout.phi_slice(i)]
-            a, b = d.ends(yI)
-            Ld = b - a
-            y = d.alpha[:, None] + d.beta[:, None] * yI[None, :]
+        for g in self._groups:
+            Xg = X[g.start:g.stop].reshape(g.count, 2, g.size, m)
+            u, ph = Xg[:, 0], Xg[:, 1]
+            a = g.a0[:, None] + g.a1[:, None] * yI[None, :]
+            b = g.b0[:, None] + g.b1[:, None] * yI[None, :]
+            Ld = (b - a)[:, None, :]
+            y = g.alpha[:, :, None] + g.beta[:, :, None] * yI[None, None, :]
             T = np.exp(ph)
             p = sc.pressure(y)
-            du = (d.Dxi @ u) / Ld
-            dph = (d.Dxi @ ph) / Ld
+            du = (g.Dxi @ u) / Ld
+            dph = (g.Dxi @ ph) / Ld
             eta = closures.viscosity(p, T, mat)
             s = eta * du
             r2 = sc.radius(y) ** 2
-            f = dict(u=u, ph=ph, T=T, p=p, du=du, dph=dph, s=s, Ld=Ld, y=y, r2=r2)
-            f["Ru"] = (d.Dxi @ (r2 * s)) / Ld / r2
-            if d.kind == "fast":
+            f = dict(u=u, ph=ph, T=T, p=p, du=du, dph=dph, s=s, y=y, r2=r2)
+            f["Ru"] = (g.Dxi @ (r2 * s)) / Ld / r2
+            if g.kind == "fast":
                 n2g = closures.nu2g0_from_pressure(p, T, mat)
                 k = closures.conductivity(n2g, T, mat)
                 Q = -k * T * dph
@@ -153,11 +163,17 @@ class SharpModel:
                 Lc = np.maximum(closures.correlation_length(nu, T, du, mat, self.opt), _L_MIN)
                 G = closures.dissipation(n2g, T, Lc, mat)
                 f["Q"] = Q
-                f["RE"] = (-(d.Dxi @ Q) / Ld + s * du - G) / T
+                f["RE"] = (-(g.Dxi @ Q) / Ld + s * du - G) / T
             else:
-                f["d2ph"] = (d.D2xi @ ph) / Ld ** 2
+                f["d2ph"] = (g.D2xi @ ph) / Ld ** 2
             out.append(f)
         return out
+
+    def _domain_fields(self, X, yI, groups=None):
+        """The fields of each subdomain (dicts of (N + 1, m) arrays, views of the stacked ones)."""
+        groups = self._group_fields(X, yI) if groups is None else groups
+        return [{k: v[j] for k, v in f.items()} for g, f in zip(self._groups, groups)
+                for j in range(g.count)]
 
     def _wall(self, top):
         """Wall stress, slip, L_h, T_h, nu_h at y = h from the top node of the top domain."""
@@ -199,17 +215,21 @@ class SharpModel:
         X = X.reshape(self.n, -1)
         lay, lam, sc = self.layout, self.lam, self.sc
         yI, V = self._interface(X)
-        F = self._domain_fields(X, yI)
+        G = self._group_fields(X, yI)
+        F = self._domain_fields(X, yI, G)
         kappa, T_E, _ = self.bed_conductivity(F, yI)
         R = np.zeros_like(X)
-        for i, (d, f) in enumerate(zip(lay.domains, F)):
-            us, ps = lay.u_slice(i), lay.phi_slice(i)
-            R[us][1:-1] = f["Ru"][1:-1]
-            if d.kind == "fast":
-                R[ps][1:-1] = f["RE"][1:-1]
+        for g, f in zip(self._groups, G):
+            Rg = R[g.start:g.stop].reshape(g.count, 2, g.size, -1)
+            Rg[:, 0, 1:-1] = f["Ru"][:, 1:-1]
+            if g.kind == "fast":
+                Rg[:, 1, 1:-1] = f["RE"][:, 1:-1]
             else:
-                R[ps][1:-1] = kappa * (f["d2ph"][1:-1] + f["dph"][1:-1] ** 2 - 1.0 / lam ** 2)
-                f["Q"] = -kappa * f["T"] * f["dph"]
+                Rg[:, 1, 1:-1] = kappa * (f["d2ph"][:, 1:-1] + f["dph"][:, 1:-1] ** 2
+                                          - 1.0 / lam ** 2)
+                Q = -kappa * f["T"] * f["dph"]
+                for j in range(g.count):
+                    F[g.first + j]["Q"] = Q[j]
         # fixed wall y = 0
         b0 = F[0]
         R[lay.u_slice(0)][0] = b0["u"][0] / sc["u"]
@@ -399,3 +419,42 @@ def _pattern(key) -> np.ndarray:
 def _colours(key) -> np.ndarray:
     """Colour of each unknown: unknowns of one colour share no row of :func:`_pattern`."""
     return column_colours(_pattern(key))
+
+
+@dataclass
+class _Run:
+    """Consecutive subdomains of one kind and degree: their unknowns and node maps, stacked."""
+
+    kind: str
+    first: int              # index of the first subdomain of the run
+    count: int
+    size: int               # N + 1
+    start: int              # their unknowns are X[start:stop], domain by domain (u, then phi)
+    stop: int
+    a0: np.ndarray
+    a1: np.ndarray
+    b0: np.ndarray
+    b1: np.ndarray
+    alpha: np.ndarray       # (count, N + 1)
+    beta: np.ndarray
+    Dxi: np.ndarray
+    D2xi: np.ndarray
+
+
+def _runs(layout: Layout) -> list:
+    """The layout's subdomains as runs of like ones (:class:`_Run`)."""
+    runs, i = [], 0
+    doms = layout.domains
+    while i < len(doms):
+        j = i
+        while j + 1 < len(doms) and (doms[j + 1].kind, doms[j + 1].N) == (doms[i].kind, doms[i].N):
+            j += 1
+        ds = doms[i:j + 1]
+        runs.append(_Run(kind=ds[0].kind, first=i, count=len(ds), size=ds[0].size,
+                         start=layout.offsets[i], stop=layout.offsets[j] + 2 * ds[-1].size,
+                         a0=np.array([d.a0 for d in ds]), a1=np.array([d.a1 for d in ds]),
+                         b0=np.array([d.b0 for d in ds]), b1=np.array([d.b1 for d in ds]),
+                         alpha=np.array([d.alpha for d in ds]), beta=np.array([d.beta for d in ds]),
+                         Dxi=ds[0].Dxi, D2xi=ds[0].D2xi))
+        i = j + 1
+    return runs
