@@ -5,7 +5,7 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg  # noqa: F401  (sp.linalg)
 
-from granflow.solvers.linalg.eigen import blas_threads, rightmost_eigenvalues
+from granflow.solvers.linalg.eigen import blas_threads, nearest_eigenvalues, rightmost_eigenvalues
 from granflow.studies.stability.verdicts import linear_stability
 
 
@@ -168,3 +168,29 @@ def test_blas_threads_is_a_context_manager():
     with blas_threads(1):
         w = rightmost_eigenvalues(np.diag([1.0, -2.0, -3.0, 0.5]), k=2).eigenvalues
     assert np.allclose(w, [1.0, 0.5])
+
+
+def test_nearest_eigenvalues_are_those_next_to_the_shift():
+    """A real pencil with an algebraic row: the k eigenvalues nearest a shift, complex or real."""
+    rng = np.random.default_rng(3)
+    n = 40
+    J = rng.standard_normal((n, n)) - 4 * np.eye(n)
+    m = np.ones(n)
+    m[-1] = 0.0                                  # one algebraic unknown
+    ref = rightmost_eigenvalues(J, m, k=n - 1, method="dense", vectors=False).eigenvalues
+    pair = ref[np.argmin(np.where(ref.imag > 0, ref.imag, np.inf))]     # the flattest pair
+    for shift in (pair + 1e-3, complex(ref[0].real + 0.1)):
+        out = nearest_eigenvalues(J, m, shift, k=4)
+        assert out.success and out.method == "shift-invert"
+        want = ref[np.argsort(np.abs(ref - shift))[:4]]
+        for z in want:                           # the same four, to round-off
+            assert np.min(np.abs(out.eigenvalues - z)) < 1e-10 * max(abs(z), 1)
+        assert out.info["radius"] == pytest.approx(np.max(np.abs(want - shift)), rel=1e-9)
+    # the conjugate of the pair is the exact conjugate of the one found next to the shift
+    out = nearest_eigenvalues(J, m, pair + 1e-3, k=8)
+    shift, w = pair + 1e-3, out.eigenvalues
+    for z in w[np.abs(w.imag) > 0]:
+        if abs(np.conj(z) - shift) < out.info["radius"]:
+            assert np.conj(z) in w
+    with pytest.raises(ValueError, match="k"):
+        nearest_eigenvalues(J, m, 0.5, k=0)

@@ -21,8 +21,11 @@ under both drives, in the default frame and with ``frame="dilatant"`` and
 BVP with delta prescribed (tol 1e-10), so it does not depend on a branch
 trace; the deltas are stored with the rates.
 
-A change to the linearisation or the eigen-solver of the sharp method
-(faster Jacobians, eigenvalues reused between the two degrees) must leave
+The check runs both ways of finding the finer degree's eigenvalues
+(``check="dense"``, and ``"near"``: shift-invert next to the first degree's
+leading eigenvalue, what a verdict uses). A change to the linearisation or
+the eigen-solver of the sharp method (faster Jacobians, eigenvalues reused
+between the two degrees) must leave
 every rate unchanged to 1e-8 relative (absolute 1e-10 for rates near zero),
 or, where the rate itself is not determined that well, within three times
 its round-off floor: the largest change of the rate at n = 24 when every
@@ -51,6 +54,7 @@ import numpy as np
 import granflow as gf
 from granflow.physics.material import ModelOptions
 from granflow.solvers.sharp import sharp_stability
+from granflow.solvers.sharp.stability import CHECKS
 from granflow.studies import states_at
 from granflow.studies.stability.verdicts import SHARP_N
 
@@ -103,12 +107,12 @@ def _state(kind, label, delta, options):
     return gf.solve_bvp(sc, delta=delta, tol=BVP_TOL)
 
 
-def rate(kind, label, delta, options, drive):
+def rate(kind, label, delta, options, drive, check="dense"):
     """The verdict's two rates and the leading eigenvalue of one case."""
     st = _state(kind, label, delta, options)
     if not st.success:
         return dict(success=False, message=st.message)
-    r = sharp_stability(st, drive=drive, n=SHARP_N, k=4, vectors=False)
+    r = sharp_stability(st, drive=drive, n=SHARP_N, k=4, vectors=False, check=check)
     lead = r.leading_eigenvalue
     return dict(success=bool(r.success), growth_rate=r.growth_rate,
                 growth_rate_coarse=r.growth_rate_coarse, rate_error=r.rate_error,
@@ -161,6 +165,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--record", action="store_true", help="write the stored rates")
     ap.add_argument("--floors", action="store_true", help="add the round-off floors to them")
+    ap.add_argument("--check", choices=CHECKS + ("both",), default="both",
+                    help="how the finer degree's eigenvalues are found (sharp_stability's check)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     load0 = os.getloadavg()[0]
@@ -188,11 +194,19 @@ def main(argv=None):
         print(f"{len(rows)} rates written to {OUT.name} in {out['seconds']:.1f} s")
         return 0
     stored = json.loads(OUT.read_text())
+    status = 0
+    for check in (CHECKS if args.check == "both" else (args.check,)):
+        status |= compare(stored, check, t0, load0)
+    return status
+
+
+def compare(stored, check, t0, load0):
+    """Print how the current rates compare with the stored ones; 1 if any moved too much."""
     bad, worst, beyond = [], 0.0, []
     for c in stored["rows"]:
         if c.get("growth_rate") is None:
             continue
-        now = rate(c["scene"], c["point"], c["delta"], c["options"], c["drive"])
+        now = rate(c["scene"], c["point"], c["delta"], c["options"], c["drive"], check)
         for key in ("growth_rate", "growth_rate_coarse"):
             a, b = now.get(key), c.get(key)
             if a is None or b is None:
@@ -206,7 +220,8 @@ def main(argv=None):
                                change / abs(b), c["roundoff_floor"] / abs(b)))
             else:
                 bad.append((c["scene"], c["point"], c["frame"], c["drive"], key, a, b))
-    print(f"{len(stored['rows'])} cases: {2 * len(stored['rows']) - len(bad) - len(beyond)} rates "
+    within = 2 * len(stored["rows"]) - len(bad) - len(beyond)
+    print(f"check = {check!r}: {len(stored['rows'])} cases: {within} rates "
           f"within {RTOL:g} relative (largest change {worst:.2g}), {len(beyond)} beyond it but "
           f"within three times their round-off floor, {len(bad)} moved more; "
           f"{time.perf_counter() - t0:.1f} s, load {load0:.2f} to {os.getloadavg()[0]:.2f}")

@@ -5,9 +5,10 @@ state is taken onto the collocation grid and polished by Newton's method with
 delta held (regular at folds of V and at extrema of S), the model is
 linearised there with the interface position free and the wall held at the
 polished state's V or S, and the rightmost eigenvalues of J v = sigma M v
-(physical masses; the algebraic rows carry none) are computed densely. The
-difference of the two leading rates is the convergence estimate that the
-result carries.
+(physical masses; the algebraic rows carry none) are computed densely
+(at the finer degree, with ``check="near"``, only those next to the first
+degree's leading eigenvalue, by shift-invert). The difference of the two
+leading rates is the convergence estimate that the result carries.
 """
 
 from __future__ import annotations
@@ -32,7 +33,10 @@ from .steady import initial_state, newton, wall_values
 
 log = logging.getLogger(__name__)
 
-__all__ = ["SharpStabilityResult", "sharp_stability", "linearise"]
+__all__ = ["SharpStabilityResult", "sharp_stability", "linearise", "CHECKS"]
+
+#: How the finer degree's eigenvalues are found (:func:`sharp_stability`, ``check``).
+CHECKS = ("dense", "near")
 
 
 @dataclass
@@ -210,7 +214,7 @@ def _check_state(state):
 def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
                     n_check: int | None = None, k: int = 6, rtol: float = 1e-4,
                     atol: float = 1e-6, tol: float = 1e-8, bottom: str = "bed",
-                    vectors: bool = True) -> SharpStabilityResult:
+                    vectors: bool = True, check: str = "dense") -> SharpStabilityResult:
     """Linear stability of a BVP steady state in the sharp-interface model.
 
     Parameters
@@ -235,6 +239,20 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
         Condition at y = 0.
     vectors : bool
         Return the eigenvectors (finer grid).
+    check : {"dense", "near"}
+        How the finer degree's eigenvalues are found. "dense" (default): all
+        of them, as at the first degree. "near" (what a verdict uses): the
+        k + 2 nearest the first degree's leading eigenvalue, by shift-invert
+        (:func:`~granflow.solvers.linalg.eigen.nearest_eigenvalues`), about
+        half the time of the dense solve at n_check = 1.5 n; the dense solve
+        is done instead when the leading rate found so does not agree with
+        the first degree's to ``rtol`` (so a rate that is not converged is
+        judged exactly as with "dense"), when Arnoldi fails, when vectors are
+        asked for, when the model declares neutral modes or when
+        n_check < n. What "near" cannot see is a mode of the finer degree
+        alone, far from the first degree's leading eigenvalue (farther than
+        ``info["runs"][1]["eigen"]["radius"]``); "dense" would report it as a
+        rate that is not converged.
 
     Returns
     -------
@@ -257,6 +275,8 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
     rtol = check_range("rtol", rtol, 0.0, 1.0)
     atol = check_range("atol", atol, 0.0, math.inf, low_open=False)
     tol = check_range("tol", tol, 0.0, math.inf, low_open=False)
+    if check not in CHECKS:
+        raise ValueError(f"check = {check!r} is not allowed: choose one of {CHECKS}")
     from ..linalg.eigen import blas_threads, rightmost_eigenvalues
 
     runs = []
@@ -275,10 +295,18 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
         run["steady_check"] = dict(dV=w["V"] - float(state.V), dS=w["S"] - float(state.S))
         directions = declared_neutral_modes(lin["model"], lin["x"])
         extra = 0 if directions is None else directions.shape[1]
-        eig = rightmost_eigenvalues(lin["J"], lin["M"], k=min(k + extra, lin["layout"].size - 2),
-                                    method="dense",
-                                    vectors=(vectors and N == n2) or directions is not None)
+        kk = min(k + extra, lin["layout"].size - 2)
+        eig = None
+        if (check == "near" and N == n2 and n2 > n and not vectors and directions is None):
+            eig = _near(lin, runs[0], kk, rtol, atol)
+            run["eigen_near"] = eig[1]
+            eig = eig[0]
+        if eig is None:
+            eig = rightmost_eigenvalues(lin["J"], lin["M"], k=kk, method="dense",
+                                        vectors=(vectors and N == n2) or directions is not None)
         run["eigen"] = dict(method=eig.method, success=eig.success, message=eig.message)
+        if eig.method == "shift-invert":
+            run["eigen"]["radius"] = eig.info["radius"]
         if not eig.success:
             return _failed(state, drive, (n, n2), runs, t0,
                            f"eigenvalues failed at n = {N}: {eig.message}")
@@ -321,6 +349,28 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
         info=dict(runs=runs, bottom=bottom, frame=time_frame(state.scene)))
     log.info("sharp stability (%s): rate %.6g +- %.2g, %s", drive, g2, err, verdict)
     return res
+
+
+def _near(lin, first, k, rtol, atol):
+    """The finer degree's eigenvalues next to the first degree's leading one, or None (then dense).
+
+    Returns (EigenResult or None, a note of what was tried).
+    """
+    from ..linalg.eigen import blas_threads, nearest_eigenvalues
+
+    sigma1 = complex(first["eigenvalues"][first["lead"]])
+    with blas_threads(1):
+        eig = nearest_eigenvalues(lin["J"], lin["M"], sigma1, k=min(k + 2, lin["layout"].size - 2))
+    note = dict(shift=[sigma1.real, sigma1.imag], success=eig.success, message=eig.message)
+    if not eig.success:
+        return None, note
+    g1, g2 = sigma1.real, float(eig.eigenvalues[0].real)
+    if not is_converged(g2, abs(g2 - g1), rtol=rtol, atol=atol):
+        note["message"] = (f"leading rate {g2:.8g} next to the shift differs from {g1:.8g}: "
+                           "the dense solve decides")
+        return None, note
+    eig.eigenvalues = eig.eigenvalues[:k]
+    return eig, note
 
 
 def _failed(state, drive, ns, runs, t0, message):

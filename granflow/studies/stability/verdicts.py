@@ -183,9 +183,11 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
         "fv": fine-zone spacing (upper bound, fitted to the interface) and
         depth; a transient state is analysed on its own mesh unless one is given.
     vectors : bool
-        "sharp": also compute the eigenvectors (a verdict does without them:
-        at the finer degree they cost as much as the eigenvalues). "fv"
-        always has them.
+        "sharp": also compute the eigenvectors. Without them (what a verdict
+        does) the finer degree's eigenvalues are those next to the first
+        degree's leading one (``sharp_stability(..., check="near")``), at
+        about a third of the cost of all of them with vectors. "fv" always
+        has them.
 
     Returns
     -------
@@ -220,7 +222,8 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
             return SharpStabilityResult(success=False, status=STATUS_FAILED, message=why,
                                         drive=drive, delta=float(result.delta),
                                         V=float(result.V), S=float(result.S))
-        return sharp_stability(state, drive=drive, n=n, k=n_eigs, tol=tol, vectors=vectors)
+        return sharp_stability(state, drive=drive, n=n, k=n_eigs, tol=tol, vectors=vectors,
+                               check="dense" if vectors else "near")
     check_layout(result.scene, "fv")
     tr, info = result, {}
     if result.method != "transient" or dx_fine is not None or fine_depth is not None:
