@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 __all__ = ["VERDICTS", "NEUTRAL_ALIGNMENT", "neutral_mask", "declared_neutral_modes",
-           "leading_index", "rate_verdict", "is_converged"]
+           "leading_index", "LeadingMode", "rate_verdict", "is_converged"]
 
 #: The verdicts a rate can get (``None``: no rate).
 VERDICTS = ("stable", "unstable", "marginal", "not converged")
@@ -118,6 +118,30 @@ def leading_index(eigenvalues, neutral=None) -> int | None:
         return None
     idx = np.flatnonzero(keep)
     return int(idx[np.argmax(w[idx].real)])
+
+
+class LeadingMode:
+    """The leading mode of a stability result: the rightmost eigenvalue that is not neutral.
+
+    Mixed into the results of both stability methods, which carry
+    ``eigenvalues`` (by decreasing real part), ``eigenvectors`` (columns, or
+    None) and ``neutral`` (a mask of the eigenvalues, or empty).
+    """
+
+    def _leading(self) -> int | None:
+        return leading_index(self.eigenvalues, self.neutral if self.neutral.size else None)
+
+    @property
+    def leading_eigenvalue(self) -> complex | None:
+        """The eigenvalue of the growth rate: the rightmost one that is not neutral."""
+        i = self._leading()
+        return None if i is None else complex(self.eigenvalues[i])
+
+    @property
+    def leading_eigenvector(self) -> np.ndarray | None:
+        """Its eigenvector (None without eigenvectors or without a leading eigenvalue)."""
+        i = self._leading()
+        return None if self.eigenvectors is None or i is None else self.eigenvectors[:, i]
 
 
 def is_converged(rate, rate_error, *, rtol: float, atol: float) -> bool | None:

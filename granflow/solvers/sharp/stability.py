@@ -24,7 +24,14 @@ import numpy as np
 from ...physics import boundary
 from ...physics.material import check_range
 from ...scenes.boundaries import DRIVES, check_layout
-from ..linalg.modes import declared_neutral_modes, is_converged, leading_index, neutral_mask, rate_verdict
+from ..linalg.modes import (
+    LeadingMode,
+    declared_neutral_modes,
+    is_converged,
+    leading_index,
+    neutral_mask,
+    rate_verdict,
+)
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState, time_frame
 from .frames import dilatant_operators, freeze_bed
 from .grid import build_layout
@@ -40,7 +47,7 @@ CHECKS = ("dense", "near")
 
 
 @dataclass
-class SharpStabilityResult:
+class SharpStabilityResult(LeadingMode):
     """Leading eigenvalues of a steady state in the sharp-interface model.
 
     Attributes
@@ -115,16 +122,6 @@ class SharpStabilityResult:
     info: dict[str, Any] = field(default_factory=dict)
     method: str = "sharp"
 
-    @property
-    def leading_eigenvalue(self) -> complex | None:
-        """The eigenvalue of the growth rate: the rightmost one that is not neutral."""
-        i = leading_index(self.eigenvalues, self.neutral if self.neutral.size else None)
-        return None if i is None else complex(self.eigenvalues[i])
-
-    @property
-    def leading_eigenvector(self) -> np.ndarray | None:
-        i = leading_index(self.eigenvalues, self.neutral if self.neutral.size else None)
-        return None if self.eigenvectors is None or i is None else self.eigenvectors[:, i]
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no arrays but the eigenvalues as [re, im] pairs)."""

@@ -35,6 +35,7 @@ import scipy.sparse
 from ...solvers.linalg.eigen import DENSE_LIMIT, rightmost_eigenvalues
 from ...solvers.linalg.eigen import METHODS as EIGEN_METHODS
 from ...solvers.linalg.modes import (
+    LeadingMode,
     declared_neutral_modes,
     leading_index,
     neutral_mask,
@@ -47,7 +48,7 @@ __all__ = ["StabilityResult", "finite_difference_jacobian", "linear_stability",
 
 
 @dataclass
-class StabilityResult:
+class StabilityResult(LeadingMode):
     """Outcome of a linear stability analysis of the finite-volume model (or any model).
 
     Attributes
@@ -100,16 +101,6 @@ class StabilityResult:
     info: dict = field(default_factory=dict)
     neutral: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
-    @property
-    def leading_eigenvalue(self) -> complex | None:
-        """The eigenvalue of the growth rate: the rightmost one that is not neutral."""
-        i = leading_index(self.eigenvalues, self.neutral if self.neutral.size else None)
-        return None if i is None else complex(self.eigenvalues[i])
-
-    @property
-    def leading_eigenvector(self) -> np.ndarray | None:
-        i = leading_index(self.eigenvalues, self.neutral if self.neutral.size else None)
-        return None if self.eigenvectors is None or i is None else self.eigenvectors[:, i]
 
 
 def failed_result(message, residual_norm=math.nan, method="fv", drive=None, **info):
