@@ -5,7 +5,8 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg  # noqa: F401  (sp.linalg)
 
-from granflow.solvers.linalg.eigen import blas_threads, nearest_eigenvalues, rightmost_eigenvalues
+from granflow.solvers.linalg.eigen import blas_threads, rightmost_eigenvalues
+from granflow.solvers.linalg.eigen_near import nearest_eigenvalues
 from granflow.studies.stability.verdicts import linear_stability
 
 

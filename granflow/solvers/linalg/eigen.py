@@ -51,12 +51,11 @@ import scipy.linalg
 import scipy.sparse
 
 from ...physics.material import check_range
-from .eigen_sparse import nearest_to, sparse_rightmost
+from .eigen_sparse import sparse_rightmost
 
 log = logging.getLogger(__name__)
 
-__all__ = ["EigenResult", "rightmost_eigenvalues", "nearest_eigenvalues", "blas_threads",
-           "DENSE_LIMIT", "METHODS"]
+__all__ = ["EigenResult", "rightmost_eigenvalues", "blas_threads", "DENSE_LIMIT", "METHODS"]
 
 #: Default size up to which dense eigenvalues are used.
 DENSE_LIMIT = 2000
@@ -381,70 +380,3 @@ def rightmost_eigenvalues(J, M=None, k: int = 6, *, method: str = "auto",
                f"{len(cc['missed_by_ladder'])} missed by the ladder)")
     return EigenResult(ok, _STATUS_OK if ok else _STATUS_NOT_CONVERGED, msg, w, v, "sparse", n, info)
 
-
-def nearest_eigenvalues(J, M, shift, k: int = 4, *, tol: float = 1e-12,
-                        threads: int = 1) -> EigenResult:
-    """The ``k`` eigenvalues of J v = sigma M v nearest ``shift`` (shift-invert Arnoldi).
-
-    For a known neighbourhood (the leading eigenvalue of the same model at a
-    coarser resolution, say): every eigenvalue within ``info["radius"]`` of
-    the shift (the distance of the farthest one returned) is among them;
-    nothing is said about eigenvalues farther away. The factorisation of
-    J - shift M is equilibrated as in the sparse path of
-    :func:`rightmost_eigenvalues`. For a real pencil and a complex shift the
-    eigenvalues in the shift's half-plane are kept and their conjugates
-    added (the conjugates found directly are farther from the shift and
-    less accurate).
-
-    Parameters
-    ----------
-    J : ndarray or sparse matrix, (n, n)
-    M : ndarray (n,) or (n, n), sparse matrix or None
-        As in :func:`rightmost_eigenvalues`.
-    shift : complex
-        Where to look; a complex shift with a nonzero imaginary part is used as such.
-    k : int
-        Number of eigenvalues, in [1, n - 2].
-    tol : float
-        Arnoldi tolerance, in [0, 1e-2].
-
-    Returns
-    -------
-    EigenResult
-        ``method`` "shift-invert", eigenvalues by decreasing real part, no
-        eigenvectors; ``success`` False (with the reason) when Arnoldi did
-        not converge or J - shift M is singular.
-    """
-    if not (scipy.sparse.issparse(J) or isinstance(J, np.ndarray)) or J.ndim != 2 \
-            or J.shape[0] != J.shape[1]:
-        raise ValueError("J must be a square NumPy array or SciPy sparse matrix")
-    n = int(J.shape[0])
-    k = int(check_range("k", k, 1, max(n - 2, 1), low_open=False, high_open=False))
-    check_range("tol", tol, 0.0, 1e-2, low_open=False, high_open=False)
-    shift = complex(shift)
-    if not math.isfinite(abs(shift)):
-        raise ValueError(f"shift = {shift} must be finite")
-    m, Mfull = _as_mass(M, n)
-    s = shift if shift.imag != 0 else shift.real
-    with blas_threads(threads), np.errstate(all="ignore"):
-        try:
-            w, conv, solves = nearest_to(J, m, Mfull, s, k, tol)
-        except (RuntimeError, ValueError, np.linalg.LinAlgError) as err:
-            return EigenResult(False, _STATUS_FAILED, f"shift-invert failed: {err}",
-                               np.empty(0, complex), None, "shift-invert", n)
-    w = w[np.isfinite(w)]
-    if shift.imag != 0 and not np.iscomplexobj(J):
-        # a real pencil's eigenvalues come in conjugate pairs; those in the shift's half-plane
-        # are the nearer ones, found accurately (their conjugates, farther, were off by up to
-        # 1e-4 relative): keep them and add the exact conjugates
-        real = np.abs(w.imag) <= 1e-12 * np.maximum(np.abs(w), 1e-300)
-        pairs = w[~real & (np.sign(w.imag) == np.sign(shift.imag))]
-        w = np.concatenate([w[real].real + 0j, pairs, np.conj(pairs)])
-        w = w[np.argsort(np.abs(w - shift), kind="stable")[:k]]
-    w = w[np.lexsort((-np.abs(w.imag), -w.real))]
-    info = dict(shift=[shift.real, shift.imag], linear_solves=solves,
-                radius=float(np.max(np.abs(w - shift))) if w.size else 0.0)
-    if not conv or w.size == 0:
-        return EigenResult(False, _STATUS_NOT_CONVERGED, "Arnoldi did not converge next to the "
-                           f"shift {shift:.6g}", w, None, "shift-invert", n, info)
-    return EigenResult(True, _STATUS_OK, "converged", w, None, "shift-invert", n, info)

@@ -26,7 +26,7 @@ import scipy.sparse.linalg
 
 log = logging.getLogger(__name__)
 
-__all__ = ["sparse_rightmost", "nearest_to"]
+__all__ = ["sparse_rightmost"]
 
 _MAX_SHIFTS = 40          # bound on the shift ladder
 _LADDER_RATIO = 4.0       # s_{j+1} / s_j
@@ -105,13 +105,6 @@ class _Pencil:
         (mu, _), conv = self._arnoldi(lambda x: lu.solve(B @ x), k, tol, float, False)
         mu = mu[np.abs(mu) > 1.0 + 1e-9]
         return b + a * (mu + 1.0) / (mu - 1.0), conv
-
-
-def nearest_to(J, m, Mfull, s, k, tol):
-    """(eigenvalues, converged, linear solves): the k eigenvalues nearest the shift s."""
-    pen = _Pencil(J, m, Mfull)
-    sig, _, conv = pen.nearest(s, min(k, pen.n - 2), tol)
-    return np.asarray(sig, dtype=complex), bool(conv), pen.solves
 
 
 def _gershgorin_bound(J, m, Mfull):

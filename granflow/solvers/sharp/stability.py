@@ -44,6 +44,9 @@ __all__ = ["SharpStabilityResult", "sharp_stability", "linearise", "CHECKS"]
 
 #: How the finer degree's eigenvalues are found (:func:`sharp_stability`, ``check``).
 CHECKS = ("dense", "near")
+#: With ``check="near"``, the first degree's eigenvalues within this fraction of the leading
+#: one's modulus (at least 1) are looked for at the finer degree too.
+_CLOSE = 1e-2
 
 
 @dataclass
@@ -239,17 +242,19 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
     check : {"dense", "near"}
         How the finer degree's eigenvalues are found. "dense" (default): all
         of them, as at the first degree. "near" (what a verdict uses): the
-        k + 2 nearest the first degree's leading eigenvalue, by shift-invert
-        (:func:`~granflow.solvers.linalg.eigen.nearest_eigenvalues`), about
-        half the time of the dense solve at n_check = 1.5 n; the dense solve
+        counterparts of the first degree's k leading eigenvalues, each one
+        by shift-invert next to it
+        (:func:`~granflow.solvers.linalg.eigen_near.nearest_eigenvalues`;
+        about a seventh of the time of the dense solve at n_check = 1.5 n
+        per eigenvalue, a conjugate pair counting once); the dense solve
         is done instead when the leading rate found so does not agree with
         the first degree's to ``rtol`` (so a rate that is not converged is
         judged exactly as with "dense"), when Arnoldi fails, when vectors are
         asked for, when the model declares neutral modes or when
         n_check < n. What "near" cannot see is a mode of the finer degree
-        alone, far from the first degree's leading eigenvalue (farther than
-        ``info["runs"][1]["eigen"]["radius"]``); "dense" would report it as a
-        rate that is not converged.
+        alone, far from the first degree's leading eigenvalues (farther than
+        ``info["runs"][1]["eigen"]["radius"]`` from each); "dense" would
+        report it as a rate that is not converged.
 
     Returns
     -------
@@ -349,24 +354,45 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
 
 
 def _near(lin, first, k, rtol, atol):
-    """The finer degree's eigenvalues next to the first degree's leading one, or None (then dense).
+    """The finer degree's counterparts of the first degree's k leading eigenvalues, or None.
+
+    One shift-invert per eigenvalue (a conjugate pair is one), each asking for
+    the eigenvalue nearest it and for one more per eigenvalue of the first
+    degree within ``_CLOSE`` of it (one close enough to overtake it): Arnoldi
+    converges the one next to its shift at once, and each one farther away
+    costs about ten times as much. None (then the dense solve) when a shift
+    fails or the leading rate does not agree with the first degree's to ``rtol``.
 
     Returns (EigenResult or None, a note of what was tried).
     """
-    from ..linalg.eigen import blas_threads, nearest_eigenvalues
+    from ..linalg.eigen import blas_threads
+    from ..linalg.eigen_near import nearest_eigenvalues
 
-    sigma1 = complex(first["eigenvalues"][first["lead"]])
+    w1 = np.asarray(first["eigenvalues"])
+    upper = w1[w1.imag >= 0]                 # a pair is looked for once, by its upper member
+    shifts = [z for z in w1[:k] if z.imag >= 0 or np.conj(z) not in w1[:k]]
+    found, solves, radius, eig = [], 0, 0.0, None
     with blas_threads(1):
-        eig = nearest_eigenvalues(lin["J"], lin["M"], sigma1, k=min(k + 2, lin["layout"].size - 2))
-    note = dict(shift=[sigma1.real, sigma1.imag], success=eig.success, message=eig.message)
-    if not eig.success:
-        return None, note
-    g1, g2 = sigma1.real, float(eig.eigenvalues[0].real)
+        for z in shifts:
+            close = int(np.sum(np.abs(upper - z) <= _CLOSE * max(abs(z), 1.0)))
+            eig = nearest_eigenvalues(lin["J"], lin["M"], z,
+                                      k=int(min(max(close, 1), lin["layout"].size - 2)))
+            if not eig.success:
+                return None, dict(shift=[z.real, z.imag], success=False, message=eig.message)
+            solves += eig.info["linear_solves"]
+            radius = max(radius, eig.info["radius"])
+            for w in eig.eigenvalues:
+                if not any(abs(w - f) <= 1e-10 * max(abs(f), 1.0) for f in found):
+                    found.append(complex(w))
+    found.sort(key=lambda w: (-w.real, -abs(w.imag)))
+    note = dict(shifts=[[z.real, z.imag] for z in shifts], success=True, message="converged")
+    g1, g2 = float(w1[first["lead"]].real), found[0].real
     if not is_converged(g2, abs(g2 - g1), rtol=rtol, atol=atol):
-        note["message"] = (f"leading rate {g2:.8g} next to the shift differs from {g1:.8g}: "
+        note["message"] = (f"leading rate {g2:.8g} next to the shifts differs from {g1:.8g}: "
                            "the dense solve decides")
         return None, note
-    eig.eigenvalues = eig.eigenvalues[:k]
+    eig.eigenvalues = np.array(found[:k])
+    eig.info = dict(eig.info, radius=radius, linear_solves=solves, shifts=note["shifts"])
     return eig, note
 
 

@@ -58,17 +58,22 @@ def initial_state(state, layout: Layout) -> np.ndarray:
         yI = sc.h
         T_E = float(no_fast_flow_state(sc, np.array([sc.h]))["T_h"])
     C = bed_velocity_prefactor(mat)
+    beds = [i for i, d in enumerate(layout.domains) if d.kind == "bed"]
+    if beds:                  # the analytic bed at every bed node in one call
+        yb = np.concatenate([layout.domains[i].nodes(layout.yI0) for i in beds])
+        Tb = bed_temperature(yb, T_E, yI, sc.decay_length)
+        ub = C * state.S * math.sqrt(T_E) * np.asarray(sc.bed_shape(yb, delta), dtype=float)
+        o = 0
+        for i in beds:
+            size = layout.domains[i].size
+            x[layout.u_slice(i)] = ub[o:o + size]
+            x[layout.phi_slice(i)] = np.log(Tb[o:o + size])
+            o += size
     for i, d in enumerate(layout.domains):
-        y = d.nodes(layout.yI0)
-        if d.kind == "bed":
-            T = bed_temperature(y, T_E, yI, sc.decay_length)
-            u = C * state.S * math.sqrt(T_E) * np.asarray(sc.bed_shape(y, delta), dtype=float)
-            ph = np.log(T)
-        else:
-            xi = np.clip((y - yI) / delta, 0.0, 1.0)
-            ph, u = z_spl(xi), u_spl(xi)
-        x[layout.u_slice(i)] = u
-        x[layout.phi_slice(i)] = ph
+        if d.kind != "bed":
+            xi = np.clip((d.nodes(layout.yI0) - yI) / delta, 0.0, 1.0)
+            x[layout.u_slice(i)] = u_spl(xi)
+            x[layout.phi_slice(i)] = z_spl(xi)
     if layout.has_interface:
         x[-1] = sc.V
     return x
