@@ -23,6 +23,14 @@ Run::
    the folds, the onset, where delta decreases with V and the stability
    ranges. The issue's target: <= 60 s for 100 points with verdicts.
 
+3. **The summary** (one run, the 1-minute load at its start and end): the
+   median cold BVP solve of the verdict states, each method's median verdict
+   and its ratio to it (the median of the per-state ratios), and per scene
+   the branch with each method's verdicts against the branch without them
+   (traced in the same run). The issue's targets: a verdict at most 1.5
+   cold BVP solves, a branch with verdicts at most 2.5 times the branch
+   without.
+
 BLAS is limited to one thread inside the eigen-solver and the sharp method. Writes
 ``validation/results/branch_benchmark.json`` unless ``--no-save``.
 """
@@ -109,6 +117,42 @@ def bench_branch(scene, V_min, V_max, max_step, repeat, method):
                 delta_at_V_max=float(b.delta[b.branch >= 1].max()) if n_fast else None)
 
 
+def summary(out):
+    """Medians of the verdicts against the cold BVP, and the branches with against without verdicts."""
+    rows = out["verdicts"]
+    sm = dict(load_average=out.get("load_average"))
+    if rows:
+        bvp = {(r["scene"], r["V"]): r["bvp_seconds"] for r in rows}
+        sm["bvp_median_seconds"] = statistics.median(bvp.values())
+        for method in out["methods"]:
+            mine = [r for r in rows if r["method"] == method]
+            sm[method] = dict(median_seconds=statistics.median(r["seconds"] for r in mine),
+                              median_ratio_to_bvp=statistics.median(r["ratio_to_bvp"] for r in mine),
+                              max_ratio_to_bvp=max(r["ratio_to_bvp"] for r in mine))
+    plain = {r["scene"]: r for r in out["branches"] if r["method"] is None}
+    sm["branches"] = [dict(scene=r["scene"], method=r["method"], seconds=r["seconds"],
+                           seconds_without=plain[r["scene"]]["seconds"],
+                           ratio_to_without=r["seconds"] / plain[r["scene"]]["seconds"],
+                           stability_seconds=r["stability_seconds"], points=r["points"])
+                      for r in out["branches"] if r["method"] is not None and r["scene"] in plain]
+    return sm
+
+
+def _print_summary(sm):
+    print(f"summary (load {sm['load_average'][0]:.2f} to {sm['load_average'][1]:.2f}):")
+    if "bvp_median_seconds" in sm:
+        print(f"  cold BVP solve of the verdict states: median {1e3 * sm['bvp_median_seconds']:.1f} ms")
+    for method in METHODS:
+        if method in sm:
+            m = sm[method]
+            print(f"  {method} verdict: median {1e3 * m['median_seconds']:.1f} ms, "
+                  f"{m['median_ratio_to_bvp']:.2f} x the cold BVP (median of the ratios; "
+                  f"largest {m['max_ratio_to_bvp']:.2f})")
+    for b in sm["branches"]:
+        print(f"  {b['scene']:8s} branch with {b['method']} verdicts {b['seconds']:.2f} s, without "
+              f"{b['seconds_without']:.2f} s: {b['ratio_to_without']:.2f} x ({b['points']} points)")
+
+
 def _print(out):
     rows = out["verdicts"]
     if rows:
@@ -159,7 +203,8 @@ def main(argv=None):
     ap.add_argument("--method", choices=METHODS + ("both",), default="both",
                     help="stability method of the verdicts")
     ap.add_argument("--no-stability", dest="stability", action="store_false",
-                    help="time the branches without verdicts")
+                    help="time the branches without verdicts only (by default: without, then "
+                         "with each method's)")
     ap.add_argument("--no-verdicts", dest="verdicts", action="store_false",
                     help="skip the single-verdict timings")
     ap.add_argument("--no-save", dest="save", action="store_false")
@@ -170,13 +215,13 @@ def main(argv=None):
     load0 = os.getloadavg()[0]
     out = dict(benchmark="branch", repeat=args.repeat, methods=list(methods),
                verdicts=bench_verdicts(methods, args.repeat) if args.verdicts else [],
-               branches=[bench_branch(sc, args.V_min, args.V_max, args.max_step, args.repeat,
-                                      m if args.stability else None)
-                         for m in (methods if args.stability else (None,))
+               branches=[bench_branch(sc, args.V_min, args.V_max, args.max_step, args.repeat, m)
+                         for m in ((None,) + methods if args.stability else (None,))
                          for sc in (gf.Planar(), gf.Annular())])
     out["seconds"] = time.perf_counter() - t0
     out["load_average"] = [load0, os.getloadavg()[0]]     # 1-minute load, start and end
     out["cpus"] = os.cpu_count()
+    out["summary"] = summary(out)
     if args.save:
         RESULTS.parent.mkdir(parents=True, exist_ok=True)
         RESULTS.write_text(json.dumps(out, indent=1))
@@ -184,6 +229,7 @@ def main(argv=None):
         print(json.dumps(out))
     else:
         _print(out)
+        _print_summary(out["summary"])
     return 0
 
 
