@@ -29,6 +29,7 @@ __all__ = ["initial_state", "newton", "wall_values"]
 _MAX_NEWTON = 25
 _MAX_HALVINGS = 12
 _ROUNDOFF_STEP = 1e-7     # below this scaled step the residual is at its round-off floor
+_CHORD_STEP = 1e-3        # after a full step below this (scaled), the Jacobian is kept
 
 
 def _norm(R, rs):
@@ -108,18 +109,25 @@ def newton(model: SharpModel, x0, *, tol: float = 1e-8, max_iter: int = _MAX_NEW
     if not np.all(np.isfinite(R)):
         info["message"] = "the residual is not finite at the initial state"
         return x, info
+    lu = None
     for it in range(1, max_iter + 1):
-        J = model.jacobian(x)
-        if not np.all(np.isfinite(J)):
-            info["message"] = "the Jacobian is not finite"
-            return x, info
-        Js = J * xs[None, :]
-        rs = 1.0 / np.maximum(np.sum(np.abs(Js), axis=1), 1e-300)
-        try:
-            dz = scipy.linalg.solve(Js * rs[:, None], -R * rs)
-        except (np.linalg.LinAlgError, ValueError) as err:
-            info["message"] = f"singular Jacobian in Newton step {it}: {err}"
-            return x, info
+        fresh = lu is None
+        if fresh:
+            J = model.jacobian(x)
+            if not np.all(np.isfinite(J)):
+                info["message"] = "the Jacobian is not finite"
+                return x, info
+            Js = J * xs[None, :]
+            rs = 1.0 / np.maximum(np.sum(np.abs(Js), axis=1), 1e-300)
+            try:
+                lu = scipy.linalg.lu_factor(Js * rs[:, None], check_finite=True)
+            except (np.linalg.LinAlgError, ValueError) as err:
+                info["message"] = f"singular Jacobian in Newton step {it}: {err}"
+                return x, info
+            if np.any(np.diag(lu[0]) == 0):
+                info["message"] = f"singular Jacobian in Newton step {it}"
+                return x, info
+        dz = scipy.linalg.lu_solve(lu, -R * rs)
         dx = dz * xs
         lam = 1.0
         rn = _norm(R, rs)
@@ -132,6 +140,9 @@ def newton(model: SharpModel, x0, *, tol: float = 1e-8, max_iter: int = _MAX_NEW
                 break
             lam *= 0.5
         else:
+            if not fresh:                 # the kept Jacobian is stale: a fresh one, same state
+                lu = None
+                continue
             info["message"] = f"no descent along the Newton step {it}"
             return x, info
         x, R = xn, Rn
@@ -142,6 +153,10 @@ def newton(model: SharpModel, x0, *, tol: float = 1e-8, max_iter: int = _MAX_NEW
         if step < tol:
             info.update(converged=True, message=f"converged in {it} Newton steps")
             return x, info
+        # close to the solution the Jacobian changes by about the step: keep its factors
+        # (the iteration then contracts by that much per step instead of quadratically)
+        if not (lam == 1.0 and step < _CHORD_STEP):
+            lu = None
     info["message"] = f"Newton did not converge in {max_iter} steps (last step {info['step']:.2g})"
     return x, info
 
