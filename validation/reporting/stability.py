@@ -245,6 +245,16 @@ def benchmark(page: Page, p: Path, data: dict) -> None:
                  "upper-branch state per scene, both drives), against a cold BVP solve of the "
                  "same state in the same run; target <= 1 s:\n")
         page.table(["method", "verdicts", "median s", "max s", "median / BVP", "max / BVP"], out)
+    sm = data.get("summary") or {}
+    if sm.get("branches"):
+        page.add("In the same run: the median verdict against the median cold BVP solve "
+                 f"({fmt(1e3 * sm['bvp_median_seconds'], 3)} ms), and each branch with verdicts "
+                 "against the branch without them; targets 1.5 and 2.5:\n")
+        page.table(["method", "median verdict ms", "median verdict / BVP"]
+                   + [f"{b} branch with / without" for b in ("planar", "annular")],
+                   [[m, fmt(1e3 * sm[m]["median_seconds"], 3), fmt(sm[m]["median_ratio_to_bvp"], 3)]
+                    + [fmt(b["ratio_to_without"], 3) for b in sm["branches"] if b["method"] == m]
+                    for m in data.get("methods", []) if m in sm])
     br = data.get("branches") or []
     if br:
         page.add("A branch of about 100 points over V in [0.05, 6] with a verdict at every point; "
