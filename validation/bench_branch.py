@@ -27,9 +27,11 @@ Run::
    median cold BVP solve of the verdict states, each method's median verdict
    and its ratio to it (the median of the per-state ratios), and per scene
    the branch with each method's verdicts against the branch without them
-   (traced in the same run). The issue's targets: a verdict at most 1.5
-   cold BVP solves, a branch with verdicts at most 2.5 times the branch
-   without.
+   (traced in the same run), and against its own trace (its time less that
+   of its verdicts: the branch without verdicts takes 3.4 to 4.8 s from one
+   run to the next on a shared machine, so both are given). The issue's
+   targets: a verdict at most 1.5 cold BVP solves, a branch with verdicts at
+   most 2.5 times the branch without.
 
 BLAS is limited to one thread inside the eigen-solver and the sharp method. Writes
 ``validation/results/branch_benchmark.json`` unless ``--no-save``.
@@ -133,6 +135,8 @@ def summary(out):
     sm["branches"] = [dict(scene=r["scene"], method=r["method"], seconds=r["seconds"],
                            seconds_without=plain[r["scene"]]["seconds"],
                            ratio_to_without=r["seconds"] / plain[r["scene"]]["seconds"],
+                           # the same from within the run: the trace's own time, verdicts removed
+                           ratio_to_own_trace=r["seconds"] / (r["seconds"] - r["stability_seconds"]),
                            stability_seconds=r["stability_seconds"], points=r["points"])
                       for r in out["branches"] if r["method"] is not None and r["scene"] in plain]
     return sm
@@ -150,7 +154,9 @@ def _print_summary(sm):
                   f"largest {m['max_ratio_to_bvp']:.2f})")
     for b in sm["branches"]:
         print(f"  {b['scene']:8s} branch with {b['method']} verdicts {b['seconds']:.2f} s, without "
-              f"{b['seconds_without']:.2f} s: {b['ratio_to_without']:.2f} x ({b['points']} points)")
+              f"{b['seconds_without']:.2f} s: {b['ratio_to_without']:.2f} x ({b['points']} points; "
+              f"{b['ratio_to_own_trace']:.2f} x its own trace, {b['stability_seconds']:.2f} s of "
+              "verdicts taken out)")
 
 
 def _print(out):

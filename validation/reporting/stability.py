@@ -249,11 +249,13 @@ def benchmark(page: Page, p: Path, data: dict) -> None:
     if sm.get("branches"):
         page.add("In the same run: the median verdict against the median cold BVP solve "
                  f"({fmt(1e3 * sm['bvp_median_seconds'], 3)} ms), and each branch with verdicts "
-                 "against the branch without them; targets 1.5 and 2.5:\n")
+                 "against the branch without them (and against its own trace, its verdicts' "
+                 "time taken out); targets 1.5 and 2.5:\n")
         page.table(["method", "median verdict ms", "median verdict / BVP"]
-                   + [f"{b} branch with / without" for b in ("planar", "annular")],
+                   + [f"{b} branch with / without (own trace)" for b in ("planar", "annular")],
                    [[m, fmt(1e3 * sm[m]["median_seconds"], 3), fmt(sm[m]["median_ratio_to_bvp"], 3)]
-                    + [fmt(b["ratio_to_without"], 3) for b in sm["branches"] if b["method"] == m]
+                    + [f"{fmt(b['ratio_to_without'], 3)} ({fmt(b.get('ratio_to_own_trace'), 3)})"
+                       for b in sm["branches"] if b["method"] == m]
                     for m in data.get("methods", []) if m in sm])
     br = data.get("branches") or []
     if br:
