@@ -193,5 +193,10 @@ def test_nearest_eigenvalues_are_those_next_to_the_shift():
     for z in w[np.abs(w.imag) > 0]:
         if abs(np.conj(z) - shift) < out.info["radius"]:
             assert np.conj(z) in w
+    # a sparse J and a full M give the same eigenvalues
+    sparse = nearest_eigenvalues(sp.csr_matrix(J), np.diag(m), pair + 1e-3, k=4)
+    dense = nearest_eigenvalues(J, m, pair + 1e-3, k=4)
+    assert sparse.success and np.allclose(np.sort_complex(sparse.eigenvalues),
+                                          np.sort_complex(dense.eigenvalues), rtol=1e-10)
     with pytest.raises(ValueError, match="k"):
         nearest_eigenvalues(J, m, 0.5, k=0)
