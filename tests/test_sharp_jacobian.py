@@ -62,5 +62,6 @@ def test_a_missing_dependence_is_caught(monkeypatch):
     monkeypatch.setattr(sharp_model, "_pattern", lambda k: P)
     monkeypatch.setattr(sharp_model, "_colours",
                         lambda k: sharp_model.column_colours(P))
+    monkeypatch.setattr(sharp_model, "_nonzero", lambda k: np.nonzero(P))
     err, _ = _mismatch(model, x)
     assert err > 1e-6

@@ -337,7 +337,6 @@ class SharpModel:
         xc = x[:, None]
         if coloured:
             key = (tuple((d.kind, d.N) for d in self.layout.domains), self.layout.has_interface)
-            P = _pattern(key)
             colour = _colours(key)
             H = np.zeros((self.n, int(colour.max()) + 1))
             H[np.arange(self.n), colour] = h
@@ -349,7 +348,7 @@ class SharpModel:
         D = (8.0 * R1 - R2) / 12.0
         if not coloured:
             return D / h[None, :]
-        rows, cols = np.nonzero(P)
+        rows, cols = _nonzero(key)
         J = np.zeros((self.n, self.n))
         J[rows, cols] = D[rows, colour[cols]] / h[cols]
         return J
@@ -413,6 +412,12 @@ def _pattern(key) -> np.ndarray:
         P[:, -1] = True
         P[-1, idx[src]] = True
     return P
+
+
+@lru_cache(maxsize=64)
+def _nonzero(key):
+    """(rows, columns) of the entries of :func:`_pattern`."""
+    return np.nonzero(_pattern(key))
 
 
 @lru_cache(maxsize=64)
