@@ -35,16 +35,21 @@ conditions instead (algebraic rows, no mass). Energy rows are divided by T
 (so their mass is (3/2) nu), which keeps rows O(1) where T spans fifteen
 decades. :meth:`SharpModel.residual` takes a batch of states (columns) at
 once, so that the Jacobian is two-sided fourth-order finite differences of
-the residual evaluated in one call.
+the residual evaluated in four batched calls, the unknowns that share no row
+(:meth:`SharpModel.pattern`) stepped together.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from ...physics import boundary, closures
 from ...scenes.base import Scene
 from ...scenes.boundaries import DRIVES, THERMAL_CONDITIONS, check_layout
+from ..linalg.fd_jacobian import column_colours
 from .grid import Layout
 
 __all__ = ["SharpModel", "BOTTOM_CONDITIONS", "FREE"]
@@ -109,6 +114,7 @@ class SharpModel:
         self.sc = sc
         self.n = layout.size
         self.iff = layout.first_fast
+        self._groups = _runs(layout)
         #: kappa_b held fixed (``bed_response="frozen"``,
         #: :func:`~granflow.solvers.sharp.frames.freeze_bed`); None: from the state
         self.frozen_kappa: float | None = None
@@ -123,25 +129,33 @@ class SharpModel:
             return X[-1], np.full(m, self.V)
         return np.full(m, self.layout.yI0), X[-1]
 
-    def _domain_fields(self, X, yI):
+    def _group_fields(self, X, yI):
+        """The fields of each run of like subdomains (same kind and degree), stacked: (g, N + 1, m).
+
+        Every operation is that of one subdomain, applied to the run at once
+        (the per-call overhead of a few dozen array operations, not of each
+        subdomain, is what a residual of a few hundred unknowns costs).
+        """
         sc, mat = self.scene, self.mat
+        m = X.shape[1]
         out = []
-        for i, d in enumerate(self.layout.domains):
-            u = X[self.layout.u_slice(i)]
-            ph = X[self.layout.phi_slice(i)]
-            a, b = d.ends(yI)
-            Ld = b - a
-            y = d.alpha[:, None] + d.beta[:, None] * yI[None, :]
+        for g in self._groups:
+            Xg = X[g.start:g.stop].reshape(g.count, 2, g.size, m)
+            u, ph = Xg[:, 0], Xg[:, 1]
+            a = g.a0[:, None] + g.a1[:, None] * yI[None, :]
+            b = g.b0[:, None] + g.b1[:, None] * yI[None, :]
+            Ld = (b - a)[:, None, :]
+            y = g.alpha[:, :, None] + g.beta[:, :, None] * yI[None, None, :]
             T = np.exp(ph)
             p = sc.pressure(y)
-            du = (d.Dxi @ u) / Ld
-            dph = (d.Dxi @ ph) / Ld
+            du = (g.Dxi @ u) / Ld
+            dph = (g.Dxi @ ph) / Ld
             eta = closures.viscosity(p, T, mat)
             s = eta * du
             r2 = sc.radius(y) ** 2
-            f = dict(u=u, ph=ph, T=T, p=p, du=du, dph=dph, s=s, Ld=Ld, y=y, r2=r2)
-            f["Ru"] = (d.Dxi @ (r2 * s)) / Ld / r2
-            if d.kind == "fast":
+            f = dict(u=u, ph=ph, T=T, p=p, du=du, dph=dph, s=s, y=y, r2=r2)
+            f["Ru"] = (g.Dxi @ (r2 * s)) / Ld / r2
+            if g.kind == "fast":
                 n2g = closures.nu2g0_from_pressure(p, T, mat)
                 k = closures.conductivity(n2g, T, mat)
                 Q = -k * T * dph
@@ -149,11 +163,17 @@ class SharpModel:
                 Lc = np.maximum(closures.correlation_length(nu, T, du, mat, self.opt), _L_MIN)
                 G = closures.dissipation(n2g, T, Lc, mat)
                 f["Q"] = Q
-                f["RE"] = (-(d.Dxi @ Q) / Ld + s * du - G) / T
+                f["RE"] = (-(g.Dxi @ Q) / Ld + s * du - G) / T
             else:
-                f["d2ph"] = (d.D2xi @ ph) / Ld ** 2
+                f["d2ph"] = (g.D2xi @ ph) / Ld ** 2
             out.append(f)
         return out
+
+    def _domain_fields(self, X, yI, groups=None):
+        """The fields of each subdomain (dicts of (N + 1, m) arrays, views of the stacked ones)."""
+        groups = self._group_fields(X, yI) if groups is None else groups
+        return [{k: v[j] for k, v in f.items()} for g, f in zip(self._groups, groups)
+                for j in range(g.count)]
 
     def _wall(self, top):
         """Wall stress, slip, L_h, T_h, nu_h at y = h from the top node of the top domain."""
@@ -195,17 +215,21 @@ class SharpModel:
         X = X.reshape(self.n, -1)
         lay, lam, sc = self.layout, self.lam, self.sc
         yI, V = self._interface(X)
-        F = self._domain_fields(X, yI)
+        G = self._group_fields(X, yI)
+        F = self._domain_fields(X, yI, G)
         kappa, T_E, _ = self.bed_conductivity(F, yI)
         R = np.zeros_like(X)
-        for i, (d, f) in enumerate(zip(lay.domains, F)):
-            us, ps = lay.u_slice(i), lay.phi_slice(i)
-            R[us][1:-1] = f["Ru"][1:-1]
-            if d.kind == "fast":
-                R[ps][1:-1] = f["RE"][1:-1]
+        for g, f in zip(self._groups, G):
+            Rg = R[g.start:g.stop].reshape(g.count, 2, g.size, -1)
+            Rg[:, 0, 1:-1] = f["Ru"][:, 1:-1]
+            if g.kind == "fast":
+                Rg[:, 1, 1:-1] = f["RE"][:, 1:-1]
             else:
-                R[ps][1:-1] = kappa * (f["d2ph"][1:-1] + f["dph"][1:-1] ** 2 - 1.0 / lam ** 2)
-                f["Q"] = -kappa * f["T"] * f["dph"]
+                Rg[:, 1, 1:-1] = kappa * (f["d2ph"][:, 1:-1] + f["dph"][:, 1:-1] ** 2
+                                          - 1.0 / lam ** 2)
+                Q = -kappa * f["T"] * f["dph"]
+                for j in range(g.count):
+                    F[g.first + j]["Q"] = Q[j]
         # fixed wall y = 0
         b0 = F[0]
         R[lay.u_slice(0)][0] = b0["u"][0] / sc["u"]
@@ -282,16 +306,52 @@ class SharpModel:
                 h[-1] = _FD_REL * max(abs(x[-1]), 1e-8)
         return h
 
-    def jacobian(self, x) -> np.ndarray:
-        """dR/dx by fourth-order central differences, all columns in one batched call."""
+    def pattern(self) -> np.ndarray:
+        """Which rows depend on which unknowns (bool, n x n): the Jacobian's nonzero structure.
+
+        A domain's rows depend on its own unknowns; its last two rows (the
+        junction's continuity of u and of phi) on the next domain's, the
+        first two of the next domain (continuity of s and Q, or phi') on its
+        own. kappa_b couples every bed row to the state it is evaluated in:
+        the lowest fast domain (T_E, L_E at the interface) or, without fast
+        flow, the top domain (the wall). The extra unknown (y_I moves every
+        node; V enters the wall's row) reaches every row; the extra row,
+        T(y_I) = T_switch(y_I) from above, reads the lowest fast domain.
+        """
+        key = (tuple((d.kind, d.N) for d in self.layout.domains), self.layout.has_interface)
+        return _pattern(key).copy()
+
+    def jacobian(self, x, *, coloured: bool = True) -> np.ndarray:
+        """dR/dx by fourth-order central differences, all columns in one batched call.
+
+        With ``coloured`` (default) the unknowns that share no row
+        (:meth:`pattern`, greedy colouring) are stepped together, so the
+        batch has one column per colour (about a third of the unknowns)
+        instead of one per unknown; the entries are the same differences of
+        the same residuals (the rows see one stepped unknown each).
+        ``coloured=False`` steps every unknown on its own (the check of the
+        pattern).
+        """
         x = np.asarray(x, dtype=float)
         h = self.steps(x)
-        H = np.diag(h)
         xc = x[:, None]
+        if coloured:
+            key = (tuple((d.kind, d.N) for d in self.layout.domains), self.layout.has_interface)
+            colour = _colours(key)
+            H = np.zeros((self.n, int(colour.max()) + 1))
+            H[np.arange(self.n), colour] = h
+        else:
+            H = np.diag(h)
         with np.errstate(all="ignore"):
             R1 = self.residual(xc + H) - self.residual(xc - H)
             R2 = self.residual(xc + 2 * H) - self.residual(xc - 2 * H)
-        return (8.0 * R1 - R2) / (12.0 * h[None, :])
+        D = (8.0 * R1 - R2) / 12.0
+        if not coloured:
+            return D / h[None, :]
+        rows, cols = _nonzero(key)
+        J = np.zeros((self.n, self.n))
+        J[rows, cols] = D[rows, colour[cols]] / h[cols]
+        return J
 
     def node_slopes(self, x) -> np.ndarray:
         """d(u, phi)/dy at every node (the base-state slopes, one-sided at subdomain ends)."""
@@ -317,3 +377,89 @@ class SharpModel:
             c = self.layout.dy_dyI() * self.node_slopes(x)
             J[:, -1] += J[:, :self.layout.n_nodes] @ c
         return J
+
+
+def _blocks(key):
+    """The unknowns of each domain (u then phi) for a layout's (kinds, degrees), has_interface."""
+    kinds, has_interface = key
+    out, o = [], 0
+    for _, N in kinds:
+        out.append(np.arange(o, o + 2 * (N + 1)))
+        o += 2 * (N + 1)
+    return out, o + (1 if has_interface else 0)
+
+
+@lru_cache(maxsize=64)
+def _pattern(key) -> np.ndarray:
+    """:meth:`SharpModel.pattern` of a layout given by its (kinds, degrees) and has_interface."""
+    kinds, has_interface = key
+    idx, n = _blocks(key)
+    P = np.zeros((n, n), dtype=bool)
+    for i, cols in enumerate(idx):
+        P[np.ix_(cols, cols)] = True
+        if i + 1 < len(idx):
+            m = cols.size // 2
+            last = cols[[m - 1, 2 * m - 1]]              # u and phi continuous: read the next domain
+            first = idx[i + 1][[0, idx[i + 1].size // 2]]  # s and Q (or phi') continuous: read this one
+            P[np.ix_(last, idx[i + 1])] = True
+            P[np.ix_(first, cols)] = True
+    fast = [i for i, (kind, _) in enumerate(kinds) if kind == "fast"]
+    src = fast[0] if has_interface else len(idx) - 1   # where kappa_b is evaluated
+    for i, (kind, _) in enumerate(kinds):
+        if kind == "bed":
+            P[np.ix_(idx[i], idx[src])] = True
+    if has_interface:
+        P[:, -1] = True
+        P[-1, idx[src]] = True
+    return P
+
+
+@lru_cache(maxsize=64)
+def _nonzero(key):
+    """(rows, columns) of the entries of :func:`_pattern`."""
+    return np.nonzero(_pattern(key))
+
+
+@lru_cache(maxsize=64)
+def _colours(key) -> np.ndarray:
+    """Colour of each unknown: unknowns of one colour share no row of :func:`_pattern`."""
+    return column_colours(_pattern(key))
+
+
+@dataclass
+class _Run:
+    """Consecutive subdomains of one kind and degree: their unknowns and node maps, stacked."""
+
+    kind: str
+    first: int              # index of the first subdomain of the run
+    count: int
+    size: int               # N + 1
+    start: int              # their unknowns are X[start:stop], domain by domain (u, then phi)
+    stop: int
+    a0: np.ndarray
+    a1: np.ndarray
+    b0: np.ndarray
+    b1: np.ndarray
+    alpha: np.ndarray       # (count, N + 1)
+    beta: np.ndarray
+    Dxi: np.ndarray
+    D2xi: np.ndarray
+
+
+def _runs(layout: Layout) -> list:
+    """The layout's subdomains as runs of like ones (:class:`_Run`)."""
+    runs, i = [], 0
+    doms = layout.domains
+    while i < len(doms):
+        j = i
+        while j + 1 < len(doms) and (doms[j + 1].kind, doms[j + 1].N) == (doms[i].kind, doms[i].N):
+            j += 1
+        ds = doms[i:j + 1]
+        runs.append(_Run(kind=ds[0].kind, first=i, count=len(ds), size=ds[0].size,
+                         start=layout.offsets[i], stop=layout.offsets[j] + 2 * ds[-1].size,
+                         a0=np.array([d.a0 for d in ds]), a1=np.array([d.a1 for d in ds]),
+                         b0=np.array([d.b0 for d in ds]), b1=np.array([d.b1 for d in ds]),
+                         alpha=np.array([d.alpha for d in ds]), beta=np.array([d.beta for d in ds]),
+                         Dxi=ds[0].Dxi, D2xi=ds[0].D2xi))
+        i = j + 1
+    return runs

@@ -5,9 +5,10 @@ state is taken onto the collocation grid and polished by Newton's method with
 delta held (regular at folds of V and at extrema of S), the model is
 linearised there with the interface position free and the wall held at the
 polished state's V or S, and the rightmost eigenvalues of J v = sigma M v
-(physical masses; the algebraic rows carry none) are computed densely. The
-difference of the two leading rates is the convergence estimate that the
-result carries.
+(physical masses; the algebraic rows carry none) are computed densely
+(at the finer degree, with ``check="near"``, only those next to the first
+degree's leading eigenvalue, by shift-invert). The difference of the two
+leading rates is the convergence estimate that the result carries.
 """
 
 from __future__ import annotations
@@ -23,7 +24,14 @@ import numpy as np
 from ...physics import boundary
 from ...physics.material import check_range
 from ...scenes.boundaries import DRIVES, check_layout
-from ..linalg.modes import declared_neutral_modes, is_converged, leading_index, neutral_mask, rate_verdict
+from ..linalg.modes import (
+    LeadingMode,
+    declared_neutral_modes,
+    is_converged,
+    leading_index,
+    neutral_mask,
+    rate_verdict,
+)
 from ..result import STATUS_FAILED, STATUS_NOT_CONVERGED, STATUS_SUCCESS, SteadyState, time_frame
 from .frames import dilatant_operators, freeze_bed
 from .grid import build_layout
@@ -32,11 +40,17 @@ from .steady import initial_state, newton, wall_values
 
 log = logging.getLogger(__name__)
 
-__all__ = ["SharpStabilityResult", "sharp_stability", "linearise"]
+__all__ = ["SharpStabilityResult", "sharp_stability", "linearise", "CHECKS"]
+
+#: How the finer degree's eigenvalues are found (:func:`sharp_stability`, ``check``).
+CHECKS = ("dense", "near")
+#: With ``check="near"``, the first degree's eigenvalues within this fraction of the leading
+#: one's modulus (at least 1) are looked for at the finer degree too.
+_CLOSE = 1e-2
 
 
 @dataclass
-class SharpStabilityResult:
+class SharpStabilityResult(LeadingMode):
     """Leading eigenvalues of a steady state in the sharp-interface model.
 
     Attributes
@@ -111,16 +125,6 @@ class SharpStabilityResult:
     info: dict[str, Any] = field(default_factory=dict)
     method: str = "sharp"
 
-    @property
-    def leading_eigenvalue(self) -> complex | None:
-        """The eigenvalue of the growth rate: the rightmost one that is not neutral."""
-        i = leading_index(self.eigenvalues, self.neutral if self.neutral.size else None)
-        return None if i is None else complex(self.eigenvalues[i])
-
-    @property
-    def leading_eigenvector(self) -> np.ndarray | None:
-        i = leading_index(self.eigenvalues, self.neutral if self.neutral.size else None)
-        return None if self.eigenvectors is None or i is None else self.eigenvectors[:, i]
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no arrays but the eigenvalues as [re, im] pairs)."""
@@ -210,7 +214,7 @@ def _check_state(state):
 def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
                     n_check: int | None = None, k: int = 6, rtol: float = 1e-4,
                     atol: float = 1e-6, tol: float = 1e-8, bottom: str = "bed",
-                    vectors: bool = True) -> SharpStabilityResult:
+                    vectors: bool = True, check: str = "dense") -> SharpStabilityResult:
     """Linear stability of a BVP steady state in the sharp-interface model.
 
     Parameters
@@ -235,6 +239,22 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
         Condition at y = 0.
     vectors : bool
         Return the eigenvectors (finer grid).
+    check : {"dense", "near"}
+        How the finer degree's eigenvalues are found. "dense" (default): all
+        of them, as at the first degree. "near" (what a verdict uses): the
+        counterparts of the first degree's k leading eigenvalues, each one
+        by shift-invert next to it
+        (:func:`~granflow.solvers.linalg.eigen_near.nearest_eigenvalues`;
+        about a seventh of the time of the dense solve at n_check = 1.5 n
+        per eigenvalue, a conjugate pair counting once); the dense solve
+        is done instead when the leading rate found so does not agree with
+        the first degree's to ``rtol`` (so a rate that is not converged is
+        judged exactly as with "dense"), when Arnoldi fails, when vectors are
+        asked for, when the model declares neutral modes or when
+        n_check < n. What "near" cannot see is a mode of the finer degree
+        alone, far from the first degree's leading eigenvalues (farther than
+        ``info["runs"][1]["eigen"]["radius"]`` from each); "dense" would
+        report it as a rate that is not converged.
 
     Returns
     -------
@@ -257,6 +277,8 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
     rtol = check_range("rtol", rtol, 0.0, 1.0)
     atol = check_range("atol", atol, 0.0, math.inf, low_open=False)
     tol = check_range("tol", tol, 0.0, math.inf, low_open=False)
+    if check not in CHECKS:
+        raise ValueError(f"check = {check!r} is not allowed: choose one of {CHECKS}")
     from ..linalg.eigen import blas_threads, rightmost_eigenvalues
 
     runs = []
@@ -275,10 +297,18 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
         run["steady_check"] = dict(dV=w["V"] - float(state.V), dS=w["S"] - float(state.S))
         directions = declared_neutral_modes(lin["model"], lin["x"])
         extra = 0 if directions is None else directions.shape[1]
-        eig = rightmost_eigenvalues(lin["J"], lin["M"], k=min(k + extra, lin["layout"].size - 2),
-                                    method="dense",
-                                    vectors=(vectors and N == n2) or directions is not None)
+        kk = min(k + extra, lin["layout"].size - 2)
+        eig = None
+        if (check == "near" and N == n2 and n2 > n and not vectors and directions is None):
+            eig = _near(lin, runs[0], kk, rtol, atol)
+            run["eigen_near"] = eig[1]
+            eig = eig[0]
+        if eig is None:
+            eig = rightmost_eigenvalues(lin["J"], lin["M"], k=kk, method="dense",
+                                        vectors=(vectors and N == n2) or directions is not None)
         run["eigen"] = dict(method=eig.method, success=eig.success, message=eig.message)
+        if eig.method == "shift-invert":
+            run["eigen"]["radius"] = eig.info["radius"]
         if not eig.success:
             return _failed(state, drive, (n, n2), runs, t0,
                            f"eigenvalues failed at n = {N}: {eig.message}")
@@ -321,6 +351,49 @@ def sharp_stability(state: SteadyState, *, drive: str = "velocity", n: int = 24,
         info=dict(runs=runs, bottom=bottom, frame=time_frame(state.scene)))
     log.info("sharp stability (%s): rate %.6g +- %.2g, %s", drive, g2, err, verdict)
     return res
+
+
+def _near(lin, first, k, rtol, atol):
+    """The finer degree's counterparts of the first degree's k leading eigenvalues, or None.
+
+    One shift-invert per eigenvalue (a conjugate pair is one), each asking for
+    the eigenvalue nearest it and for one more per eigenvalue of the first
+    degree within ``_CLOSE`` of it (one close enough to overtake it): Arnoldi
+    converges the one next to its shift at once, and each one farther away
+    costs about ten times as much. None (then the dense solve) when a shift
+    fails or the leading rate does not agree with the first degree's to ``rtol``.
+
+    Returns (EigenResult or None, a note of what was tried).
+    """
+    from ..linalg.eigen import blas_threads
+    from ..linalg.eigen_near import nearest_eigenvalues
+
+    w1 = np.asarray(first["eigenvalues"])
+    upper = w1[w1.imag >= 0]                 # a pair is looked for once, by its upper member
+    shifts = [z for z in w1[:k] if z.imag >= 0 or np.conj(z) not in w1[:k]]
+    found, solves, radius, eig = [], 0, 0.0, None
+    with blas_threads(1):
+        for z in shifts:
+            close = int(np.sum(np.abs(upper - z) <= _CLOSE * max(abs(z), 1.0)))
+            eig = nearest_eigenvalues(lin["J"], lin["M"], z,
+                                      k=int(min(max(close, 1), lin["layout"].size - 2)))
+            if not eig.success:
+                return None, dict(shift=[z.real, z.imag], success=False, message=eig.message)
+            solves += eig.info["linear_solves"]
+            radius = max(radius, eig.info["radius"])
+            for w in eig.eigenvalues:
+                if not any(abs(w - f) <= 1e-10 * max(abs(f), 1.0) for f in found):
+                    found.append(complex(w))
+    found.sort(key=lambda w: (-w.real, -abs(w.imag)))
+    note = dict(shifts=[[z.real, z.imag] for z in shifts], success=True, message="converged")
+    g1, g2 = float(w1[first["lead"]].real), found[0].real
+    if not is_converged(g2, abs(g2 - g1), rtol=rtol, atol=atol):
+        note["message"] = (f"leading rate {g2:.8g} next to the shifts differs from {g1:.8g}: "
+                           "the dense solve decides")
+        return None, note
+    eig.eigenvalues = np.array(found[:k])
+    eig.info = dict(eig.info, radius=radius, linear_solves=solves, shifts=note["shifts"])
+    return eig, note
 
 
 def _failed(state, drive, ns, runs, t0, message):

@@ -29,6 +29,7 @@ __all__ = ["initial_state", "newton", "wall_values"]
 _MAX_NEWTON = 25
 _MAX_HALVINGS = 12
 _ROUNDOFF_STEP = 1e-7     # below this scaled step the residual is at its round-off floor
+_CHORD_STEP = 1e-3        # after a full step below this (scaled), the Jacobian is kept
 
 
 def _norm(R, rs):
@@ -58,17 +59,22 @@ def initial_state(state, layout: Layout) -> np.ndarray:
         yI = sc.h
         T_E = float(no_fast_flow_state(sc, np.array([sc.h]))["T_h"])
     C = bed_velocity_prefactor(mat)
+    beds = [i for i, d in enumerate(layout.domains) if d.kind == "bed"]
+    if beds:                  # the analytic bed at every bed node in one call
+        yb = np.concatenate([layout.domains[i].nodes(layout.yI0) for i in beds])
+        Tb = bed_temperature(yb, T_E, yI, sc.decay_length)
+        ub = C * state.S * math.sqrt(T_E) * np.asarray(sc.bed_shape(yb, delta), dtype=float)
+        o = 0
+        for i in beds:
+            size = layout.domains[i].size
+            x[layout.u_slice(i)] = ub[o:o + size]
+            x[layout.phi_slice(i)] = np.log(Tb[o:o + size])
+            o += size
     for i, d in enumerate(layout.domains):
-        y = d.nodes(layout.yI0)
-        if d.kind == "bed":
-            T = bed_temperature(y, T_E, yI, sc.decay_length)
-            u = C * state.S * math.sqrt(T_E) * np.asarray(sc.bed_shape(y, delta), dtype=float)
-            ph = np.log(T)
-        else:
-            xi = np.clip((y - yI) / delta, 0.0, 1.0)
-            ph, u = z_spl(xi), u_spl(xi)
-        x[layout.u_slice(i)] = u
-        x[layout.phi_slice(i)] = ph
+        if d.kind != "bed":
+            xi = np.clip((d.nodes(layout.yI0) - yI) / delta, 0.0, 1.0)
+            x[layout.u_slice(i)] = u_spl(xi)
+            x[layout.phi_slice(i)] = z_spl(xi)
     if layout.has_interface:
         x[-1] = sc.V
     return x
@@ -103,18 +109,25 @@ def newton(model: SharpModel, x0, *, tol: float = 1e-8, max_iter: int = _MAX_NEW
     if not np.all(np.isfinite(R)):
         info["message"] = "the residual is not finite at the initial state"
         return x, info
+    lu = None
     for it in range(1, max_iter + 1):
-        J = model.jacobian(x)
-        if not np.all(np.isfinite(J)):
-            info["message"] = "the Jacobian is not finite"
-            return x, info
-        Js = J * xs[None, :]
-        rs = 1.0 / np.maximum(np.sum(np.abs(Js), axis=1), 1e-300)
-        try:
-            dz = scipy.linalg.solve(Js * rs[:, None], -R * rs)
-        except (np.linalg.LinAlgError, ValueError) as err:
-            info["message"] = f"singular Jacobian in Newton step {it}: {err}"
-            return x, info
+        fresh = lu is None
+        if fresh:
+            J = model.jacobian(x)
+            if not np.all(np.isfinite(J)):
+                info["message"] = "the Jacobian is not finite"
+                return x, info
+            Js = J * xs[None, :]
+            rs = 1.0 / np.maximum(np.sum(np.abs(Js), axis=1), 1e-300)
+            try:
+                lu = scipy.linalg.lu_factor(Js * rs[:, None], check_finite=True)
+            except (np.linalg.LinAlgError, ValueError) as err:
+                info["message"] = f"singular Jacobian in Newton step {it}: {err}"
+                return x, info
+            if np.any(np.diag(lu[0]) == 0):
+                info["message"] = f"singular Jacobian in Newton step {it}"
+                return x, info
+        dz = scipy.linalg.lu_solve(lu, -R * rs)
         dx = dz * xs
         lam = 1.0
         rn = _norm(R, rs)
@@ -127,6 +140,9 @@ def newton(model: SharpModel, x0, *, tol: float = 1e-8, max_iter: int = _MAX_NEW
                 break
             lam *= 0.5
         else:
+            if not fresh:                 # the kept Jacobian is stale: a fresh one, same state
+                lu = None
+                continue
             info["message"] = f"no descent along the Newton step {it}"
             return x, info
         x, R = xn, Rn
@@ -137,6 +153,10 @@ def newton(model: SharpModel, x0, *, tol: float = 1e-8, max_iter: int = _MAX_NEW
         if step < tol:
             info.update(converged=True, message=f"converged in {it} Newton steps")
             return x, info
+        # close to the solution the Jacobian changes by about the step: keep its factors
+        # (the iteration then contracts by that much per step instead of quadratically)
+        if not (lam == 1.0 and step < _CHORD_STEP):
+            lu = None
     info["message"] = f"Newton did not converge in {max_iter} steps (last step {info['step']:.2g})"
     return x, info
 

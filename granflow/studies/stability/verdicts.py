@@ -183,9 +183,12 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
         "fv": fine-zone spacing (upper bound, fitted to the interface) and
         depth; a transient state is analysed on its own mesh unless one is given.
     vectors : bool
-        "fv": also compute the eigenvectors (``eigenvectors`` None without them,
-        unless the frame declares neutral modes or ``nonlinear`` asks for the
-        leading one).
+        Also compute the eigenvectors. "sharp": without them (what a verdict
+        does) the finer degree's eigenvalues are those next to the first
+        degree's leading one (``sharp_stability(..., check="near")``), at
+        about a third of the cost of all of them with vectors. "fv":
+        ``eigenvectors`` is None without them, unless the frame declares
+        neutral modes or ``nonlinear`` asks for the leading one.
 
     Returns
     -------
@@ -220,7 +223,8 @@ def state_stability(result, *, method: str | None = None, drive: str = "velocity
             return SharpStabilityResult(success=False, status=STATUS_FAILED, message=why,
                                         drive=drive, delta=float(result.delta),
                                         V=float(result.V), S=float(result.S))
-        return sharp_stability(state, drive=drive, n=n, k=n_eigs, tol=tol)
+        return sharp_stability(state, drive=drive, n=n, k=n_eigs, tol=tol, vectors=vectors,
+                               check="dense" if vectors else "near")
     check_layout(result.scene, "fv")
     tr, info = result, {}
     if result.method != "transient" or dx_fine is not None or fine_depth is not None:
@@ -391,9 +395,7 @@ def point_stability(state, *, method: str = "sharp", drive: str = "velocity",
     if method not in METHODS:
         raise ValueError(f"method = {method!r} is not allowed: choose one of {METHODS}")
     kw = dict(method=method, drive=drive, n_eigs=n_eigs, tol=tol, n=n, dx_fine=dx_fine,
-              fine_depth=fine_depth)
-    if method == "fv":             # the verdict needs the eigenvalues alone
-        kw["vectors"] = False
+              fine_depth=fine_depth, vectors=False)    # a verdict needs the eigenvalues alone
     with np.errstate(all="ignore"):
         res = state_stability(state, **kw)
         out = _summary(res, state, tol)
