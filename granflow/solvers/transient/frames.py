@@ -42,6 +42,7 @@ The dilatant frame (``frame="dilatant"``)
 
 from __future__ import annotations
 
+import abc
 import math
 
 import numpy as np
@@ -173,7 +174,7 @@ def coefficients(model, x) -> dict:
                 adv_E=dilatancy.energy_advection(nu, T * dphi, model.p_c, nu_y))
 
 
-class FrameTerm:
+class FrameTerm(abc.ABC):
     """One term of the dilatant frame's time derivatives (left of M x_t = R), for one balance.
 
     From the coefficients of :func:`coefficients` at the state linearised
@@ -191,14 +192,17 @@ class FrameTerm:
     balance = "energy"
     name = "frame term"
 
+    @abc.abstractmethod
     def mass(self, co):
-        raise NotImplementedError
+        """Its part of the linearised mass: ``("phi", c)`` or ``("w", c)``."""
 
+    @abc.abstractmethod
     def step(self, co, change, w, dt):
-        raise NotImplementedError
+        """Its value in an implicit Euler step, per unit volume."""
 
+    @abc.abstractmethod
     def step_jacobian(self, co, nu_phi, W, dt):
-        raise NotImplementedError
+        """The derivative of :meth:`step` in phi."""
 
 
 class DilatancyCapacity(FrameTerm):

@@ -13,6 +13,12 @@ import numpy as np
 from . import solved_pressure
 from .mesh import BED_DEPTH
 
+#: The rest state's decay of ln T stops this many decay lengths below the moving wall:
+#: deep enough that a mesh of the usual depth (the fine zone, then BED_DEPTH decay
+#: lengths of bed) starts from the plain exponential, shallow enough that no closure
+#: of exp(phi) underflows.
+REST_DEPTH = 2.0 * BED_DEPTH
+
 __all__ = ["rest_state", "start_state", "start_pressure", "state_from_profiles"]
 
 
@@ -31,10 +37,10 @@ def rest_state(model, T_scale: float = 0.5) -> np.ndarray:
     u0 = np.full(model.n, model.u_0)
     if model.solved_pressure:
         model.set_pressure(start_pressure(model))
-    # the decay stops BED_DEPTH decay lengths down: deeper, exp(phi) would underflow in a
+    # the decay stops REST_DEPTH decay lengths down: deeper, exp(phi) would underflow in a
     # fine zone thousands of diameters deep (a fast wall in a wide gap) and the residual
     # of the start would not be finite; the steps take the deep bed to its own profile
-    depth = np.minimum((model.h - model.yc) / model.lam, BED_DEPTH)
+    depth = np.minimum((model.h - model.yc) / model.lam, REST_DEPTH)
     phi = math.log(T_scale) + model.phisw_n[-1] - depth
     if model.solved_pressure:          # at rest the pressure is uniform
         return np.concatenate((u0, phi, np.ones(model.n)))

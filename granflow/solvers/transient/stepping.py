@@ -81,8 +81,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     Bounded by ``max_steps`` steps and ``max_seconds`` of wall time. The
     Jacobian is refreshed every ``jac_age`` steps, and once it is
     ``jac_min_age`` steps old when the residual stopped falling (by 10 %) or is
-    within 1e3 tol of converged, and at once when the residual rose (a kept
-    Jacobian let a deep bed's start oscillate) (over the cases of the transient benchmark, a
+    within 1e3 tol of converged (over the cases of the transient benchmark, a
     fresh Jacobian at every such step cost 66 % more residual evaluations
     from rest, for 7 % fewer steps). ``solve_transient`` passes
     ``jac_min_age=1`` for a warm start: close to a fold, where the Jacobian is
@@ -112,7 +111,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
     steps = 0
     rejected = 0
     message = ""
-    J, age, improving, growing = None, 0, True, False
+    J, age, improving = None, 0, True
     budget = False
     best, stalled, kicks = fnorm, 0, 0
     clock = dict(jacobian=0.0, linear=0.0, residual=0.0, jacobians=0)
@@ -124,8 +123,7 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
             steps -= 1
             budget, message = stop
             break
-        if (J is None or age >= jac_age or (not improving and age >= jac_min_age)
-                or (growing and age > 1)):
+        if J is None or age >= jac_age or (not improving and age >= jac_min_age):
             J = _timed_jacobian(clock, model, x, R, ev)
             age = 0
         age += 1
@@ -181,7 +179,6 @@ def pseudo_transient(model, x0, *, tol=1e-9, max_steps=300, dt0=None, dt_max=1e1
             message = f"step {steps}: no acceptable step after {max_retries} retries (dt = {dt:.3g})"
             break
         improving = fn < 0.9 * fnorm and rmax > 1e3 * tol
-        growing = fn > fnorm        # a kept Jacobian is not trusted past a rising residual
         ratio = fnorm / fn if fn > 0 else ser_cap
         dt = min(dt * min(max(ratio, 0.25), ser_cap), dt_max)
         if fn < 0.95 * best:
