@@ -34,6 +34,9 @@ def steep_factor(dphi):
     the cold cell could never warm up; this factor (C^1, and exactly 1 on
     every resolved profile) restores a flux of the order of the hot side's.
     """
+    if isinstance(dphi, float):          # one face (the series face of a crossing)
+        z = max(abs(dphi) - STEEP, 0.0)
+        return 1.0 if z == 0.0 else float(np.cosh(0.5 * z) ** 2)
     z = np.maximum(np.abs(dphi) - STEEP, 0.0)
     return np.cosh(0.5 * z) ** 2
 

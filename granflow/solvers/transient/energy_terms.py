@@ -418,7 +418,10 @@ class BedSink(CellSource):
     def numpy(self, a) -> None:
         m = a.m
         phi, pf = a.phi, a.phi_f
-        Tint = m.half_lo * log_mean_exp(pf[:-1], phi) + m.half_hi * log_mean_exp(phi, pf[1:])
+        # the two half cells' means in one call: [lower halves, upper halves]
+        n = m.n
+        means = log_mean_exp(np.concatenate((pf[:-1], phi)), np.concatenate((phi, pf[1:])))
+        Tint = m.half_lo * means[:n] + m.half_hi * means[n:]
         a.sink = sink = (1.0 - a.switch.fast_frac) * a.switch.kappa * Tint / (m.lam ** 2 * m.dx)
         a.add_source("energy", -sink)
 
@@ -447,7 +450,9 @@ class KineticBedSink(CellSource):
     def numpy(self, a) -> None:
         m = a.m
         half, hf = 0.5 * a.phi, 0.5 * a.phi_f
-        w_int = m.half_lo * log_mean_exp(hf[:-1], half) + m.half_hi * log_mean_exp(half, hf[1:])
+        n = m.n
+        means = log_mean_exp(np.concatenate((hf[:-1], half)), np.concatenate((half, hf[1:])))
+        w_int = m.half_lo * means[:n] + m.half_hi * means[n:]
         rate = closures.kinetic_bed_dissipation(m.p_c, 1.0, m.mat)        # Gamma / T^1/2
         a.sink = sink = (1.0 - a.switch.fast_frac) * rate * w_int / m.dx
         a.add_source("energy", -sink)

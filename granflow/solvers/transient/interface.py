@@ -203,11 +203,12 @@ def locate_crossing(model, k: int, Dn, F, up: bool) -> Crossing:
     the flux balance is a quadratic in theta; two fixed iterations (the
     conductivity ratio depends on y_E) keep it a smooth function of the state.
     """
-    dy = model.dyn[k]
-    y0 = model.yn[k]
-    sig = model.sigma_n[k]
-    Glo = -Dn[k] / dy
-    Ghi = Dn[k + 1] / dy
+    # Python floats: the same double arithmetic as NumPy scalars', without their overhead
+    dy = float(model.dyn[k])
+    y0 = float(model.yn[k])
+    sig = float(model.sigma_n[k])
+    Glo = -float(Dn[k]) / dy
+    Ghi = float(Dn[k + 1]) / dy
     sgn = 1.0 if up else -1.0
     B, Fh = sgn * Glo, sgn * Ghi           # both >= 0
     theta = B / (B + Fh) if B + Fh > 0 else 0.5
@@ -249,8 +250,8 @@ def fast_fractions(model, fastn, crossings, bottom: float = 0.0) -> np.ndarray:
     n = model.n
     frac_lo = np.empty(n)
     frac_lo[0] = bottom
-    frac_lo[1:] = np.where(fastn[:-2] & fastn[1:-1], 1.0, 0.0)
-    frac_hi = np.where(fastn[:-1] & fastn[1:], 1.0, 0.0)
+    frac_hi = (fastn[:-1] & fastn[1:]).astype(float)      # 1.0 where both nodes are fast
+    frac_lo[1:] = frac_hi[:-1]
     for c in crossings:
         k, yE, up = c.k, c.yE, c.up
         # upper half of cell k: [yc_k, yf_{k+1}]
@@ -267,14 +268,12 @@ WALL_REGION = -1
 def bed_regions(y_lower, crossings) -> np.ndarray:
     """The bed region of each cell: the index in ``crossings`` of the nearest up-crossing
     above its lower face ``y_lower``, or :data:`WALL_REGION` above every up-crossing."""
-    region = np.full(y_lower.size, WALL_REGION, dtype=int)
-    free = np.ones(y_lower.size, dtype=bool)
     ups = sorted((i for i, c in enumerate(crossings) if c.up), key=lambda i: crossings[i].yE)
-    for i in ups:                                                 # from the bottom up
-        sel = (y_lower < crossings[i].yE) & free
-        region[sel] = i
-        free &= ~sel
-    return region
+    if not ups:
+        return np.full(y_lower.size, WALL_REGION, dtype=int)
+    # from the bottom up: the first up-crossing with y_E above the cell's lower face
+    above = np.searchsorted(np.array([crossings[i].yE for i in ups]), y_lower, side="right")
+    return np.append(ups, WALL_REGION)[above]
 
 
 def bed_conductivities(y_lower, crossings, wall_kappa, wall_fast: bool = False):
@@ -289,12 +288,11 @@ def bed_conductivities(y_lower, crossings, wall_kappa, wall_fast: bool = False):
     Returns (kappa per cell, the wall's kappa or None).
     """
     region = bed_regions(y_lower, crossings)
-    kappa_c = np.empty(y_lower.size)
-    for i, c in enumerate(crossings):
-        kappa_c[region == i] = c.kappa
+    # the kappa of each region, the last entry (WALL_REGION = -1) for the bed at the wall
+    kappa_c = np.array([c.kappa for c in crossings] + [np.nan])[region]
     kappa_wall = None
     top = region == WALL_REGION
-    if np.any(top):
+    if top.any():
         ups = [c for c in crossings if c.up]
         if wall_fast and ups:
             kappa_c[top] = max(ups, key=lambda c: c.yE).kappa
