@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["sinhc", "log_mean_exp", "steep_factor", "one_sided_weights", "STEEP"]
+__all__ = ["sinhc", "log_mean_exp", "half_cell_mean", "steep_factor", "one_sided_weights", "STEEP"]
 
 #: |jump of ln T| between neighbours beyond which the face fluxes are boosted.
 STEEP = 3.0
@@ -23,6 +23,16 @@ def sinhc(x):
 def log_mean_exp(a, b):
     """Logarithmic mean of e^a and e^b: (e^b - e^a)/(b - a)."""
     return np.exp(0.5 * (a + b)) * sinhc(0.5 * (b - a))
+
+
+def half_cell_mean(m, face, cell):
+    """The cell mean of exp(f): log means over its two half cells, in one call.
+
+    ``face`` and ``cell`` are f at the faces and centres of the mesh ``m``
+    (its ``half_lo``, ``half_hi`` weights of the lower and upper half cells).
+    """
+    means = log_mean_exp(np.concatenate((face[:-1], cell)), np.concatenate((cell, face[1:])))
+    return m.half_lo * means[:m.n] + m.half_hi * means[m.n:]
 
 
 def steep_factor(dphi):

@@ -19,7 +19,7 @@ import numpy as np
 
 from ...physics import closures
 from .assembly import wall_correlation_length
-from .discrete import log_mean_exp, steep_factor
+from .discrete import half_cell_mean, steep_factor
 from .fipy_linear import CellSource, FaceJacobian, exp_integral, source_band
 from .interface import L_MIN
 from .terms import Term
@@ -417,11 +417,7 @@ class BedSink(CellSource):
 
     def numpy(self, a) -> None:
         m = a.m
-        phi, pf = a.phi, a.phi_f
-        # the two half cells' means in one call: [lower halves, upper halves]
-        n = m.n
-        means = log_mean_exp(np.concatenate((pf[:-1], phi)), np.concatenate((phi, pf[1:])))
-        Tint = m.half_lo * means[:n] + m.half_hi * means[n:]
+        Tint = half_cell_mean(m, a.phi_f, a.phi)
         a.sink = sink = (1.0 - a.switch.fast_frac) * a.switch.kappa * Tint / (m.lam ** 2 * m.dx)
         a.add_source("energy", -sink)
 
@@ -449,10 +445,7 @@ class KineticBedSink(CellSource):
 
     def numpy(self, a) -> None:
         m = a.m
-        half, hf = 0.5 * a.phi, 0.5 * a.phi_f
-        n = m.n
-        means = log_mean_exp(np.concatenate((hf[:-1], half)), np.concatenate((half, hf[1:])))
-        w_int = m.half_lo * means[:n] + m.half_hi * means[n:]
+        w_int = half_cell_mean(m, 0.5 * a.phi_f, 0.5 * a.phi)
         rate = closures.kinetic_bed_dissipation(m.p_c, 1.0, m.mat)        # Gamma / T^1/2
         a.sink = sink = (1.0 - a.switch.fast_frac) * rate * w_int / m.dx
         a.add_source("energy", -sink)
